@@ -1,0 +1,293 @@
+//! iceoryx2 set-up shared by every process: a node under a run-specific prefix and the services
+//! of [`topics`](crate::topics) with their fixed quality of service. Only set-up code lives here;
+//! it allocates, and is called before a realtime loop starts.
+
+use crate::msg::{BilateralState, ControlEvent, MotorCommand, SensorSample, WorldSample};
+use crate::topics;
+use iceoryx2::config::Config;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::fmt::Debug;
+
+/// The iceoryx2 service flavour every process uses: shared memory between processes.
+pub type Ipc = ipc::Service;
+/// A publisher of `T` on the inter-process transport.
+pub type Pub<T> = Publisher<Ipc, T, ()>;
+/// A subscriber of `T` on the inter-process transport.
+pub type Sub<T> = Subscriber<Ipc, T, ()>;
+/// An event notifier on the inter-process transport.
+pub type Notify = Notifier<Ipc>;
+
+/// Prefix of every shared-memory file when none is given (`/dev/shm/<prefix>…`).
+pub const DEFAULT_PREFIX: &str = "bilateral_";
+/// Environment variable that overrides the prefix (the supervisor sets it per run so parallel
+/// runs and tests never see each other's services).
+pub const PREFIX_ENV: &str = "BILATERAL_IOX_PREFIX";
+
+/// Why setting up iceoryx2 failed. Set-up only; carries the service name and the cause.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// The prefix is not a valid file name.
+    #[error("invalid iceoryx2 prefix {prefix:?}: {reason}")]
+    Prefix {
+        /// The rejected prefix.
+        prefix: String,
+        /// What iceoryx2 said.
+        reason: String,
+    },
+    /// The node could not be created.
+    #[error("cannot create iceoryx2 node {name:?}: {reason}")]
+    Node {
+        /// Node name.
+        name: String,
+        /// What iceoryx2 said.
+        reason: String,
+    },
+    /// A service could not be opened or created.
+    #[error("cannot open service {service:?}: {reason} (a stale run with other settings? `bilateral clean` removes it)")]
+    Service {
+        /// Service name.
+        service: &'static str,
+        /// What iceoryx2 said.
+        reason: String,
+    },
+    /// A port could not be created.
+    #[error("cannot create a {port} on {service:?}: {reason}")]
+    Port {
+        /// "publisher", "subscriber", "notifier" or "listener".
+        port: &'static str,
+        /// Service name.
+        service: &'static str,
+        /// What iceoryx2 said.
+        reason: String,
+    },
+}
+
+/// What a publisher does when a subscriber's buffer is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Wait until there is room: nothing is lost (lockstep).
+    Lossless,
+    /// Never wait: the subscriber sees a gap in the cycle counter (realtime).
+    NeverBlock,
+}
+
+/// The iceoryx2 configuration for runs under `prefix`.
+pub fn config(prefix: &str) -> Result<Config, IpcError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Prefix {
+        prefix: prefix.to_string(),
+        reason: format!("{e:?}"),
+    })?;
+    Ok(config)
+}
+
+/// The prefix this process should use: `$BILATERAL_IOX_PREFIX` or [`DEFAULT_PREFIX`].
+pub fn prefix_from_env() -> String {
+    std::env::var(PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string())
+}
+
+/// A node named `name` under `prefix`. Signal handling is left to the process.
+pub fn node(name: &str, prefix: &str) -> Result<Node<Ipc>, IpcError> {
+    let err = |reason: String| IpcError::Node {
+        name: name.to_string(),
+        reason,
+    };
+    let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config(prefix)?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| err(format!("{e:?}")))
+}
+
+/// Removes the shared-memory resources of dead nodes under `prefix`; returns how many nodes
+/// were cleaned and how many could not be.
+pub fn cleanup_dead_nodes(prefix: &str) -> Result<(u64, u64), IpcError> {
+    let cfg = config(prefix)?;
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(&cfg, |state| {
+        if let NodeState::Dead(d) = state {
+            dead.push(d);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::Node {
+        name: "<list>".into(),
+        reason: format!("{e:?}"),
+    })?;
+    let (mut ok, mut failed) = (0, 0);
+    for d in dead {
+        match d.try_remove_stale_resources() {
+            Ok(_) => ok += 1,
+            Err(_) => failed += 1,
+        }
+    }
+    Ok((ok, failed))
+}
+
+fn service_err(service: &'static str) -> impl Fn(String) -> IpcError {
+    move |reason| IpcError::Service { service, reason }
+}
+
+fn pubsub<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    service: &'static str,
+    buffer: usize,
+    safe_overflow: bool,
+) -> Result<PubSubFactory<Ipc, T, ()>, IpcError> {
+    let e = service_err(service);
+    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    node.service_builder(&name)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(buffer)
+        .history_size(0)
+        .enable_safe_overflow(safe_overflow)
+        .max_publishers(2)
+        .max_subscribers(topics::MAX_SUBSCRIBERS)
+        .max_nodes(8)
+        .open_or_create()
+        .map_err(|x| e(format!("{x:?}")))
+}
+
+/// Opens (or creates) one of the topics with its fixed QoS.
+pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
+    /// Service name.
+    const NAME: &'static str;
+    /// Subscriber buffer size.
+    const BUFFER: usize;
+    /// Whether a full buffer overwrites the oldest sample (hardware topics) or not (recorded).
+    const SAFE_OVERFLOW: bool;
+
+    /// The service's port factory.
+    fn service(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Self, ()>, IpcError> {
+        pubsub::<Self>(node, Self::NAME, Self::BUFFER, Self::SAFE_OVERFLOW)
+    }
+
+    /// A publisher with the given delivery guarantee.
+    fn publisher(node: &Node<Ipc>, delivery: Delivery) -> Result<Pub<Self>, IpcError> {
+        let strategy = match delivery {
+            Delivery::Lossless if !Self::SAFE_OVERFLOW => BackpressureStrategy::RetryUntilDelivered,
+            _ => BackpressureStrategy::DiscardData,
+        };
+        Self::service(node)?
+            .publisher_builder()
+            .backpressure_strategy(strategy)
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|x| IpcError::Port {
+                port: "publisher",
+                service: Self::NAME,
+                reason: format!("{x:?}"),
+            })
+    }
+
+    /// A subscriber with the topic's buffer.
+    fn subscriber(node: &Node<Ipc>) -> Result<Sub<Self>, IpcError> {
+        Self::service(node)?
+            .subscriber_builder()
+            .buffer_size(Self::BUFFER)
+            .create()
+            .map_err(|x| IpcError::Port {
+                port: "subscriber",
+                service: Self::NAME,
+                reason: format!("{x:?}"),
+            })
+    }
+}
+
+impl Topic for SensorSample {
+    const NAME: &'static str = topics::SENSOR;
+    const BUFFER: usize = topics::HARDWARE_BUFFER;
+    const SAFE_OVERFLOW: bool = true;
+}
+impl Topic for MotorCommand {
+    const NAME: &'static str = topics::COMMAND;
+    const BUFFER: usize = topics::HARDWARE_BUFFER;
+    const SAFE_OVERFLOW: bool = true;
+}
+impl Topic for BilateralState {
+    const NAME: &'static str = topics::STATE;
+    const BUFFER: usize = topics::RECORDED_BUFFER;
+    const SAFE_OVERFLOW: bool = false;
+}
+impl Topic for WorldSample {
+    const NAME: &'static str = topics::WORLD;
+    const BUFFER: usize = topics::RECORDED_BUFFER;
+    const SAFE_OVERFLOW: bool = false;
+}
+impl Topic for ControlEvent {
+    const NAME: &'static str = topics::EVENTS;
+    const BUFFER: usize = topics::EVENT_BUFFER;
+    const SAFE_OVERFLOW: bool = true;
+}
+
+/// Publishes a copy of `value`: loan, write, send — no allocation after the publisher exists.
+/// Returns `false` if iceoryx2 refused (the caller counts it; never blocks longer than the
+/// publisher's strategy allows).
+#[inline]
+pub fn send<T: Topic>(publisher: &Pub<T>, value: T) -> bool {
+    match publisher.loan_uninit() {
+        Ok(sample) => sample.write_payload(value).send().is_ok(),
+        Err(_) => false,
+    }
+}
+
+/// Takes the next sample, if any, by value (the shared-memory slot is released at once).
+#[inline]
+pub fn receive<T: Topic>(subscriber: &Sub<T>) -> Option<T> {
+    match subscriber.receive() {
+        Ok(Some(sample)) => Some(*sample),
+        _ => None,
+    }
+}
+
+/// Number of subscribers currently connected to topic `T`.
+pub fn subscriber_count<T: Topic>(node: &Node<Ipc>) -> Result<usize, IpcError> {
+    Ok(T::service(node)?.dynamic_config().number_of_subscribers())
+}
+
+/// An event notifier on `service` (e.g. [`topics::COMMAND_READY`]).
+pub fn notifier(node: &Node<Ipc>, service: &'static str) -> Result<Notify, IpcError> {
+    let e = service_err(service);
+    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    node.service_builder(&name)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(4)
+        .open_or_create()
+        .map_err(|x| e(format!("{x:?}")))?
+        .notifier_builder()
+        .create()
+        .map_err(|x| IpcError::Port {
+            port: "notifier",
+            service,
+            reason: format!("{x:?}"),
+        })
+}
+
+/// An event listener on `service`.
+pub fn listener(
+    node: &Node<Ipc>,
+    service: &'static str,
+) -> Result<iceoryx2::port::listener::Listener<Ipc>, IpcError> {
+    let e = service_err(service);
+    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    node.service_builder(&name)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(4)
+        .open_or_create()
+        .map_err(|x| e(format!("{x:?}")))?
+        .listener_builder()
+        .create()
+        .map_err(|x| IpcError::Port {
+            port: "listener",
+            service,
+            reason: format!("{x:?}"),
+        })
+}

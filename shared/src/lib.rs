@@ -1,0 +1,15 @@
+//! The crate every process of the bilateral system links: the message contract and topics,
+//! Table I parameters, Touch kinematics, the control blocks of the paper (pseudo-differentiation,
+//! DOB, RFOB, 4ch law), task geometry and conditions, and time keeping.
+//!
+//! Nothing here does I/O in a realtime path; `ipc` is set-up only.
+
+pub mod control;
+pub mod ipc;
+pub mod kinematics;
+pub mod msg;
+pub mod params;
+pub mod task;
+pub mod topics;
+
+pub use params::{JointVec, JOINTS};

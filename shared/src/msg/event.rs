@@ -1,0 +1,102 @@
+//! `bilateral/events` — any process → supervisor: what happened and when (not periodic).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Operating mode of the controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ControlMode {
+    /// 4ch bilateral teleoperation (demonstrations).
+    Teleoperation = 0,
+    /// Slave-only law against model commands.
+    Autonomous = 1,
+    /// Slave held in place, zero force command, master torque-free (gravity compensated).
+    SafeStop = 2,
+}
+
+impl ControlMode {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Self::Teleoperation),
+            1 => Some(Self::Autonomous),
+            2 => Some(Self::SafeStop),
+            _ => None,
+        }
+    }
+}
+
+/// Fault bits the controller raises (in [`BilateralState::faults`](crate::msg::BilateralState)).
+pub struct FaultFlags;
+
+impl FaultFlags {
+    /// No sensor sample for this cycle arrived in time.
+    pub const STALE_SENSOR: u32 = 1 << 0;
+    /// A sensor sample arrived with a cycle counter at or before the last one.
+    pub const OUT_OF_ORDER: u32 = 1 << 1;
+    /// A sensor sample skipped cycles.
+    pub const SENSOR_GAP: u32 = 1 << 2;
+    /// At least one motor torque was clipped to the safety limit.
+    pub const TORQUE_LIMITED: u32 = 1 << 3;
+    /// A joint is beyond its soft limit; the virtual wall is pushing back.
+    pub const JOINT_LIMIT: u32 = 1 << 4;
+    /// A non-finite value was seen in the input or the computation.
+    pub const NON_FINITE: u32 = 1 << 5;
+    /// The hardware reported its watchdog tripped.
+    pub const HARDWARE_WATCHDOG: u32 = 1 << 6;
+}
+
+/// Kind of a [`ControlEvent`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum EventKind {
+    /// The process is ready (ports created, waiting for its first input).
+    Ready = 1,
+    /// The controller entered safe stop; `code` holds the fault bits that caused it.
+    SafeStop = 2,
+    /// A fault was raised; `code` holds its bits.
+    Fault = 3,
+    /// A cycle overran its deadline; `value` is the lateness in ns.
+    DeadlineMiss = 4,
+    /// The process finished its run normally.
+    Finished = 5,
+}
+
+/// Which process sent an event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ProcessKind {
+    /// Hardware (sim or driver).
+    Hardware = 1,
+    /// The 1 kHz controller.
+    Controller = 2,
+    /// The recorder.
+    Recorder = 3,
+    /// The inference process.
+    Inference = 4,
+    /// The supervisor.
+    Supervisor = 5,
+}
+
+/// A discrete event, for the supervisor and the run report.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("bilateral::ControlEvent::v1")]
+#[repr(C)]
+pub struct ControlEvent {
+    /// Control cycle at which it happened.
+    pub cycle: u64,
+    /// Monotonic timestamp, ns.
+    pub timestamp_ns: u64,
+    /// [`EventKind`] as u32.
+    pub kind: u32,
+    /// [`ProcessKind`] as u32.
+    pub source: u32,
+    /// Kind-specific code (fault bits for `SafeStop`/`Fault`).
+    pub code: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+    /// Kind-specific value (lateness in ns for `DeadlineMiss`).
+    pub value: f64,
+}
+
+const _: () = assert!(core::mem::size_of::<ControlEvent>() == 40);

@@ -1,0 +1,14 @@
+//! Fixed-size `#[repr(C)]` messages, one file per topic. Every message carries the control-cycle
+//! counter it belongs to, so gaps, staleness and ordering can be checked by any receiver.
+
+mod event;
+mod motor;
+mod sensor;
+mod state;
+mod world;
+
+pub use event::{ControlEvent, ControlMode, EventKind, FaultFlags, ProcessKind};
+pub use motor::MotorCommand;
+pub use sensor::SensorSample;
+pub use state::{BilateralState, RobotState};
+pub use world::WorldSample;

@@ -1,0 +1,27 @@
+//! Every iceoryx2 service name and its quality of service, in one place. A process that opens
+//! a topic with other settings than these fails at start-up, not later.
+
+/// Hardware → controller: [`SensorSample`](crate::msg::SensorSample), every 1 ms.
+pub const SENSOR: &str = "bilateral/hw/sensor";
+/// Controller → hardware: [`MotorCommand`](crate::msg::MotorCommand), every 1 ms.
+pub const COMMAND: &str = "bilateral/hw/command";
+/// Event: a sensor sample was published (wakes an event-waiting controller).
+pub const SENSOR_READY: &str = "bilateral/hw/sensor-ready";
+/// Event: a motor command was published (wakes an event-waiting hardware process).
+pub const COMMAND_READY: &str = "bilateral/hw/command-ready";
+/// Controller → recorder, inference: [`BilateralState`](crate::msg::BilateralState), every 1 ms.
+pub const STATE: &str = "bilateral/controller/state";
+/// Simulator → recorder: [`WorldSample`](crate::msg::WorldSample), every 1 ms.
+pub const WORLD: &str = "bilateral/sim/world";
+/// Any process → supervisor: [`ControlEvent`](crate::msg::ControlEvent), when something happens.
+pub const EVENTS: &str = "bilateral/events";
+
+/// Subscriber buffer of the hardware topics: newest wins, the counter exposes any overwrite.
+pub const HARDWARE_BUFFER: usize = 4;
+/// Subscriber buffer of the recorded topics: 8 s of samples, so a recorder that is briefly
+/// descheduled loses nothing (lockstep publishers block instead of overwriting).
+pub const RECORDED_BUFFER: usize = 8192;
+/// Subscriber buffer of the event topic.
+pub const EVENT_BUFFER: usize = 256;
+/// Most subscribers of one topic (recorder, inference, a monitor, a test probe).
+pub const MAX_SUBSCRIBERS: usize = 4;
