@@ -4,12 +4,18 @@
 //!
 //! Nothing here does I/O in a realtime path; `ipc` is set-up only.
 
+pub mod clock;
 pub mod control;
+pub mod dataset;
 pub mod ipc;
 pub mod kinematics;
 pub mod msg;
 pub mod params;
+pub mod process;
+pub mod realtime;
 pub mod task;
+pub mod time;
+pub mod timing;
 pub mod topics;
 
 pub use params::{JointVec, JOINTS};

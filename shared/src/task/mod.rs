@@ -3,5 +3,6 @@
 
 pub mod condition;
 pub mod geometry;
+pub mod judge;
 
 pub use condition::{Condition, ConditionError, Letter, ReferenceLine, Task};

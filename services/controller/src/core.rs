@@ -1,0 +1,271 @@
+//! The controller's pure step: one sensor sample in, one motor command and one full state out.
+//! No I/O, no clock, no allocation; everything is built in [`BilateralController::new`].
+//!
+//! Safety lives here, where it cannot be bypassed by a transport: torque saturation, soft joint
+//! limits (a stiff virtual wall), and a latched safe stop when samples go missing, arrive out of
+//! order or carry non-finite values. In safe stop the slave holds where it was with a zero force
+//! command (the slave half of the 4ch law against a resting command), and the master is
+//! gravity-compensated only, so it goes limp in the operator's hand instead of fighting it.
+
+use shared::control::{FourChannelLaw, Observation, Response, RobotObserver};
+use shared::msg::{BilateralState, ControlMode, FaultFlags, MotorCommand, SensorSample};
+use shared::params::{ControlGains, JointVec, PlantParams, SafetyLimits, JOINTS};
+
+/// Everything the controller is built from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerConfig {
+    /// Nominal plant model for the observers (Table I).
+    pub plant: PlantParams,
+    /// 4ch gains and observer cut-offs (Table I).
+    pub gains: ControlGains,
+    /// Torque and joint limits, stale-sample tolerance.
+    pub limits: SafetyLimits,
+}
+
+/// What one step produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutput {
+    /// Torques for the hardware.
+    pub command: MotorCommand,
+    /// The full state of this cycle, for the recorder and the inference process.
+    pub state: BilateralState,
+    /// Fault bits that made the controller enter safe stop in this step, if it did.
+    pub entered_safe_stop: Option<u32>,
+}
+
+/// The latched safe stop: where the slave is held and why.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafeStop {
+    /// Slave joint angles to hold, rad.
+    pub hold_theta_rad: JointVec,
+    /// Fault bits that caused it.
+    pub cause: u32,
+    /// Cycle at which it was entered.
+    pub cycle: u64,
+}
+
+/// The 4ch bilateral controller of one master–slave pair.
+#[derive(Debug, Clone)]
+pub struct BilateralController {
+    config: ControllerConfig,
+    law: FourChannelLaw,
+    master: RobotObserver,
+    slave: RobotObserver,
+    /// Torques applied during the last period (after saturation), the observers' input.
+    applied_master_nm: JointVec,
+    applied_slave_nm: JointVec,
+    last_master: Observation,
+    last_slave: Observation,
+    last_cycle: Option<u64>,
+    last_timestamp_ns: u64,
+    stale_run: u32,
+    safe_stop: Option<SafeStop>,
+}
+
+impl BilateralController {
+    /// A controller whose observers start at rest at the first sample's angles.
+    pub fn new(config: ControllerConfig, first: &SensorSample) -> Self {
+        let master = RobotObserver::new(config.plant, config.gains, first.master_theta_rad);
+        let slave = RobotObserver::new(config.plant, config.gains, first.slave_theta_rad);
+        let rest = |theta: JointVec| Observation {
+            response: Response {
+                theta_rad: theta,
+                ..Default::default()
+            },
+            disturbance_nm: config.plant.gravity_torque(&theta),
+        };
+        Self {
+            law: FourChannelLaw::new(config.gains, config.plant.inertia_kgm2),
+            master,
+            slave,
+            applied_master_nm: config.plant.gravity_torque(&first.master_theta_rad),
+            applied_slave_nm: config.plant.gravity_torque(&first.slave_theta_rad),
+            last_master: rest(first.master_theta_rad),
+            last_slave: rest(first.slave_theta_rad),
+            last_cycle: None,
+            last_timestamp_ns: first.timestamp_ns,
+            stale_run: 0,
+            safe_stop: None,
+            config,
+        }
+    }
+
+    /// The safe stop, if the controller is in it.
+    pub fn safe_stop(&self) -> Option<&SafeStop> {
+        self.safe_stop.as_ref()
+    }
+
+    /// Cycle of the last sample accepted.
+    pub fn last_cycle(&self) -> Option<u64> {
+        self.last_cycle
+    }
+
+    /// Forces a safe stop (e.g. the supervisor's policy after a run of deadline misses).
+    pub fn request_safe_stop(&mut self, cause: u32) -> Option<u32> {
+        self.enter_safe_stop(cause, self.last_cycle.unwrap_or(0))
+    }
+
+    /// One control cycle on a new sensor sample.
+    pub fn step(&mut self, sample: &SensorSample) -> StepOutput {
+        let mut faults = 0;
+        let mut entered = None;
+        if let Some(last) = self.last_cycle {
+            if sample.cycle <= last {
+                // A sample from the past: the transport or the driver is broken. Do not feed
+                // it to the observers; hold on what we knew.
+                faults |= FaultFlags::OUT_OF_ORDER;
+                entered = self.enter_safe_stop(faults, last);
+                return self.output(last, self.last_timestamp_ns, faults, entered);
+            }
+            if sample.cycle > last + 1 {
+                faults |= FaultFlags::SENSOR_GAP;
+            }
+        }
+        if sample.flags & SensorSample::FLAG_WATCHDOG_TRIPPED != 0 {
+            faults |= FaultFlags::HARDWARE_WATCHDOG;
+        }
+        let finite = sample
+            .master_theta_rad
+            .iter()
+            .chain(sample.slave_theta_rad.iter())
+            .all(|v| v.is_finite());
+        if !finite {
+            faults |= FaultFlags::NON_FINITE;
+            entered = self.enter_safe_stop(faults, sample.cycle);
+            self.last_cycle = Some(sample.cycle);
+            return self.output(sample.cycle, sample.timestamp_ns, faults, entered);
+        }
+        self.stale_run = 0;
+        self.last_cycle = Some(sample.cycle);
+        self.last_timestamp_ns = sample.timestamp_ns;
+        self.last_master = self
+            .master
+            .step(&sample.master_theta_rad, &self.applied_master_nm);
+        self.last_slave = self
+            .slave
+            .step(&sample.slave_theta_rad, &self.applied_slave_nm);
+        self.output(sample.cycle, sample.timestamp_ns, faults, entered)
+    }
+
+    /// A cycle whose sensor sample did not arrive in time (realtime mode). After
+    /// `max_stale_cycles` in a row the controller enters safe stop.
+    pub fn missed(&mut self, cycle: u64) -> StepOutput {
+        self.stale_run = self.stale_run.saturating_add(1);
+        let faults = FaultFlags::STALE_SENSOR;
+        let entered = if self.stale_run > self.config.limits.max_stale_cycles {
+            self.enter_safe_stop(faults, cycle)
+        } else {
+            None
+        };
+        self.output(cycle, self.last_timestamp_ns, faults, entered)
+    }
+
+    fn enter_safe_stop(&mut self, cause: u32, cycle: u64) -> Option<u32> {
+        if self.safe_stop.is_some() {
+            return None;
+        }
+        self.safe_stop = Some(SafeStop {
+            hold_theta_rad: self.last_slave.response.theta_rad,
+            cause,
+            cycle,
+        });
+        Some(cause)
+    }
+
+    fn output(&mut self, cycle: u64, timestamp_ns: u64, mut faults: u32, entered: Option<u32>) -> StepOutput {
+        let m = self.last_master;
+        let s = self.last_slave;
+        let (mode, master_ref, slave_ref, master_dob) = match self.safe_stop {
+            None => (
+                ControlMode::Teleoperation,
+                self.law.master_reference(&m.response, &s.response),
+                self.law.slave_reference(&m.response, &s.response),
+                m.disturbance_nm,
+            ),
+            Some(stop) => {
+                let hold = Response {
+                    theta_rad: stop.hold_theta_rad,
+                    ..Default::default()
+                };
+                (
+                    ControlMode::SafeStop,
+                    [0.0; JOINTS],
+                    self.law.slave_reference(&hold, &s.response),
+                    // Gravity only: no DOB, so the master yields to the hand.
+                    self.config
+                        .plant
+                        .gravity_torque(&m.response.theta_rad),
+                )
+            }
+        };
+        let (master_nm, fm) = self.limit(&m.response, add(&master_ref, &master_dob));
+        let (slave_nm, fs) = self.limit(&s.response, add(&slave_ref, &s.disturbance_nm));
+        faults |= fm | fs;
+        let (master_nm, slave_nm) = if master_nm
+            .iter()
+            .chain(slave_nm.iter())
+            .all(|v| v.is_finite())
+        {
+            (master_nm, slave_nm)
+        } else {
+            faults |= FaultFlags::NON_FINITE;
+            ([0.0; JOINTS], [0.0; JOINTS])
+        };
+        self.applied_master_nm = master_nm;
+        self.applied_slave_nm = slave_nm;
+        let safe = self.safe_stop.is_some();
+        StepOutput {
+            command: MotorCommand {
+                cycle,
+                sensor_timestamp_ns: timestamp_ns,
+                master_torque_nm: master_nm,
+                slave_torque_nm: slave_nm,
+                flags: if safe { MotorCommand::FLAG_SAFE_STOP } else { 0 },
+                reserved: 0,
+            },
+            state: BilateralState {
+                cycle,
+                sensor_timestamp_ns: timestamp_ns,
+                slave: s.response.into(),
+                master: m.response.into(),
+                slave_motor_torque_nm: slave_nm,
+                master_motor_torque_nm: master_nm,
+                mode: mode as u32,
+                faults,
+            },
+            entered_safe_stop: entered,
+        }
+    }
+
+    /// Soft joint limits (virtual wall) then torque saturation.
+    fn limit(&self, r: &Response, mut tau: JointVec) -> (JointVec, u32) {
+        let l = &self.config.limits;
+        let mut faults = 0;
+        for j in 0..JOINTS {
+            let q = r.theta_rad[j];
+            let beyond = if q < l.joint_min_rad[j] {
+                q - l.joint_min_rad[j]
+            } else if q > l.joint_max_rad[j] {
+                q - l.joint_max_rad[j]
+            } else {
+                0.0
+            };
+            if beyond != 0.0 {
+                faults |= FaultFlags::JOINT_LIMIT;
+                tau[j] += -l.limit_stiffness_nm_rad * beyond
+                    - l.limit_damping_nms_rad * r.dtheta_rad_s[j];
+            }
+            let max = l.max_torque_nm[j];
+            if tau[j].abs() > max {
+                faults |= FaultFlags::TORQUE_LIMITED;
+                tau[j] = tau[j].clamp(-max, max);
+            }
+        }
+        (tau, faults)
+    }
+}
+
+#[inline]
+fn add(a: &JointVec, b: &JointVec) -> JointVec {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}

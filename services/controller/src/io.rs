@@ -1,0 +1,60 @@
+//! The controller's iceoryx2 ports — the only file of this crate that knows the transport.
+
+use shared::clock::ClockMode;
+use shared::ipc::{self, Delivery, IpcError, Ipc, Notify, Pub, Sub, Topic};
+use shared::msg::{BilateralState, ControlEvent, MotorCommand, SensorSample};
+use shared::topics;
+use iceoryx2::prelude::Node;
+
+/// Every port the controller uses, created before the loop starts.
+pub struct Ports {
+    /// Keeps the node (and so the ports) alive.
+    pub node: Node<Ipc>,
+    /// Encoder samples from the hardware.
+    pub sensor: Sub<SensorSample>,
+    /// Torques to the hardware.
+    pub command: Pub<MotorCommand>,
+    /// Wakes an event-waiting hardware process after each command.
+    pub command_ready: Notify,
+    /// Full state for the recorder and the inference process.
+    pub state: Pub<BilateralState>,
+    /// Faults and deadline misses for the supervisor.
+    pub events: Pub<ControlEvent>,
+}
+
+impl Ports {
+    /// Opens every port under `prefix`. In lockstep the state publisher waits for a slow
+    /// recorder (nothing is lost); in realtime it never waits (the recorder sees a gap).
+    pub fn open(prefix: &str, clock: ClockMode) -> Result<Self, IpcError> {
+        let node = ipc::node("controller", prefix)?;
+        let delivery = match clock {
+            ClockMode::Lockstep => Delivery::Lossless,
+            ClockMode::Realtime => Delivery::NeverBlock,
+        };
+        Ok(Self {
+            sensor: SensorSample::subscriber(&node)?,
+            command: MotorCommand::publisher(&node, Delivery::NeverBlock)?,
+            command_ready: ipc::notifier(&node, topics::COMMAND_READY)?,
+            state: BilateralState::publisher(&node, delivery)?,
+            events: ControlEvent::publisher(&node, Delivery::NeverBlock)?,
+            node,
+        })
+    }
+
+    /// The newest sensor sample waiting, if any (older ones are dropped: the cycle counter
+    /// tells the controller how many it skipped).
+    #[inline]
+    pub fn newest_sensor(&self) -> Option<SensorSample> {
+        let mut newest = None;
+        while let Some(s) = ipc::receive(&self.sensor) {
+            newest = Some(s);
+        }
+        newest
+    }
+
+    /// The next sensor sample in order, if any.
+    #[inline]
+    pub fn next_sensor(&self) -> Option<SensorSample> {
+        ipc::receive(&self.sensor)
+    }
+}

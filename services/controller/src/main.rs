@@ -1,0 +1,108 @@
+//! `bilateral-controller`: the 1 kHz controller as a process.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use controller::core::ControllerConfig;
+use controller::io::Ports;
+use controller::rt::{self, LoopEnd, LoopOptions};
+use shared::clock::ClockMode;
+use shared::realtime::{self, RealtimeRequest};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The 4ch bilateral controller (1 ms loop).
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    /// realtime: wake every 1 ms on CLOCK_MONOTONIC; lockstep: step on each sensor sample.
+    #[arg(long, default_value = "lockstep")]
+    clock: ClockMode,
+    /// iceoryx2 prefix of this run (default: $BILATERAL_IOX_PREFIX or "bilateral_").
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Write timing-controller.json here at the end.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// SCHED_FIFO priority (realtime mode).
+    #[arg(long, default_value_t = 80)]
+    priority: i32,
+    /// CPU core to pin the loop to.
+    #[arg(long)]
+    cpu: Option<usize>,
+    /// Seconds to wait for the hardware's first sample.
+    #[arg(long, default_value_t = 10.0)]
+    first_sample_timeout_s: f64,
+    /// Test-only: busy-wait this many µs inside every N-th cycle (see --inject-every).
+    #[arg(long, default_value_t = 0, hide = true)]
+    inject_delay_us: u64,
+    /// Test-only: period of the injected delay, cycles.
+    #[arg(long, default_value_t = 0, hide = true)]
+    inject_every: u64,
+}
+
+fn main() -> std::process::ExitCode {
+    shared::process::init_logging();
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            tracing::error!("controller: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+fn run() -> Result<std::process::ExitCode> {
+    let args = Args::parse();
+    shared::process::install_termination_handler().context("installing signal handlers")?;
+    let prefix = args.prefix.unwrap_or_else(shared::ipc::prefix_from_env);
+    if args.clock == ClockMode::Realtime {
+        let report = realtime::apply(&RealtimeRequest {
+            fifo_priority: Some(args.priority),
+            cpu: args.cpu,
+            lock_memory: true,
+        });
+        for missing in report.missing() {
+            tracing::warn!("realtime guarantee missing: {missing}");
+        }
+    }
+    let ports = Ports::open(&prefix, args.clock).context("opening the controller's ports")?;
+    shared::process::notify_ready();
+    let opts = LoopOptions {
+        clock: args.clock,
+        first_sample_timeout: Duration::from_secs_f64(args.first_sample_timeout_s),
+        lockstep_hardware_timeout: Duration::from_secs(2),
+        realtime_hardware_lost_cycles: 200,
+        inject_delay: Duration::from_micros(args.inject_delay_us),
+        inject_every: args.inject_every,
+    };
+    let report = rt::run(&ports, ControllerConfig::default(), opts);
+    let summary = report.stats.summary("controller", &args.clock.to_string(), 1000.0);
+    tracing::info!(
+        "controller: {:?} after {} cycles ({} stale), {} deadline misses, wake-up p99 {:.1} µs, compute p99 {:.1} µs",
+        report.end,
+        summary.cycles,
+        report.stale,
+        summary.deadline_misses,
+        summary.wake_latency.p99_us,
+        summary.compute.p99_us
+    );
+    if let Some((cycle, cause)) = report.safe_stop {
+        tracing::warn!("controller: safe stop since cycle {cycle} (fault bits {cause:#x})");
+    }
+    if let Some(dir) = &args.out {
+        let path = dir.join("timing-controller.json");
+        let json = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(match report.end {
+        LoopEnd::Finished | LoopEnd::Terminated => std::process::ExitCode::SUCCESS,
+        LoopEnd::NoHardware => {
+            tracing::error!("controller: no sensor sample arrived: is the hardware process running?");
+            std::process::ExitCode::from(3)
+        }
+        LoopEnd::HardwareLost => {
+            tracing::error!("controller: sensor samples stopped: hardware lost");
+            std::process::ExitCode::from(4)
+        }
+    })
+}

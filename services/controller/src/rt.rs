@@ -1,0 +1,237 @@
+//! The 1 ms loop: `wait → read newest → step → send → record`, in either clock mode.
+//! After start-up nothing here allocates, locks or logs synchronously; events go out as
+//! iceoryx2 messages and the timing summary is written after the loop.
+
+use crate::core::{BilateralController, ControllerConfig, StepOutput};
+use crate::io::Ports;
+use shared::clock::ClockMode;
+use shared::ipc;
+use shared::msg::{ControlEvent, EventKind, MotorCommand, ProcessKind, SensorSample};
+use shared::params::CONTROL_PERIOD_NS;
+use shared::process::termination_requested;
+use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
+use shared::timing::CycleStats;
+use std::time::Duration;
+
+/// How the loop runs.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopOptions {
+    /// Clock mode.
+    pub clock: ClockMode,
+    /// How long to wait for the hardware's first sample.
+    pub first_sample_timeout: Duration,
+    /// Lockstep: how long without a sample before the hardware counts as lost.
+    pub lockstep_hardware_timeout: Duration,
+    /// Realtime: consecutive cycles without a sample before the hardware counts as lost
+    /// (the controller is already in safe stop long before).
+    pub realtime_hardware_lost_cycles: u32,
+    /// Test-only fault injection: busy-wait this long inside every `inject_every`-th cycle.
+    pub inject_delay: Duration,
+    /// Period of the injected delay, cycles (0 = never).
+    pub inject_every: u64,
+}
+
+/// How the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopEnd {
+    /// The hardware flagged its last sample and the controller answered it.
+    Finished,
+    /// SIGINT/SIGTERM.
+    Terminated,
+    /// No first sample arrived.
+    NoHardware,
+    /// Samples stopped arriving.
+    HardwareLost,
+}
+
+/// What the loop reports when it ends.
+#[derive(Debug, Clone)]
+pub struct LoopReport {
+    /// Why it ended.
+    pub end: LoopEnd,
+    /// Cycle timing.
+    pub stats: CycleStats,
+    /// Cycles stepped on a sample.
+    pub stepped: u64,
+    /// Cycles without a fresh sample (realtime).
+    pub stale: u64,
+    /// Safe stop, if entered: (cycle, cause bits).
+    pub safe_stop: Option<(u64, u32)>,
+}
+
+fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
+    ipc::send(
+        &ports.events,
+        ControlEvent {
+            cycle,
+            timestamp_ns: monotonic_ns(),
+            kind: kind as u32,
+            source: ProcessKind::Controller as u32,
+            code,
+            reserved: 0,
+            value,
+        },
+    );
+}
+
+#[inline]
+fn publish(ports: &Ports, out: &StepOutput, last: bool) {
+    let mut command = out.command;
+    if last {
+        command.flags |= MotorCommand::FLAG_LAST;
+    }
+    ipc::send(&ports.command, command);
+    let _ = ports.command_ready.notify();
+    ipc::send(&ports.state, out.state);
+    if let Some(cause) = out.entered_safe_stop {
+        event(ports, EventKind::SafeStop, out.state.cycle, cause, 0.0);
+    }
+}
+
+#[inline]
+fn inject(opts: &LoopOptions, cycle: u64) {
+    if opts.inject_every > 0 && cycle % opts.inject_every == 0 && cycle > 0 {
+        let until = monotonic_ns() + opts.inject_delay.as_nanos() as u64;
+        while monotonic_ns() < until {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// Runs the loop until the hardware's last sample, a signal, or a lost hardware.
+pub fn run(ports: &Ports, config: ControllerConfig, opts: LoopOptions) -> LoopReport {
+    let mut report = LoopReport {
+        end: LoopEnd::NoHardware,
+        stats: CycleStats::new(),
+        stepped: 0,
+        stale: 0,
+        safe_stop: None,
+    };
+    let Some(first) = Backoff::wait_for(opts.first_sample_timeout, || {
+        if termination_requested() {
+            return Some(None);
+        }
+        ports.next_sensor().map(Some)
+    })
+    .flatten() else {
+        report.end = if termination_requested() {
+            LoopEnd::Terminated
+        } else {
+            LoopEnd::NoHardware
+        };
+        return report;
+    };
+    let mut ctrl = BilateralController::new(config, &first);
+    match opts.clock {
+        ClockMode::Lockstep => lockstep(ports, &mut ctrl, first, &opts, &mut report),
+        ClockMode::Realtime => realtime(ports, &mut ctrl, first, &opts, &mut report),
+    }
+    report.safe_stop = ctrl.safe_stop().map(|s| (s.cycle, s.cause));
+    report
+}
+
+fn lockstep(
+    ports: &Ports,
+    ctrl: &mut BilateralController,
+    first: SensorSample,
+    opts: &LoopOptions,
+    report: &mut LoopReport,
+) {
+    let mut sample = first;
+    loop {
+        let t0 = monotonic_ns();
+        inject(opts, sample.cycle);
+        let out = ctrl.step(&sample);
+        let last = sample.flags & SensorSample::FLAG_LAST != 0;
+        publish(ports, &out, last);
+        report.stats.record_compute(monotonic_ns() - t0);
+        report.stepped += 1;
+        if last {
+            report.end = LoopEnd::Finished;
+            return;
+        }
+        match Backoff::wait_for(opts.lockstep_hardware_timeout, || {
+            if termination_requested() {
+                return Some(None);
+            }
+            ports.next_sensor().map(Some)
+        }) {
+            Some(Some(next)) => sample = next,
+            Some(None) => {
+                report.end = LoopEnd::Terminated;
+                return;
+            }
+            None => {
+                report.end = LoopEnd::HardwareLost;
+                return;
+            }
+        }
+    }
+}
+
+fn realtime(
+    ports: &Ports,
+    ctrl: &mut BilateralController,
+    first: SensorSample,
+    opts: &LoopOptions,
+    report: &mut LoopReport,
+) {
+    let period = CONTROL_PERIOD_NS;
+    let mut due = monotonic_ns();
+    let mut pending = Some(first);
+    let mut cycle = first.cycle;
+    let mut without_sample: u32 = 0;
+    loop {
+        let woke = monotonic_ns();
+        if termination_requested() {
+            report.end = LoopEnd::Terminated;
+            return;
+        }
+        let sample = pending.take().or_else(|| ports.newest_sensor());
+        inject(opts, cycle);
+        let (out, last) = match sample {
+            Some(s) => {
+                without_sample = 0;
+                cycle = s.cycle;
+                report.stepped += 1;
+                (ctrl.step(&s), s.flags & SensorSample::FLAG_LAST != 0)
+            }
+            None => {
+                without_sample += 1;
+                report.stale += 1;
+                cycle += 1;
+                (ctrl.missed(cycle), false)
+            }
+        };
+        publish(ports, &out, last);
+        let done = monotonic_ns();
+        let deadline = due + period;
+        report.stats.record(cycle, due, woke, done, deadline);
+        if done > deadline {
+            event(
+                ports,
+                EventKind::DeadlineMiss,
+                cycle,
+                0,
+                (done - deadline) as f64,
+            );
+        }
+        if last {
+            report.end = LoopEnd::Finished;
+            return;
+        }
+        if without_sample > opts.realtime_hardware_lost_cycles {
+            report.end = LoopEnd::HardwareLost;
+            return;
+        }
+        due += period;
+        let now = monotonic_ns();
+        if now > due + period {
+            // Overran by more than a whole period: resume on the next period boundary
+            // instead of running a burst of back-to-back cycles (each of those skipped
+            // periods was already counted as a miss above).
+            due += (now - due) / period * period;
+        }
+        sleep_until_ns(due);
+    }
+}

@@ -1,0 +1,175 @@
+//! The 4ch loop on a model-matched plant: position synchronisation, force mirroring, and the
+//! safe stop. Bounds are derived from Table I in each test's comment.
+
+mod common;
+
+use common::Pair;
+use controller::core::{BilateralController, ControllerConfig};
+use shared::msg::{ControlMode, FaultFlags, SensorSample};
+use std::f64::consts::PI;
+
+const THETA0: [f64; 3] = [0.0, 0.3, 0.2];
+
+#[test]
+fn free_motion_keeps_master_and_slave_synchronised() {
+    // Operator torque A·sin(ωt) on master joint 1, slave in free air. With a matched plant the
+    // DOB leaves the high-passed push s/(s+g)·τop on the master, and the difference mode obeys
+    // J·ë + J·Kd·ė + J·Kp·e = s/(s+g)·τop, so the peak error is
+    // A/J · |jω/(jω+g)| / |Kp − ω² + j·Kd·ω|. At A = 0.05 N·m, ω = 2π rad/s: ≈ 0.019 rad.
+    // The discrete loop adds a 1 ms delay; allow 30 % over the continuous bound.
+    let (a, w, g) = (0.05, 2.0 * PI, 40.0);
+    let (j1, kp, kd) = (2.55e-3, 121.0, 22.0);
+    let hp = w / (w * w + g * g).sqrt();
+    let loop_gain = ((kp - w * w).powi(2) + (kd * w).powi(2)).sqrt();
+    let bound = a / j1 * hp / loop_gain;
+
+    let mut pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
+    let (mut peak_err, mut peak_motion) = (0.0f64, 0.0f64);
+    for k in 0..4000 {
+        let out = ctrl.step(&pair.sample());
+        let t = k as f64 * 1e-3;
+        pair.step(&out.command, &[a * (w * t).sin(), 0.0, 0.0], &[0.0; 3]);
+        if k > 2000 {
+            peak_err = peak_err.max((pair.master.theta[0] - pair.slave.theta[0]).abs());
+            peak_motion = peak_motion.max((pair.slave.theta[0] - THETA0[0]).abs());
+        }
+    }
+    assert!(peak_err < 1.3 * bound, "sync error {peak_err:.4} rad vs bound {bound:.4}");
+    // The slave really moved with the master (the sum mode carries 2J: ≈ A/(2Jω²)·2 ≈ 0.5 rad).
+    assert!(peak_motion > 0.2, "slave moved only {peak_motion:.3} rad");
+    // Joints 2 and 3 (no push) stay synchronised to quantisation-free precision.
+    assert!((pair.master.theta[1] - pair.slave.theta[1]).abs() < 1e-3);
+}
+
+#[test]
+fn contact_force_is_mirrored_at_the_master() {
+    // The slave's joint 2 meets a stiff, damped wall (2 N·m/rad, 0.02 N·m·s/rad) just past its
+    // start; the operator
+    // pushes the master with a constant 0.06 N·m. In steady state the force channel drives
+    // τm + τs → 0 (Kf = 1) while the position channel keeps θm = θs, so the operator feels the
+    // wall: τres_m ≈ −τop and τres_s ≈ the wall's reaction, and the push is balanced within 5 %.
+    let wall = THETA0[1] + 0.01;
+    let (k_wall, c_wall) = (2.0, 0.02);
+    let push = 0.06;
+    // A hand is not a pure force source: it damps, which settles the contact transient.
+    let hand_damping = 0.01;
+    let mut pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
+    let mut out = ctrl.step(&pair.sample());
+    for _ in 0..4000 {
+        let pen = pair.slave.theta[1] - wall;
+        let reaction = if pen > 0.0 {
+            (-k_wall * pen - c_wall * pair.slave.dtheta[1]).min(0.0)
+        } else {
+            0.0
+        };
+        let hand = push - hand_damping * pair.master.dtheta[1];
+        pair.step(&out.command, &[0.0, hand, 0.0], &[0.0, reaction, 0.0]);
+        out = ctrl.step(&pair.sample());
+    }
+    let tau_m = out.state.master.tau_nm[1];
+    let tau_s = out.state.slave.tau_nm[1];
+    assert!((tau_m + push).abs() < 0.05 * push, "master feels {tau_m:.4}, operator pushes {push}");
+    assert!((tau_m + tau_s).abs() < 0.05 * push, "τm + τs = {:.5}", tau_m + tau_s);
+    assert!(pair.slave.theta[1] > wall, "slave is pressing on the wall");
+    assert!((pair.master.theta[1] - pair.slave.theta[1]).abs() < 2e-3);
+}
+
+#[test]
+fn robots_at_rest_stay_at_rest() {
+    // Gravity is compensated by the DOB (initialised at the modelled gravity): no sag.
+    let mut pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
+    for _ in 0..2000 {
+        let out = ctrl.step(&pair.sample());
+        pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
+    }
+    for j in 0..3 {
+        assert!((pair.slave.theta[j] - THETA0[j]).abs() < 1e-3);
+        assert!((pair.master.theta[j] - THETA0[j]).abs() < 1e-3);
+    }
+}
+
+#[test]
+fn an_out_of_order_sample_latches_a_safe_stop_that_holds_the_slave() {
+    let mut pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
+    let mut out = ctrl.step(&pair.sample());
+    for _ in 0..100 {
+        pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
+        out = ctrl.step(&pair.sample());
+    }
+    let mut old = pair.sample();
+    old.cycle -= 5;
+    let bad = ctrl.step(&old);
+    assert_eq!(bad.entered_safe_stop, Some(FaultFlags::OUT_OF_ORDER));
+    assert_eq!(bad.state.mode, ControlMode::SafeStop as u32);
+    let hold = pair.slave.theta;
+    // Now the operator shoves the master hard: the slave must not follow.
+    let mut out = bad;
+    for _ in 0..2000 {
+        pair.step(&out.command, &[0.08, 0.08, 0.0], &[0.0; 3]);
+        out = ctrl.step(&pair.sample());
+        assert_eq!(out.state.mode, ControlMode::SafeStop as u32, "safe stop is latched");
+    }
+    for j in 0..3 {
+        assert!((pair.slave.theta[j] - hold[j]).abs() < 0.01, "slave held on joint {j}");
+    }
+    assert!(pair.master.theta[0] - THETA0[0] > 0.3, "master yields to the hand");
+}
+
+#[test]
+fn missing_samples_trigger_a_safe_stop_after_the_tolerance() {
+    let pair = Pair::new(THETA0);
+    let cfg = ControllerConfig::default();
+    let mut ctrl = BilateralController::new(cfg, &pair.sample());
+    ctrl.step(&pair.sample());
+    let tolerance = cfg.limits.max_stale_cycles as u64;
+    for k in 1..=tolerance {
+        let out = ctrl.missed(k);
+        assert!(out.entered_safe_stop.is_none());
+        assert_ne!(out.state.faults & FaultFlags::STALE_SENSOR, 0);
+    }
+    let out = ctrl.missed(tolerance + 1);
+    assert_eq!(out.entered_safe_stop, Some(FaultFlags::STALE_SENSOR));
+}
+
+#[test]
+fn non_finite_angles_never_reach_the_motors() {
+    let pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
+    ctrl.step(&pair.sample());
+    let mut s = pair.sample();
+    s.cycle = 1;
+    s.slave_theta_rad[1] = f64::NAN;
+    let out = ctrl.step(&s);
+    assert!(out.entered_safe_stop.is_some());
+    assert!(out
+        .command
+        .slave_torque_nm
+        .iter()
+        .chain(out.command.master_torque_nm.iter())
+        .all(|t| t.is_finite()));
+    let mut s2 = pair.sample();
+    s2.cycle = 2;
+    s2.flags = SensorSample::FLAG_LAST;
+    assert!(ctrl.step(&s2).command.slave_torque_nm.iter().all(|t| t.is_finite()));
+}
+
+#[test]
+fn torques_are_saturated_at_the_safety_limit() {
+    let cfg = ControllerConfig::default();
+    let pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(cfg, &pair.sample());
+    ctrl.step(&pair.sample());
+    let mut s = pair.sample();
+    s.cycle = 1;
+    s.master_theta_rad[0] += 1.0; // a huge sudden position error
+    let out = ctrl.step(&s);
+    assert_ne!(out.state.faults & FaultFlags::TORQUE_LIMITED, 0);
+    for j in 0..3 {
+        assert!(out.command.slave_torque_nm[j].abs() <= cfg.limits.max_torque_nm[j]);
+        assert!(out.command.master_torque_nm[j].abs() <= cfg.limits.max_torque_nm[j]);
+    }
+}

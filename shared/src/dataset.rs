@@ -1,0 +1,407 @@
+//! The on-disk trial dataset: one NumPy `.npy` file (format version 1.0) per trial, holding a
+//! 1-D array of a little-endian structured dtype with scalar fields only.
+//!
+//! Why `.npy`: the training side is Python, and one `np.load(path)` (or
+//! `pandas.DataFrame(np.load(path))`) must give named, typed columns with no parser or schema
+//! file to keep in step. Scalar fields only, because pandas rejects sub-array fields.
+//!
+//! A record type implements [`NpyRecord`] through [`npy_record!`], which defines the struct and
+//! its `(name, dtype)` table from one list, so the writer, the reader and the struct cannot
+//! drift apart. [`DatasetWriter`] streams records to `<path>.partial` and only a successful
+//! [`DatasetWriter::finish`] renames the file to its final name: a crashed or interrupted trial
+//! never looks like a complete one. [`read_npy`] checks everything the header claims against
+//! the record type and the file length.
+
+mod header;
+mod records;
+
+pub use records::{condition_columns, SampleRecord, TraceRecord};
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::marker::PhantomData;
+use std::path::{Path, PathBuf};
+
+/// Scalar field types the dataset uses (all little-endian).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NpyType {
+    /// `<u4`.
+    U32,
+    /// `<u8`.
+    U64,
+    /// `<f8`.
+    F64,
+}
+
+impl NpyType {
+    /// NumPy type string of the field, as it appears in the header's `descr`.
+    pub const fn descr(self) -> &'static str {
+        match self {
+            NpyType::U32 => "<u4",
+            NpyType::U64 => "<u8",
+            NpyType::F64 => "<f8",
+        }
+    }
+
+    /// Size of one value, bytes.
+    pub const fn size(self) -> usize {
+        match self {
+            NpyType::U32 => 4,
+            NpyType::U64 | NpyType::F64 => 8,
+        }
+    }
+}
+
+/// A Rust scalar that maps to one [`NpyType`].
+pub trait NpyScalar: Copy {
+    /// Its NumPy type.
+    const TYPE: NpyType;
+    /// Appends the little-endian bytes.
+    fn put(self, out: &mut Vec<u8>);
+    /// Reads it from the front of `bytes` (exactly `TYPE.size()` bytes long).
+    fn get(bytes: &[u8]) -> Self;
+}
+
+macro_rules! scalar {
+    ($t:ty, $k:ident) => {
+        impl NpyScalar for $t {
+            const TYPE: NpyType = NpyType::$k;
+            fn put(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+            fn get(bytes: &[u8]) -> Self {
+                let mut b = [0u8; core::mem::size_of::<$t>()];
+                b.copy_from_slice(bytes);
+                <$t>::from_le_bytes(b)
+            }
+        }
+    };
+}
+scalar!(u32, U32);
+scalar!(u64, U64);
+scalar!(f64, F64);
+
+/// A fixed-size record stored as one element of a structured `.npy` array.
+pub trait NpyRecord: Sized {
+    /// Field names and types, in file order. The only description of the layout.
+    const FIELDS: &'static [(&'static str, NpyType)];
+    /// Appends the record's bytes in `FIELDS` order (no padding).
+    fn write_le(&self, out: &mut Vec<u8>);
+    /// Decodes one record from exactly [`record_size`]`::<Self>()` bytes.
+    fn read_le(bytes: &[u8]) -> Self;
+}
+
+/// Bytes of one record in the file (the sum of its field sizes: NumPy's packed layout).
+pub const fn record_size<R: NpyRecord>() -> usize {
+    let mut i = 0;
+    let mut n = 0;
+    while i < R::FIELDS.len() {
+        n += R::FIELDS[i].1.size();
+        i += 1;
+    }
+    n
+}
+
+/// Defines a `#[repr(C)]` record struct and its [`NpyRecord`] impl from one field list, so the
+/// `(name, dtype)` table is generated from the struct and cannot disagree with it. Fields must
+/// be `u32`, `u64` or `f64`.
+#[macro_export]
+macro_rules! npy_record {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident {
+            $( $(#[$fmeta:meta])* pub $field:ident : $fty:ty ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq)]
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $fty ),*
+        }
+
+        impl $crate::dataset::NpyRecord for $name {
+            const FIELDS: &'static [(&'static str, $crate::dataset::NpyType)] = &[
+                $( (stringify!($field), <$fty as $crate::dataset::NpyScalar>::TYPE) ),*
+            ];
+            fn write_le(&self, out: &mut Vec<u8>) {
+                $( $crate::dataset::NpyScalar::put(self.$field, out); )*
+            }
+            // The last field's cursor update is never read; that is fine.
+            #[allow(unused_assignments)]
+            fn read_le(bytes: &[u8]) -> Self {
+                let mut at = 0usize;
+                Self {
+                    $( $field: {
+                        let n = <$fty as $crate::dataset::NpyScalar>::TYPE.size();
+                        let v = <$fty as $crate::dataset::NpyScalar>::get(&bytes[at..at + n]);
+                        at += n;
+                        v
+                    } ),*
+                }
+            }
+        }
+
+        impl $name {
+            /// Byte offset of every field in the Rust struct, in `FIELDS` order (for the layout
+            /// check: a `#[repr(C)]` struct without padding has the file's layout).
+            pub fn rust_field_offsets() -> Vec<usize> {
+                vec![ $( core::mem::offset_of!($name, $field) ),* ]
+            }
+        }
+    };
+}
+
+/// What was being done when an I/O error happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DatasetOp {
+    /// Creating the `.partial` file.
+    Create,
+    /// Writing records or the header.
+    Write,
+    /// Flushing buffered records.
+    Flush,
+    /// Seeking back to the header.
+    Seek,
+    /// fsync of the file or its folder.
+    Sync,
+    /// Renaming `.partial` to the final name.
+    Rename,
+    /// Reading a dataset.
+    Read,
+}
+
+impl std::fmt::Display for DatasetOp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DatasetOp::Create => "create",
+            DatasetOp::Write => "write",
+            DatasetOp::Flush => "flush",
+            DatasetOp::Seek => "seek in",
+            DatasetOp::Sync => "fsync",
+            DatasetOp::Rename => "rename",
+            DatasetOp::Read => "read",
+        })
+    }
+}
+
+/// Why a dataset could not be written or read. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// The operating system refused an operation (full disk, missing or unwritable folder…).
+    #[error("cannot {op} {path}: {source}")]
+    Io {
+        /// What was being done.
+        op: DatasetOp,
+        /// The file (for a rename: the destination).
+        path: PathBuf,
+        /// The OS error.
+        source: io::Error,
+    },
+    /// The file does not start with the `.npy` magic string.
+    #[error("{path} is not a .npy file (bad magic bytes)")]
+    NotNpy {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A `.npy` format version this reader does not know.
+    #[error("{path} has .npy format version {major}.{minor}; only 1.0, 2.0 and 3.0 are read")]
+    UnsupportedVersion {
+        /// The file.
+        path: PathBuf,
+        /// Major version byte.
+        major: u8,
+        /// Minor version byte.
+        minor: u8,
+    },
+    /// The header is not the dictionary NumPy writes.
+    #[error("{path} has a malformed .npy header: {reason}")]
+    BadHeader {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The header's dtype is not the record type's.
+    #[error("{path} holds a different record type: {reason}")]
+    DtypeMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The first difference.
+        reason: String,
+    },
+    /// The array is stored in Fortran order (never written by this crate).
+    #[error("{path} is stored with fortran_order True; expected False")]
+    FortranOrder {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The shape is not one-dimensional.
+    #[error("{path} has shape {shape}; expected a 1-D array (n,)")]
+    BadShape {
+        /// The file.
+        path: PathBuf,
+        /// The shape as written.
+        shape: String,
+    },
+    /// The data part does not hold exactly `shape` records (truncated or trailing bytes).
+    #[error("{path} should hold {records} records = {expected_bytes} data bytes but holds {actual_bytes}")]
+    Length {
+        /// The file.
+        path: PathBuf,
+        /// Records the header announces.
+        records: u64,
+        /// Bytes that makes.
+        expected_bytes: u64,
+        /// Bytes present after the header.
+        actual_bytes: u64,
+    },
+    /// The record type's header does not fit a version 1.0 header (65 535 bytes).
+    #[error("the header for {path} would be {bytes} bytes, more than .npy 1.0 allows")]
+    HeaderTooLong {
+        /// The file.
+        path: PathBuf,
+        /// Header size needed.
+        bytes: usize,
+    },
+}
+
+fn io_err(op: DatasetOp, path: &Path) -> impl FnOnce(io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io {
+        op,
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The name a dataset has while it is being written: `final_path` + `.partial`.
+pub fn partial_path(final_path: &Path) -> PathBuf {
+    let mut s = final_path.as_os_str().to_owned();
+    s.push(".partial");
+    PathBuf::from(s)
+}
+
+/// Streams records of type `R` into a `.npy` file; see the module doc for the life cycle.
+///
+/// Dropping a writer without [`finish`](Self::finish) leaves `<path>.partial` (with a record
+/// count of 0 in its header) and never a file with the final name.
+pub struct DatasetWriter<R: NpyRecord> {
+    final_path: PathBuf,
+    partial_path: PathBuf,
+    out: BufWriter<File>,
+    header_len: usize,
+    count: u64,
+    scratch: Vec<u8>,
+    _record: PhantomData<fn(&R)>,
+}
+
+impl<R: NpyRecord> DatasetWriter<R> {
+    /// Creates `<final_path>.partial` (truncating an older one) and writes a header with room
+    /// for any record count.
+    pub fn create(final_path: impl AsRef<Path>) -> Result<Self, DatasetError> {
+        let final_path = final_path.as_ref().to_path_buf();
+        let partial = partial_path(&final_path);
+        let header_len = header::reserved_len(R::FIELDS);
+        let head = header::encode(R::FIELDS, 0, header_len).ok_or_else(|| {
+            DatasetError::HeaderTooLong {
+                path: final_path.clone(),
+                bytes: header_len,
+            }
+        })?;
+        let file = File::create(&partial).map_err(io_err(DatasetOp::Create, &partial))?;
+        let mut out = BufWriter::with_capacity(1 << 16, file);
+        out.write_all(&head)
+            .map_err(io_err(DatasetOp::Write, &partial))?;
+        Ok(Self {
+            final_path,
+            partial_path: partial,
+            out,
+            header_len,
+            count: 0,
+            scratch: Vec::with_capacity(record_size::<R>()),
+            _record: PhantomData,
+        })
+    }
+
+    /// Appends one record (buffered; errors of the OS may show up here or at `finish`).
+    pub fn append(&mut self, record: &R) -> Result<(), DatasetError> {
+        self.scratch.clear();
+        record.write_le(&mut self.scratch);
+        debug_assert_eq!(self.scratch.len(), record_size::<R>());
+        self.out
+            .write_all(&self.scratch)
+            .map_err(io_err(DatasetOp::Write, &self.partial_path))?;
+        self.count += 1;
+        Ok(())
+    }
+
+    /// Records appended so far.
+    pub fn len(&self) -> u64 {
+        self.count
+    }
+
+    /// Whether nothing was appended yet.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// The path the finished file will have.
+    pub fn final_path(&self) -> &Path {
+        &self.final_path
+    }
+
+    /// Writes the real record count into the header, flushes, fsyncs, renames the file to its
+    /// final name (and fsyncs the folder so the rename survives a power cut). Returns the count.
+    pub fn finish(self) -> Result<u64, DatasetError> {
+        let p = &self.partial_path;
+        let head = header::encode(R::FIELDS, self.count, self.header_len).ok_or_else(|| {
+            DatasetError::HeaderTooLong {
+                path: self.final_path.clone(),
+                bytes: self.header_len,
+            }
+        })?;
+        let mut file = self
+            .out
+            .into_inner()
+            .map_err(|e| io_err(DatasetOp::Flush, p)(e.into_error()))?;
+        file.seek(SeekFrom::Start(0))
+            .map_err(io_err(DatasetOp::Seek, p))?;
+        file.write_all(&head).map_err(io_err(DatasetOp::Write, p))?;
+        file.sync_all().map_err(io_err(DatasetOp::Sync, p))?;
+        drop(file);
+        fs::rename(p, &self.final_path).map_err(io_err(DatasetOp::Rename, &self.final_path))?;
+        let dir = match self.final_path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        File::open(dir)
+            .and_then(|d| d.sync_all())
+            .map_err(io_err(DatasetOp::Sync, dir))?;
+        Ok(self.count)
+    }
+}
+
+/// Reads a whole `.npy` file of `R` records, checking magic, version, that the dtype is
+/// exactly `R::FIELDS`, `fortran_order` False, a 1-D shape and that the file length matches.
+pub fn read_npy<R: NpyRecord>(path: impl AsRef<Path>) -> Result<Vec<R>, DatasetError> {
+    let path = path.as_ref();
+    let bytes = fs::read(path).map_err(io_err(DatasetOp::Read, path))?;
+    let (count, data) = header::decode(path, &bytes, R::FIELDS)?;
+    let size = record_size::<R>() as u64;
+    let expected = count.checked_mul(size);
+    if expected != Some(data.len() as u64) {
+        return Err(DatasetError::Length {
+            path: path.to_path_buf(),
+            records: count,
+            expected_bytes: expected.unwrap_or(u64::MAX),
+            actual_bytes: data.len() as u64,
+        });
+    }
+    Ok(data
+        .chunks_exact(size as usize)
+        .map(R::read_le)
+        .collect())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,74 @@
+//! Process plumbing every service shares: termination signals, readiness notification, logs.
+
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static TERMINATE: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_terminate(_: libc::c_int) {
+    TERMINATE.store(true, Ordering::Relaxed);
+}
+
+/// Installs SIGINT/SIGTERM handlers that only set a flag (async-signal-safe); loops poll
+/// [`termination_requested`] and stop in order.
+pub fn install_termination_handler() -> std::io::Result<()> {
+    use nix::sys::signal::{sigaction, SaFlags, SigAction, SigHandler, SigSet, Signal};
+    let action = SigAction::new(
+        SigHandler::Handler(on_terminate),
+        SaFlags::SA_RESTART,
+        SigSet::empty(),
+    );
+    for sig in [Signal::SIGINT, Signal::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        unsafe { sigaction(sig, &action) }.map_err(std::io::Error::from)?;
+    }
+    Ok(())
+}
+
+/// Whether SIGINT or SIGTERM arrived.
+#[inline]
+pub fn termination_requested() -> bool {
+    TERMINATE.load(Ordering::Relaxed)
+}
+
+/// The line a service prints on stdout once its ports exist; the supervisor waits for it
+/// before starting the next process (the same role as systemd's READY=1).
+pub const READY_LINE: &str = "READY";
+
+/// Tells the parent (and systemd, if `NOTIFY_SOCKET` is set) that this process is ready.
+pub fn notify_ready() {
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{READY_LINE}");
+    let _ = out.flush();
+    sd_notify("READY=1");
+}
+
+/// Sends `state` to systemd's notification socket if there is one (Type=notify, watchdog).
+pub fn sd_notify(state: &str) {
+    let Ok(path) = std::env::var("NOTIFY_SOCKET") else {
+        return;
+    };
+    let Ok(sock) = std::os::unix::net::UnixDatagram::unbound() else {
+        return;
+    };
+    if let Some(abstract_name) = path.strip_prefix('@') {
+        use std::os::linux::net::SocketAddrExt;
+        if let Ok(addr) = std::os::unix::net::SocketAddr::from_abstract_name(abstract_name) {
+            let _ = sock.send_to_addr(state.as_bytes(), &addr);
+        }
+    } else {
+        let _ = sock.send_to(state.as_bytes(), path);
+    }
+}
+
+/// Logs to stderr with `RUST_LOG`-style filtering (default `info`), so stdout stays free for
+/// the readiness line.
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+}
