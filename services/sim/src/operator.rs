@@ -1,0 +1,315 @@
+//! The person at the master: a hand impedance pulling the master's tip along the plan, with an
+//! intended contact force that is realised by aiming slightly into the surface and regulated by
+//! what the hand feels, a reaction delay, friction compensation, tremor and slow drift.
+//!
+//! Why this shape: under 4ch bilateral control the hand's own force equals the slave's contact
+//! force (action = reaction), so "what the hand feels" is the hand's force. A person regulates
+//! it with a delay of 100–150 ms and, against friction they know, pushes ahead of the motion:
+//! that is the master leading the slave which S2M/SM2SM models can learn and S2S cannot.
+
+use crate::config::{OperatorMode, OperatorParams};
+use crate::plan::{Plan, PlanSample};
+use crate::world::Environment;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use shared::params::CONTROL_PERIOD_S;
+use shared::task::geometry::ERASING_REVERSAL_X_M;
+use shared::task::Task;
+
+/// Largest hand force a person applies to a Touch stylus, N (a clamp, rarely reached).
+const MAX_HAND_FORCE_N: f64 = 8.0;
+/// Time constant of pressing onto / releasing a surface, s.
+const PRESS_TIME_CONSTANT_S: f64 = 0.08;
+/// Crossover of the force-regulation loop, rad/s (well below 1/(4·delay) for stability).
+const FORCE_LOOP_CROSSOVER_RAD_S: f64 = 2.0;
+/// Range of the depth correction the force loop may add, m.
+const DEPTH_CORRECTION_RANGE_M: [f64; 2] = [-0.004, 0.008];
+/// Planned speed at which friction compensation reaches its full value, m/s.
+const FRICTION_COMPENSATION_SPEED_M_S: f64 = 0.02;
+/// Correlation time of the slow random hand force, s.
+const DRIFT_TIME_S: f64 = 0.3;
+
+/// One person, for one trial (all spreads drawn in `new`).
+#[derive(Debug, Clone)]
+pub struct Operator {
+    mode: OperatorMode,
+    plan: Plan,
+    hint: usize,
+    stiffness_n_m: f64,
+    damping_n_s_m: f64,
+    intended_paper_n: f64,
+    intended_ruler_n: f64,
+    friction_compensation_n: f64,
+    tremor: [(f64, f64, f64); 3],
+    drift_sigma_n: f64,
+    drift_n: Vector3<f64>,
+    rng: ChaCha8Rng,
+    ruler_normal: Vector3<f64>,
+    press_paper: f64,
+    press_ruler: f64,
+    paper_press_time_s: f64,
+    ruler_press_time_s: f64,
+    correction_paper_m: f64,
+    correction_ruler_m: f64,
+    /// Ring of what the person perceived, one entry per cycle: felt paper force, felt ruler
+    /// force (N) and the slave tool's x as seen (m).
+    felt: Vec<[f64; 3]>,
+    felt_head: usize,
+    seen_x_m: f64,
+    delay_s: f64,
+    sample: PlanSample,
+    amplitude: AmplitudeAdaptation,
+    target_m: Vector3<f64>,
+    target_velocity_m_s: Vector3<f64>,
+    feedforward_n: Vector3<f64>,
+}
+
+impl Operator {
+    /// A person following `plan` in `env`'s task, drawn from `rng`.
+    pub fn new(
+        params: &OperatorParams,
+        plan: Plan,
+        env: &Environment,
+        task: Task,
+        force_factor: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        let pick = |rng: &mut ChaCha8Rng, r: [f64; 2]| {
+            if r[1] > r[0] {
+                rng.gen_range(r[0]..=r[1])
+            } else {
+                r[0]
+            }
+        };
+        let stiffness_n_m = pick(rng, params.hand_stiffness_n_m);
+        let delay_s = pick(rng, params.reaction_delay_s);
+        let delay_cycles = (delay_s / CONTROL_PERIOD_S).round() as usize;
+        let (paper_n, ruler_n) = match task {
+            Task::Drawing => (0.8, 0.6),
+            Task::Erasing => (1.5, 0.0),
+            Task::Writing => (0.7, 0.0),
+        };
+        let mu = env.tool.paper_friction;
+        let compensation = rng.gen_range(0.4..=0.8);
+        let mut tremor = [(0.0, 0.0, 0.0); 3];
+        for t in &mut tremor {
+            *t = (
+                pick(rng, params.tremor_hz),
+                rng.gen_range(0.0..std::f64::consts::TAU),
+                params.tremor_amplitude_n * rng.gen_range(0.5..=1.0),
+            );
+        }
+        let sample = plan.sample(0.0, &mut 0);
+        Self {
+            mode: params.mode,
+            ruler_normal: plan.ruler_normal.unwrap_or_else(Vector3::zeros),
+            plan,
+            hint: 0,
+            stiffness_n_m,
+            damping_n_s_m: params.hand_damping_n_s_m,
+            intended_paper_n: paper_n * force_factor,
+            intended_ruler_n: ruler_n * force_factor,
+            friction_compensation_n: compensation * mu * paper_n * force_factor,
+            tremor,
+            drift_sigma_n: params.drift_force_n,
+            drift_n: Vector3::zeros(),
+            rng: ChaCha8Rng::seed_from_u64(rng.gen()),
+            press_paper: 0.0,
+            press_ruler: 0.0,
+            paper_press_time_s: 0.0,
+            ruler_press_time_s: 0.0,
+            correction_paper_m: 0.0,
+            correction_ruler_m: 0.0,
+            felt: vec![[0.0; 3]; delay_cycles + 1],
+            felt_head: 0,
+            seen_x_m: sample.position_m.x,
+            delay_s,
+            amplitude: AmplitudeAdaptation::new(task == Task::Erasing),
+            target_m: sample.position_m,
+            target_velocity_m_s: Vector3::zeros(),
+            feedforward_n: Vector3::zeros(),
+            sample,
+        }
+    }
+
+    /// The plan this person follows.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The plan's sample of the current cycle.
+    pub fn plan_sample(&self) -> &PlanSample {
+        &self.sample
+    }
+
+    /// The drawn reaction delay, s.
+    pub fn delay_s(&self) -> f64 {
+        self.delay_s
+    }
+
+    /// The drawn hand stiffness, N/m.
+    pub fn stiffness_n_m(&self) -> f64 {
+        self.stiffness_n_m
+    }
+
+    /// Updates what the person aims at for the period starting at `t_s` (once per cycle).
+    /// `slave_tip_m` is where the slave's tool is now (the person sees it, a delay later).
+    pub fn begin_cycle(&mut self, t_s: f64, slave_tip_m: &Vector3<f64>) {
+        let dt = CONTROL_PERIOD_S;
+        self.sample = self.plan.sample(t_s, &mut self.hint);
+        let s = self.sample;
+        let a = dt / PRESS_TIME_CONSTANT_S;
+        self.press_paper += a * (f64::from(u8::from(s.press_paper)) - self.press_paper);
+        self.press_ruler += a * (f64::from(u8::from(s.press_ruler)) - self.press_ruler);
+        self.paper_press_time_s = if s.press_paper {
+            self.paper_press_time_s + dt
+        } else {
+            0.0
+        };
+        self.ruler_press_time_s = if s.press_ruler {
+            self.ruler_press_time_s + dt
+        } else {
+            0.0
+        };
+
+        // What the hand felt one reaction delay ago (the oldest entry of the ring).
+        let felt = self.felt[self.felt_head];
+        let ki = FORCE_LOOP_CROSSOVER_RAD_S / self.stiffness_n_m;
+        let [lo, hi] = DEPTH_CORRECTION_RANGE_M;
+        if self.paper_press_time_s > self.delay_s + 0.1 {
+            self.correction_paper_m = (self.correction_paper_m
+                + ki * (self.intended_paper_n - felt[0]) * dt)
+                .clamp(lo, hi);
+        }
+        if self.ruler_press_time_s > self.delay_s + 0.1 {
+            self.correction_ruler_m = (self.correction_ruler_m
+                + ki * (self.intended_ruler_n - felt[1]) * dt)
+                .clamp(lo, hi);
+        }
+        let paper_depth = self.press_paper
+            * (self.intended_paper_n / self.stiffness_n_m + self.correction_paper_m);
+        let ruler_depth = self.press_ruler
+            * (self.intended_ruler_n / self.stiffness_n_m + self.correction_ruler_m);
+        self.amplitude.observe(felt[2]);
+        let mut planned = s.position_m;
+        planned.x *= 1.0 + self.amplitude.gain();
+        self.target_m = planned - Vector3::z() * paper_depth + self.ruler_normal * ruler_depth;
+        self.seen_x_m = slave_tip_m.x;
+        self.target_velocity_m_s = s.velocity_m_s;
+
+        // Friction compensation: push ahead along the planned motion while pressing.
+        let v = s.velocity_m_s;
+        let speed = v.norm();
+        let ahead = v
+            / (speed * speed + FRICTION_COMPENSATION_SPEED_M_S * FRICTION_COMPENSATION_SPEED_M_S)
+                .sqrt();
+        let mut ff = ahead * (self.friction_compensation_n * self.press_paper);
+        // Tremor (8–12 Hz) and a slow Ornstein–Uhlenbeck drift of the hand force.
+        for (axis, &(hz, phase, amp)) in self.tremor.iter().enumerate() {
+            ff[axis] += amp * (std::f64::consts::TAU * hz * t_s + phase).sin();
+        }
+        let decay = dt / DRIFT_TIME_S;
+        let kick = self.drift_sigma_n * (2.0 * decay).sqrt();
+        for axis in 0..3 {
+            let n: f64 = StandardNormal.sample(&mut self.rng);
+            self.drift_n[axis] += -decay * self.drift_n[axis] + kick * n;
+        }
+        self.feedforward_n = ff + self.drift_n;
+    }
+
+    /// The hand's force on the master tip at `tip_m` moving at `velocity_m_s`, N (world frame).
+    #[inline]
+    pub fn hand_force(&self, tip_m: &Vector3<f64>, velocity_m_s: &Vector3<f64>) -> Vector3<f64> {
+        if self.mode == OperatorMode::Absent {
+            return Vector3::zeros();
+        }
+        let f = (self.target_m - tip_m) * self.stiffness_n_m
+            + (self.target_velocity_m_s - velocity_m_s) * self.damping_n_s_m
+            + self.feedforward_n;
+        let n = f.norm();
+        if n > MAX_HAND_FORCE_N {
+            f * (MAX_HAND_FORCE_N / n)
+        } else {
+            f
+        }
+    }
+
+    /// Records what the hand felt over the period that just ended (its mean force).
+    pub fn end_cycle(&mut self, mean_hand_force_n: &Vector3<f64>) {
+        let paper = -mean_hand_force_n.z;
+        let ruler = mean_hand_force_n.dot(&self.ruler_normal);
+        self.felt[self.felt_head] = [paper, ruler, self.seen_x_m];
+        self.felt_head = (self.felt_head + 1) % self.felt.len();
+    }
+}
+
+/// Gain of the per-reversal amplitude correction (fraction of the miss corrected next time).
+const AMPLITUDE_LEARNING: f64 = 0.4;
+/// Largest extra amplitude a person adds, as a fraction of the plan.
+const AMPLITUDE_GAIN_MAX: f64 = 0.6;
+/// Time constant with which a new amplitude is taken up, s.
+const AMPLITUDE_TIME_CONSTANT_S: f64 = 0.3;
+
+/// Erasing: the person watches where the eraser turns and, if it turned short of where they
+/// meant (friction and the bilateral lag eat the stroke), sweeps the master wider next time.
+/// This is the compensation the paper says S2S models lose: the master's motion is larger
+/// and earlier than the slave's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AmplitudeAdaptation {
+    enabled: bool,
+    /// Extremes of the seen x since the last reversal, and the direction of travel.
+    high_m: f64,
+    low_m: f64,
+    rising: Option<bool>,
+    target_gain: f64,
+    gain: f64,
+}
+
+impl AmplitudeAdaptation {
+    fn new(enabled: bool) -> Self {
+        Self {
+            enabled,
+            high_m: f64::NEG_INFINITY,
+            low_m: f64::INFINITY,
+            rising: None,
+            target_gain: 0.0,
+            gain: 0.0,
+        }
+    }
+
+    fn gain(&self) -> f64 {
+        self.gain
+    }
+
+    /// One cycle of the seen slave x.
+    fn observe(&mut self, x_m: f64) {
+        if !self.enabled {
+            return;
+        }
+        const HYSTERESIS_M: f64 = 0.004;
+        self.high_m = self.high_m.max(x_m);
+        self.low_m = self.low_m.min(x_m);
+        let reversal = match self.rising {
+            None => {
+                if x_m - self.low_m > HYSTERESIS_M {
+                    self.rising = Some(true);
+                }
+                None
+            }
+            Some(true) if self.high_m - x_m > HYSTERESIS_M => Some(self.high_m),
+            Some(false) if x_m - self.low_m > HYSTERESIS_M => Some(-self.low_m),
+            Some(_) => None,
+        };
+        if let Some(reach) = reversal {
+            let miss = (ERASING_REVERSAL_X_M - reach) / ERASING_REVERSAL_X_M;
+            self.target_gain =
+                (self.target_gain + AMPLITUDE_LEARNING * miss).clamp(0.0, AMPLITUDE_GAIN_MAX);
+            self.rising = self.rising.map(|r| !r);
+            self.high_m = x_m;
+            self.low_m = x_m;
+        }
+        self.gain += CONTROL_PERIOD_S / AMPLITUDE_TIME_CONSTANT_S * (self.target_gain - self.gain);
+    }
+}

@@ -1,0 +1,460 @@
+//! The operator's plan: where a person means the tool tip to be, as minimum-jerk segments
+//! between waypoints (Flash & Hogan's model of a reaching hand), per task.
+//!
+//! Waypoints put the tip *on* a surface (the tool just touching it); the intended force is
+//! added by the operator as a depth into the surface along the segment's press directions
+//! (see `operator`), so the plan stays geometric and the force stays regulated.
+
+use crate::world::Environment;
+use nalgebra::{Rotation2, Vector2, Vector3};
+use rand::Rng;
+use shared::task::geometry::{
+    self, Ruler, DRAWING_STROKE_M, ERASING_LINE_Y_M, ERASING_REVERSAL_X_M, WRITING_CENTRE_M,
+};
+use shared::task::{Condition, Letter};
+
+/// How a segment moves the tip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Path {
+    /// Straight line, minimum-jerk in time.
+    Line {
+        /// Start, m.
+        from: Vector3<f64>,
+        /// End, m.
+        to: Vector3<f64>,
+    },
+    /// Along `count` points of the plan's polyline store from `first`, minimum-jerk in arc
+    /// length (so the pen does not stop at every vertex of a curve).
+    Polyline {
+        /// Index of the first point.
+        first: usize,
+        /// Number of points (≥ 2).
+        count: usize,
+    },
+}
+
+/// One piece of the plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// When it starts, s from the trial's start.
+    pub start_s: f64,
+    /// How long it lasts, s.
+    pub duration_s: f64,
+    /// The motion.
+    pub path: Path,
+    /// The operator presses the tool down onto the paper.
+    pub press_paper: bool,
+    /// The operator presses the tool into the ruler (drawing).
+    pub press_ruler: bool,
+}
+
+/// The plan at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanSample {
+    /// Planned tip centre, m.
+    pub position_m: Vector3<f64>,
+    /// Planned tip velocity, m/s.
+    pub velocity_m_s: Vector3<f64>,
+    /// Index of the current segment.
+    pub segment: u32,
+    /// Pressing onto the paper.
+    pub press_paper: bool,
+    /// Pressing into the ruler.
+    pub press_ruler: bool,
+}
+
+/// Trial-to-trial differences of a person's plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanVariation {
+    /// Speed factor (1 = nominal; 1.1 = 10 % faster).
+    pub speed: f64,
+    /// Offset of the start (drawing, erasing) or of the whole letter (writing), m.
+    pub offset_m: Vector2<f64>,
+    /// Direction error of straight motions, rad.
+    pub direction_error_rad: f64,
+}
+
+/// A whole trial's plan (built in `new`, never reallocated).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    segments: Vec<Segment>,
+    points: Vec<Vector3<f64>>,
+    /// Cumulative arc length at each point of `points` (restarting at each polyline), m.
+    arc_m: Vec<f64>,
+    /// Unit normal into the ruler, horizontal (drawing only).
+    pub ruler_normal: Option<Vector3<f64>>,
+}
+
+/// Minimum-jerk position and rate profile: s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and ds/dτ.
+#[inline]
+pub fn min_jerk(tau: f64) -> (f64, f64) {
+    let t = tau.clamp(0.0, 1.0);
+    let t2 = t * t;
+    let t3 = t2 * t;
+    (
+        t3 * (10.0 - 15.0 * t + 6.0 * t2),
+        30.0 * t2 * (1.0 - 2.0 * t + t2),
+    )
+}
+
+/// Collects segments one after another in time.
+struct Builder {
+    plan: Plan,
+    t_s: f64,
+    at: Vector3<f64>,
+}
+
+impl Builder {
+    fn new(start: Vector3<f64>) -> Self {
+        Self {
+            plan: Plan {
+                segments: Vec::with_capacity(256),
+                points: Vec::with_capacity(512),
+                arc_m: Vec::with_capacity(512),
+                ruler_normal: None,
+            },
+            t_s: 0.0,
+            at: start,
+        }
+    }
+
+    fn line(&mut self, to: Vector3<f64>, duration_s: f64, paper: bool, ruler: bool) {
+        self.plan.segments.push(Segment {
+            start_s: self.t_s,
+            duration_s,
+            path: Path::Line { from: self.at, to },
+            press_paper: paper,
+            press_ruler: ruler,
+        });
+        self.t_s += duration_s;
+        self.at = to;
+    }
+
+    fn hold(&mut self, duration_s: f64, paper: bool, ruler: bool) {
+        self.line(self.at, duration_s, paper, ruler);
+    }
+
+    /// A pen-down polyline from the current point through `pts` (the first should be here).
+    fn polyline(&mut self, pts: &[Vector3<f64>], duration_s: f64) {
+        let first = self.plan.points.len();
+        let mut s = 0.0;
+        for (k, p) in pts.iter().enumerate() {
+            if k > 0 {
+                s += (p - pts[k - 1]).norm();
+            }
+            self.plan.points.push(*p);
+            self.plan.arc_m.push(s);
+        }
+        self.plan.segments.push(Segment {
+            start_s: self.t_s,
+            duration_s,
+            path: Path::Polyline {
+                first,
+                count: pts.len(),
+            },
+            press_paper: true,
+            press_ruler: false,
+        });
+        self.t_s += duration_s;
+        if let Some(last) = pts.last() {
+            self.at = *last;
+        }
+    }
+}
+
+impl Plan {
+    /// The plan of `condition` against `env`, varied by `v`, with per-stroke noise from `rng`.
+    /// Segments cover at least `duration_s`.
+    pub fn build<R: Rng>(
+        condition: &Condition,
+        env: &Environment,
+        v: &PlanVariation,
+        duration_s: f64,
+        rng: &mut R,
+    ) -> Self {
+        let z = env.surface_tip_height_m();
+        let rot = Rotation2::new(v.direction_error_rad);
+        let k = 1.0 / v.speed;
+        match *condition {
+            Condition::Drawing {
+                inclination_deg,
+                line,
+            } => {
+                let ruler = Ruler::new(inclination_deg, line);
+                let s = geometry::drawing_start_m();
+                let start = Vector3::new(s.x + v.offset_m.x, s.y + v.offset_m.y, s.z);
+                let touch = env.ruler_touch_point(&ruler, ruler.pivot_m);
+                let approach = touch - ruler.normal * 0.004;
+                let end = touch + rot * ruler.direction * (DRAWING_STROKE_M + 0.008);
+                let mut b = Builder::new(start);
+                b.hold(0.1 * k, false, false);
+                b.line(
+                    Vector3::new(approach.x, approach.y, z),
+                    0.7 * k,
+                    true,
+                    false,
+                );
+                b.line(Vector3::new(touch.x, touch.y, z), 0.3 * k, true, true);
+                b.line(Vector3::new(end.x, end.y, z), 1.5 * k, true, true);
+                b.hold((duration_s - b.t_s).max(0.0) + 1.0, true, true);
+                b.plan.ruler_normal = Some(Vector3::new(ruler.normal.x, ruler.normal.y, 0.0));
+                b.plan
+            }
+            Condition::Erasing { .. } => {
+                let y = ERASING_LINE_Y_M + v.offset_m.y;
+                let x0 = -ERASING_REVERSAL_X_M + v.offset_m.x;
+                let mut b = Builder::new(Vector3::new(x0, y, z));
+                b.hold(0.4, true, false);
+                // The stroke axis, tilted by the direction error about the start.
+                let axis = rot * Vector2::x();
+                let bias = rng.gen_range(-0.002..=0.002);
+                let mut side = 1.0;
+                while b.t_s < duration_s + 1.0 {
+                    let reach = ERASING_REVERSAL_X_M + bias + rng.gen_range(-0.0015..=0.0015);
+                    let x = side * reach;
+                    let along = x - x0;
+                    let p = Vector2::new(x0, y) + axis * along;
+                    let half = 0.6 * k * (1.0 + rng.gen_range(-0.05..=0.05));
+                    b.line(Vector3::new(p.x, p.y, z), half, true, false);
+                    side = -side;
+                }
+                b.plan
+            }
+            Condition::Writing { letter, .. } => build_writing(letter, z, v, k, duration_s, rng),
+        }
+    }
+
+    /// Segment count.
+    pub fn len(&self) -> usize {
+        self.segments.len()
+    }
+
+    /// Whether the plan is empty (never, once built).
+    pub fn is_empty(&self) -> bool {
+        self.segments.is_empty()
+    }
+
+    /// The segments.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments
+    }
+
+    /// Where the plan starts.
+    pub fn start_m(&self) -> Vector3<f64> {
+        self.sample(0.0, &mut 0).position_m
+    }
+
+    /// The plan at `t_s`; `hint` is the segment found last time (time only moves forward, so
+    /// the search is O(1) per cycle). Past the end it holds the last point.
+    pub fn sample(&self, t_s: f64, hint: &mut usize) -> PlanSample {
+        let last = self.segments.len().saturating_sub(1);
+        let mut i = (*hint).min(last);
+        while i > 0 && t_s < self.segments[i].start_s {
+            i -= 1;
+        }
+        while i < last && t_s >= self.segments[i].start_s + self.segments[i].duration_s {
+            i += 1;
+        }
+        *hint = i;
+        let seg = &self.segments[i];
+        let tau = if seg.duration_s > 0.0 {
+            (t_s - seg.start_s) / seg.duration_s
+        } else {
+            1.0
+        };
+        let (s, ds) = min_jerk(tau);
+        let rate = if seg.duration_s > 0.0 && (0.0..1.0).contains(&tau) {
+            ds / seg.duration_s
+        } else {
+            0.0
+        };
+        let (position_m, velocity_m_s) = match seg.path {
+            Path::Line { from, to } => (from + (to - from) * s, (to - from) * rate),
+            Path::Polyline { first, count } => self.along_polyline(first, count, s, rate),
+        };
+        PlanSample {
+            position_m,
+            velocity_m_s,
+            segment: i as u32,
+            press_paper: seg.press_paper,
+            press_ruler: seg.press_ruler,
+        }
+    }
+
+    fn along_polyline(
+        &self,
+        first: usize,
+        count: usize,
+        s: f64,
+        rate: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let pts = &self.points[first..first + count];
+        let arc = &self.arc_m[first..first + count];
+        let total = arc[count - 1];
+        let target = s * total;
+        let mut k = 1;
+        while k < count - 1 && arc[k] < target {
+            k += 1;
+        }
+        let len = arc[k] - arc[k - 1];
+        let dir = if len > 0.0 {
+            (pts[k] - pts[k - 1]) / len
+        } else {
+            Vector3::zeros()
+        };
+        let p = pts[k - 1] + dir * (target - arc[k - 1]).clamp(0.0, len);
+        (p, dir * total * rate)
+    }
+}
+
+/// Pen lift between strokes, m.
+const LIFT_M: f64 = 0.006;
+/// Writing speed along a stroke, m/s (before the letter is scaled to its period).
+const WRITE_SPEED_M_S: f64 = 0.04;
+/// One letter's nominal period, s (4 letters in a 15 s trial with room for a slow person).
+const LETTER_PERIOD_S: f64 = 3.2;
+
+fn build_writing<R: Rng>(
+    letter: Letter,
+    z: f64,
+    v: &PlanVariation,
+    k: f64,
+    duration_s: f64,
+    rng: &mut R,
+) -> Plan {
+    let centre = Vector2::new(WRITING_CENTRE_M[0], WRITING_CENTRE_M[1]);
+    let rot = Rotation2::new(v.direction_error_rad);
+    let strokes = geometry::letter_strokes(letter);
+    let place = |p: &Vector2<f64>, jitter: Vector2<f64>| {
+        let q = centre + rot * (p - centre) + v.offset_m + jitter;
+        Vector3::new(q.x, q.y, z)
+    };
+    let up = Vector3::new(0.0, 0.0, LIFT_M);
+    let first = place(&strokes[0][0], Vector2::zeros());
+    let mut b = Builder::new(first);
+    b.hold(0.3, true, false);
+    let mut pts: Vec<Vector3<f64>> = Vec::with_capacity(64);
+    while b.t_s < duration_s + 1.0 {
+        let jitter = Vector2::new(
+            rng.gen_range(-0.0005..=0.0005),
+            rng.gen_range(-0.0005..=0.0005),
+        );
+        // Raw durations first, then one scale so the letter takes its period.
+        let seg_start = b.plan.segments.len();
+        for (si, stroke) in strokes.iter().enumerate() {
+            let start = place(&stroke[0], jitter);
+            if si > 0 || seg_start > 1 {
+                b.line(
+                    start + up,
+                    0.15 + (start + up - b.at).norm() / 0.08,
+                    false,
+                    false,
+                );
+                b.line(start, 0.15, true, false);
+            }
+            // Pen down: split the stroke at sharp corners (a hand stops there).
+            pts.clear();
+            pts.push(start);
+            for (i, p) in stroke.iter().enumerate().skip(1) {
+                let q = place(p, jitter);
+                pts.push(q);
+                let sharp = stroke.get(i + 1).is_some_and(|n| {
+                    let a = (p - stroke[i - 1]).normalize();
+                    let c = (n - p).normalize();
+                    a.dot(&c) < 0.5
+                });
+                if sharp || i + 1 == stroke.len() {
+                    let len: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+                    b.polyline(&pts, 0.1 + len / WRITE_SPEED_M_S);
+                    pts.clear();
+                    pts.push(q);
+                }
+            }
+            b.line(b.at + up, 0.15, false, false);
+        }
+        // Back to the first stroke's start, lifted; the next letter descends from there.
+        b.line(
+            first + up,
+            0.15 + (first + up - b.at).norm() / 0.08,
+            false,
+            false,
+        );
+        let raw: f64 = b.plan.segments[seg_start..]
+            .iter()
+            .map(|s| s.duration_s)
+            .sum();
+        let scale = LETTER_PERIOD_S * k / raw;
+        let mut t = b.plan.segments[seg_start].start_s;
+        for s in &mut b.plan.segments[seg_start..] {
+            s.start_s = t;
+            s.duration_s *= scale;
+            t += s.duration_s;
+        }
+        b.t_s = t;
+    }
+    b.hold(1.0, false, false);
+    b.plan
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use shared::task::Task;
+
+    fn nominal() -> PlanVariation {
+        PlanVariation {
+            speed: 1.0,
+            offset_m: Vector2::zeros(),
+            direction_error_rad: 0.0,
+        }
+    }
+
+    #[test]
+    fn min_jerk_starts_and_ends_at_rest() {
+        assert_eq!(min_jerk(0.0), (0.0, 0.0));
+        let (s, ds) = min_jerk(1.0);
+        assert!((s - 1.0).abs() < 1e-12 && ds.abs() < 1e-12);
+        assert!((min_jerk(0.5).0 - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn every_plan_is_continuous_and_long_enough() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for task in [Task::Drawing, Task::Erasing, Task::Writing] {
+            for c in task.demonstration_conditions() {
+                let env = Environment::new(&c);
+                let d = task.demonstration_duration_s();
+                let plan = Plan::build(&c, &env, &nominal(), d, &mut rng);
+                let end = plan.segments().last().unwrap();
+                assert!(end.start_s + end.duration_s >= d, "{c}");
+                let mut hint = 0;
+                let mut prev = plan.sample(0.0, &mut hint).position_m;
+                for k in 1..(d * 1000.0) as usize {
+                    let p = plan.sample(k as f64 * 1e-3, &mut hint).position_m;
+                    assert!((p - prev).norm() < 1e-3, "{c}: jump at {k} ms");
+                    prev = p;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn writing_fits_four_letters_in_a_trial() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let c = Condition::Writing {
+            paper_height_m: 0.055,
+            letter: Letter::B,
+        };
+        let env = Environment::new(&c);
+        let slow = PlanVariation {
+            speed: 0.9,
+            ..nominal()
+        };
+        let plan = Plan::build(&c, &env, &slow, 15.0, &mut rng);
+        let period = LETTER_PERIOD_S / 0.9;
+        assert!(0.3 + 4.0 * period < 15.0);
+        assert!(plan.len() > 8);
+    }
+}

@@ -1,0 +1,319 @@
+//! The simulator: both arms, the slave's environment and the operator, stepped one control
+//! period at a time by the torques the controller sent.
+//!
+//! `step` allocates nothing, reads no clock and draws randomness only from the seeded stream,
+//! so a config and seed give the same trial bit for bit.
+
+use crate::config::SimConfig;
+use crate::error::SimError;
+use crate::operator::Operator;
+use crate::plan::{Plan, PlanVariation};
+use crate::plant::{quantise, saturate, substep, ArmParams, ArmState};
+use crate::world::{Environment, TraceMark};
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use shared::kinematics::TouchKinematics;
+use shared::msg::{MotorCommand, SensorSample, WorldSample};
+use shared::params::{JointVec, CONTROL_PERIOD_NS, CONTROL_PERIOD_S};
+
+/// What one [`Simulator::step`] did, beyond moving the world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepReport {
+    /// The cycle now current (the one [`Simulator::sensor`] reports).
+    pub cycle: u64,
+    /// The amplifiers clipped at least one torque.
+    pub saturated: bool,
+    /// A command torque was NaN or infinite; that robot got zero torque this period.
+    pub non_finite_command: bool,
+    /// The command answered another cycle than the current one (applied anyway).
+    pub cycle_mismatch: bool,
+    /// The integration went non-finite; the state was rolled back and the arms stopped.
+    pub state_recovered: bool,
+    /// The tool marked (pen) or erased (eraser) the paper this period.
+    pub marking: bool,
+    /// The trial's duration is reached (the sample now current carries `FLAG_LAST`).
+    pub finished: bool,
+}
+
+/// Means over the last period, for [`WorldSample`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct PeriodMeans {
+    operator_force_n: Vector3<f64>,
+    environment_force_n: Vector3<f64>,
+    paper_normal_n: f64,
+    ruler_normal_n: f64,
+    marking: bool,
+    saturated: bool,
+}
+
+/// Two Touch-like arms, the table and the person (see the crate docs).
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    config: SimConfig,
+    kinematics: TouchKinematics,
+    master_params: ArmParams,
+    slave_params: ArmParams,
+    master: ArmState,
+    slave: ArmState,
+    env: Environment,
+    operator: Operator,
+    cycle: u64,
+    duration_cycles: u64,
+    marks: Vec<TraceMark>,
+    marks_dropped: u64,
+    last: PeriodMeans,
+}
+
+impl Simulator {
+    /// A trial at its first instant: both arms at rest at the plan's first point.
+    pub fn new(config: SimConfig) -> Result<Self, SimError> {
+        config.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let master_params = ArmParams::draw(&config.plant, &mut rng);
+        let slave_params = ArmParams::draw(&config.plant, &mut rng);
+        let env = Environment::new(&config.condition);
+        let o = &config.operator;
+        let spread = |rng: &mut ChaCha8Rng, s: f64| {
+            if s > 0.0 {
+                rng.gen_range(-s..=s)
+            } else {
+                0.0
+            }
+        };
+        let task = config.condition.task();
+        // Writing moves the whole letter, so its offset is kept small (the outline is ±4 mm).
+        let offset_scale = match task {
+            shared::task::Task::Writing => 0.5,
+            _ => 1.0,
+        };
+        let variation = PlanVariation {
+            speed: 1.0 + spread(&mut rng, o.speed_spread),
+            offset_m: Vector2::new(
+                spread(&mut rng, o.start_offset_m * offset_scale),
+                spread(&mut rng, o.start_offset_m * offset_scale),
+            ),
+            direction_error_rad: spread(&mut rng, o.direction_error_deg).to_radians(),
+        };
+        let force_factor = 1.0 + spread(&mut rng, o.force_spread);
+        let duration_s = config.duration();
+        let plan = Plan::build(&config.condition, &env, &variation, duration_s, &mut rng);
+        let kinematics = TouchKinematics::TOUCH;
+        let q0 = kinematics.inverse(&plan.start_m())?;
+        let operator = Operator::new(o, plan, &env, task, force_factor, &mut rng);
+        let duration_cycles = (duration_s / CONTROL_PERIOD_S).round() as u64;
+        Ok(Self {
+            config,
+            kinematics,
+            master_params,
+            slave_params,
+            master: ArmState::at_rest(q0),
+            slave: ArmState::at_rest(q0),
+            env,
+            operator,
+            cycle: 0,
+            duration_cycles,
+            marks: Vec::with_capacity(duration_cycles as usize + 1),
+            marks_dropped: 0,
+            last: PeriodMeans::default(),
+        })
+    }
+
+    /// The config this trial was built from.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The current cycle.
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    /// The trial's length in cycles.
+    pub fn duration_cycles(&self) -> u64 {
+        self.duration_cycles
+    }
+
+    /// The operator (plan, drawn delay and stiffness), for tests and reports.
+    pub fn operator(&self) -> &Operator {
+        &self.operator
+    }
+
+    /// The slave's environment (tool, paper, ruler).
+    pub fn environment(&self) -> &Environment {
+        &self.env
+    }
+
+    /// True joint states (master, slave), unquantised.
+    pub fn arm_states(&self) -> (ArmState, ArmState) {
+        (self.master, self.slave)
+    }
+
+    /// The drawn plant parameters (master, slave).
+    pub fn arm_params(&self) -> (ArmParams, ArmParams) {
+        (self.master_params, self.slave_params)
+    }
+
+    /// Marks that did not fit the preallocated buffer (the trial ran past its duration).
+    pub fn marks_dropped(&self) -> u64 {
+        self.marks_dropped
+    }
+
+    /// The encoder sample of the current instant.
+    pub fn sensor(&self) -> SensorSample {
+        let mut flags = 0;
+        if self.last.saturated {
+            flags |= SensorSample::FLAG_TORQUE_SATURATED;
+        }
+        if self.cycle >= self.duration_cycles {
+            flags |= SensorSample::FLAG_LAST;
+        }
+        SensorSample {
+            cycle: self.cycle,
+            timestamp_ns: self.cycle * CONTROL_PERIOD_NS,
+            master_theta_rad: quantise(&self.master_params, &self.master.theta_rad),
+            slave_theta_rad: quantise(&self.slave_params, &self.slave.theta_rad),
+            flags,
+            reserved: 0,
+        }
+    }
+
+    /// Ground truth of the current instant (forces are means over the period that led here).
+    pub fn world(&self) -> WorldSample {
+        let arr = |v: Vector3<f64>| [v.x, v.y, v.z];
+        let plan = self.operator.plan_sample();
+        WorldSample {
+            cycle: self.cycle,
+            timestamp_ns: self.cycle * CONTROL_PERIOD_NS,
+            operator_force_n: arr(self.last.operator_force_n),
+            environment_force_n: arr(self.last.environment_force_n),
+            master_tip_m: arr(self.kinematics.forward(&self.master.theta_rad)),
+            slave_tip_m: arr(self.kinematics.forward(&self.slave.theta_rad)),
+            planned_tip_m: arr(plan.position_m),
+            paper_normal_force_n: self.last.paper_normal_n,
+            marking: u32::from(self.last.marking),
+            plan_segment: plan.segment,
+        }
+    }
+
+    /// Mean ruler normal force over the last period, N (drawing; 0 elsewhere).
+    pub fn ruler_normal_force_n(&self) -> f64 {
+        self.last.ruler_normal_n
+    }
+
+    /// Ink or erase marks so far, at most one per cycle.
+    pub fn marks(&self) -> &[TraceMark] {
+        &self.marks
+    }
+
+    /// Applies `command`'s torques for one control period and advances the cycle.
+    pub fn step(&mut self, command: &MotorCommand) -> StepReport {
+        let mut report = StepReport {
+            cycle_mismatch: command.cycle != self.cycle,
+            ..StepReport::default()
+        };
+        let finite = |t: &JointVec| t.iter().all(|v| v.is_finite());
+        let mut master_cmd = command.master_torque_nm;
+        let mut slave_cmd = command.slave_torque_nm;
+        for cmd in [&mut master_cmd, &mut slave_cmd] {
+            if !finite(cmd) {
+                *cmd = [0.0; 3];
+                report.non_finite_command = true;
+            }
+        }
+        let (master_tau, clip_m) = saturate(&self.master_params, &master_cmd);
+        let (slave_tau, clip_s) = saturate(&self.slave_params, &slave_cmd);
+        report.saturated = clip_m || clip_s;
+
+        let t_s = self.cycle as f64 * CONTROL_PERIOD_S;
+        let slave_tip = self.kinematics.forward(&self.slave.theta_rad);
+        self.operator.begin_cycle(t_s, &slave_tip);
+        let (saved_master, saved_slave, saved_env) = (self.master, self.slave, self.env);
+        let n = self.config.substeps;
+        let dt = CONTROL_PERIOD_S / f64::from(n);
+        let mut means = PeriodMeans {
+            saturated: report.saturated,
+            ..PeriodMeans::default()
+        };
+        let k = self.kinematics;
+        for _ in 0..n {
+            let (p, v, jac) = tip_motion(&k, &self.master);
+            let hand = self.operator.hand_force(&p, &v);
+            let tau_hand = jac.transpose() * hand;
+            substep(
+                &self.master_params,
+                &mut self.master,
+                &master_tau,
+                &[tau_hand.x, tau_hand.y, tau_hand.z],
+                dt,
+            );
+            let (p, v, jac) = tip_motion(&k, &self.slave);
+            let contact = self.env.force(&p, &v);
+            let tau_env = jac.transpose() * contact.force_n;
+            substep(
+                &self.slave_params,
+                &mut self.slave,
+                &slave_tau,
+                &[tau_env.x, tau_env.y, tau_env.z],
+                dt,
+            );
+            means.operator_force_n += hand;
+            means.environment_force_n += contact.force_n;
+            means.paper_normal_n += contact.paper_normal_n;
+            means.ruler_normal_n += contact.ruler_normal_n;
+        }
+        let inv = 1.0 / f64::from(n);
+        means.operator_force_n *= inv;
+        means.environment_force_n *= inv;
+        means.paper_normal_n *= inv;
+        means.ruler_normal_n *= inv;
+
+        if !(self.master.is_finite() && self.slave.is_finite()) {
+            // Roll back to the start of the period and stop the arms (rapier's habit): a NaN
+            // must never reach the encoders.
+            self.master = ArmState::at_rest(saved_master.theta_rad);
+            self.slave = ArmState::at_rest(saved_slave.theta_rad);
+            self.env = saved_env;
+            means = PeriodMeans {
+                saturated: report.saturated,
+                ..PeriodMeans::default()
+            };
+            report.state_recovered = true;
+        }
+
+        self.cycle += 1;
+        if means.paper_normal_n > self.env.tool.mark_threshold_n {
+            let tip = self.kinematics.forward(&self.slave.theta_rad);
+            let at = self.env.paper_point(&tip);
+            if self.marks.len() < self.marks.capacity() {
+                self.marks.push(TraceMark {
+                    cycle: self.cycle - 1,
+                    x_m: at.x,
+                    y_m: at.y,
+                    z_m: at.z,
+                    normal_force_n: means.paper_normal_n,
+                });
+            } else {
+                self.marks_dropped += 1;
+            }
+            means.marking = true;
+        }
+        self.operator.end_cycle(&means.operator_force_n);
+        self.last = means;
+        report.marking = means.marking;
+        report.cycle = self.cycle;
+        report.finished = self.cycle >= self.duration_cycles;
+        report
+    }
+}
+
+/// Tip position, velocity and Jacobian of an arm.
+#[inline]
+fn tip_motion(
+    k: &TouchKinematics,
+    s: &ArmState,
+) -> (Vector3<f64>, Vector3<f64>, nalgebra::Matrix3<f64>) {
+    let jac = k.jacobian(&s.theta_rad);
+    let dq = Vector3::new(s.dtheta_rad_s[0], s.dtheta_rad_s[1], s.dtheta_rad_s[2]);
+    (k.forward(&s.theta_rad), jac * dq, jac)
+}

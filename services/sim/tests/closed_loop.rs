@@ -1,0 +1,289 @@
+//! The simulator and the real controller core wired in one process (sensor → controller.step →
+//! command → sim.step), as the lockstep mode runs them: demonstrations must succeed by the
+//! task judges, and the physics must be sane (arms hold still, forces mirror at the master).
+//!
+//! Run with `cargo test --release -p bilateral-sim --test closed_loop -- --nocapture` to see
+//! the summary numbers (success per condition, sync RMS, forces, master lead).
+
+use controller::core::{BilateralController, ControllerConfig};
+use shared::msg::{BilateralState, WorldSample};
+use shared::task::geometry::Ruler;
+use shared::task::judge::{judge_drawing, judge_erasing, judge_writing, DEMONSTRATION_LETTERS};
+use shared::task::{Condition, Task};
+use sim::{SimConfig, Simulator, TraceMark};
+
+/// One closed-loop trial, recorded.
+struct Trial {
+    world: Vec<WorldSample>,
+    states: Vec<BilateralState>,
+    marks: Vec<TraceMark>,
+    saturated_cycles: usize,
+    safe_stop: bool,
+}
+
+fn run(config: SimConfig) -> Trial {
+    let mut sim = Simulator::new(config).expect("demonstration conditions are reachable");
+    let first = sim.sensor();
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &first);
+    let n = sim.duration_cycles() as usize;
+    let mut world = Vec::with_capacity(n);
+    let mut states = Vec::with_capacity(n);
+    let mut saturated_cycles = 0;
+    for _ in 0..n {
+        let sample = sim.sensor();
+        let out = ctrl.step(&sample);
+        states.push(out.state);
+        let report = sim.step(&out.command);
+        saturated_cycles += usize::from(report.saturated);
+        world.push(sim.world());
+    }
+    Trial {
+        world,
+        states,
+        marks: sim.marks().to_vec(),
+        saturated_cycles,
+        safe_stop: ctrl.safe_stop().is_some(),
+    }
+}
+
+/// Whether the trial succeeded by the shared judges, and why not.
+fn judge(condition: &Condition, t: &Trial) -> (bool, String) {
+    match *condition {
+        Condition::Drawing {
+            inclination_deg,
+            line,
+        } => {
+            let v = judge_drawing(&t.marks, &Ruler::new(inclination_deg, line));
+            (
+                v.success,
+                format!("line along edge {:.1} mm", v.line_along_edge_m * 1e3),
+            )
+        }
+        Condition::Erasing { .. } => {
+            let x: Vec<f64> = t.world.iter().map(|w| w.slave_tip_m[0]).collect();
+            let v = judge_erasing(&x, 1, &t.marks);
+            let xs: Vec<String> = v
+                .reversals
+                .iter()
+                .map(|r| format!("{:+.1}", r.x_m * 1e3))
+                .collect();
+            (
+                v.success,
+                format!(
+                    "{} reversals ({} in band, {} required), running {}, erased {:.0} %: [{}]",
+                    v.reversals.len(),
+                    v.reversals_in_band,
+                    v.reversals_required,
+                    v.kept_running,
+                    v.erased_fraction * 100.0,
+                    xs.join(" ")
+                ),
+            )
+        }
+        Condition::Writing { letter, .. } => {
+            let v = judge_writing(&t.marks, letter, DEMONSTRATION_LETTERS);
+            (
+                v.success,
+                format!(
+                    "{} letters, run {}, {}",
+                    v.letters_attempted,
+                    v.longest_correct_run,
+                    v.first_failure.unwrap_or_default()
+                ),
+            )
+        }
+    }
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// RMS distance between master and slave tips, m.
+fn sync_rms_m(t: &Trial) -> f64 {
+    let s: f64 = t
+        .world
+        .iter()
+        .map(|w| dist(&w.master_tip_m, &w.slave_tip_m).powi(2))
+        .sum();
+    (s / t.world.len() as f64).sqrt()
+}
+
+/// Mean paper normal force while marking, N.
+fn mean_marking_force_n(t: &Trial) -> f64 {
+    if t.marks.is_empty() {
+        return 0.0;
+    }
+    t.marks.iter().map(|m| m.normal_force_n).sum::<f64>() / t.marks.len() as f64
+}
+
+/// Lag (ms) at which the slave's x best matches the master's x: positive = master leads.
+fn master_lead_ms(t: &Trial) -> i64 {
+    let m: Vec<f64> = t.world.iter().map(|w| w.master_tip_m[0]).collect();
+    let s: Vec<f64> = t.world.iter().map(|w| w.slave_tip_m[0]).collect();
+    let mut best = (0i64, f64::INFINITY);
+    for lag in -50i64..=150 {
+        let mut e = 0.0;
+        let mut n = 0;
+        for k in 1000..m.len() {
+            let j = k as i64 - lag;
+            if j >= 0 && (j as usize) < m.len() {
+                e += (s[k] - m[j as usize]).powi(2);
+                n += 1;
+            }
+        }
+        let e = e / n.max(1) as f64;
+        if e < best.1 {
+            best = (lag, e);
+        }
+    }
+    best.0
+}
+
+/// Mean |F_op + F_env| and mean |F_env| over the cycles where the slave pushes the paper
+/// harder than `min_n`, both low-passed over 50 ms (the hand cannot feel faster), N.
+fn force_mirror_n(t: &Trial, min_n: f64) -> (f64, f64) {
+    let a = 1.0 / 50.0;
+    let (mut op, mut env) = ([0.0; 3], [0.0; 3]);
+    let (mut err, mut mag, mut n) = (0.0, 0.0, 0);
+    for w in &t.world {
+        for i in 0..3 {
+            op[i] += a * (w.operator_force_n[i] - op[i]);
+            env[i] += a * (w.environment_force_n[i] - env[i]);
+        }
+        if w.paper_normal_force_n > min_n {
+            err += dist(&op, &env.map(|v| -v));
+            mag += dist(&env, &[0.0; 3]);
+            n += 1;
+        }
+    }
+    (err / n.max(1) as f64, mag / n.max(1) as f64)
+}
+
+/// Standard deviation of the high-passed (above ~5 Hz) tip motion, master and slave, m: how
+/// noisy each robot's signal is.
+fn tip_noise_m(t: &Trial) -> (f64, f64) {
+    let hp = |get: &dyn Fn(&WorldSample) -> [f64; 3]| {
+        let a = 1.0 / 30.0;
+        let mut lp = get(&t.world[0]);
+        let mut s = 0.0;
+        for w in &t.world {
+            let p = get(w);
+            let mut d2 = 0.0;
+            for i in 0..3 {
+                lp[i] += a * (p[i] - lp[i]);
+                d2 += (p[i] - lp[i]).powi(2);
+            }
+            s += d2;
+        }
+        (s / t.world.len() as f64).sqrt()
+    };
+    (hp(&|w| w.master_tip_m), hp(&|w| w.slave_tip_m))
+}
+
+const SEEDS: u64 = 12;
+
+fn task_success(task: Task) {
+    let mut all_ok = true;
+    for c in task.demonstration_conditions() {
+        let (mut ok, mut sync, mut force, mut lead, mut sat) = (0, 0.0, 0.0, 0.0, 0);
+        let mut noise = (0.0, 0.0);
+        for seed in 0..SEEDS {
+            let t = run(SimConfig::new(c, seed));
+            let (success, why) = judge(&c, &t);
+            assert!(
+                !t.safe_stop,
+                "{c} seed {seed}: controller entered safe stop"
+            );
+            if success {
+                ok += 1;
+            } else {
+                println!("  FAIL {c} seed {seed}: {why}");
+            }
+            sync += sync_rms_m(&t) / SEEDS as f64;
+            force += mean_marking_force_n(&t) / SEEDS as f64;
+            lead += master_lead_ms(&t) as f64 / SEEDS as f64;
+            let (nm, ns) = tip_noise_m(&t);
+            noise.0 += nm / SEEDS as f64;
+            noise.1 += ns / SEEDS as f64;
+            sat += t.saturated_cycles;
+            let _ = &t.states;
+        }
+        let rate = ok as f64 / SEEDS as f64;
+        println!(
+            "{task} {c}: success {ok}/{SEEDS} ({:.0} %), sync RMS {:.2} mm, marking force {:.2} N, \
+             master lead {lead:.0} ms, hf noise master {:.3} / slave {:.3} mm, saturated cycles {sat}",
+            rate * 100.0,
+            sync * 1e3,
+            force,
+            noise.0 * 1e3,
+            noise.1 * 1e3
+        );
+        all_ok &= rate >= 0.9;
+    }
+    assert!(all_ok, "a {task} condition is below 90 % success");
+}
+
+#[test]
+fn drawing_demonstrations_succeed() {
+    task_success(Task::Drawing);
+}
+
+#[test]
+fn erasing_demonstrations_succeed() {
+    task_success(Task::Erasing);
+}
+
+#[test]
+fn writing_demonstrations_succeed() {
+    task_success(Task::Writing);
+}
+
+#[test]
+fn arms_hold_still_without_operator_or_contact() {
+    let c = Task::Drawing.demonstration_conditions()[0];
+    let mut config = SimConfig::new(c, 7).without_operator();
+    config.duration_s = Some(2.0);
+    let t = run(config);
+    let start = &t.world[0];
+    let drift = t
+        .world
+        .iter()
+        .map(|w| {
+            dist(&w.master_tip_m, &start.master_tip_m).max(dist(&w.slave_tip_m, &start.slave_tip_m))
+        })
+        .fold(0.0, f64::max);
+    println!(
+        "hold still: largest tip drift {:.3} mm over 2 s",
+        drift * 1e3
+    );
+    assert!(drift < 1e-3, "arms drifted {drift} m");
+}
+
+#[test]
+fn contact_forces_are_mirrored_at_the_master() {
+    let c = Task::Erasing.demonstration_conditions()[1];
+    let t = run(SimConfig::new(c, 3));
+    let (err, mag) = force_mirror_n(&t, 0.3);
+    println!(
+        "force mirror (erasing): mean |F_env| {mag:.2} N, mean |F_op + F_env| {err:.2} N ({:.0} %)",
+        100.0 * err / mag
+    );
+    assert!(
+        err < 0.35 * mag,
+        "hand force does not mirror the contact: {err} vs {mag}"
+    );
+}
+
+#[test]
+fn same_seed_same_trial_bit_for_bit() {
+    let c = Task::Writing.demonstration_conditions()[1];
+    let mut config = SimConfig::new(c, 11);
+    config.duration_s = Some(2.0);
+    let a = run(config);
+    let b = run(config);
+    assert!(a.world == b.world && a.marks == b.marks);
+    let mut other = config;
+    other.seed = 12;
+    assert!(run(other).world != a.world);
+}
