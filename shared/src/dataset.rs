@@ -397,10 +397,7 @@ pub fn read_npy<R: NpyRecord>(path: impl AsRef<Path>) -> Result<Vec<R>, DatasetE
             actual_bytes: data.len() as u64,
         });
     }
-    Ok(data
-        .chunks_exact(size as usize)
-        .map(R::read_le)
-        .collect())
+    Ok(data.chunks_exact(size as usize).map(R::read_le).collect())
 }
 
 #[cfg(test)]

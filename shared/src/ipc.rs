@@ -291,3 +291,36 @@ pub fn listener(
             reason: format!("{x:?}"),
         })
 }
+
+/// Removes what a finished run leaves under `prefix`: the resources of dead nodes and, once
+/// no node under the prefix is alive, the prefix's remaining files in `/dev/shm`. Returns the
+/// number of files removed. Call only when every process of the run has exited.
+pub fn remove_run_files(prefix: &str) -> Result<usize, IpcError> {
+    cleanup_dead_nodes(prefix)?;
+    let cfg = config(prefix)?;
+    let mut alive = 0usize;
+    Node::<Ipc>::list(&cfg, |state| {
+        if matches!(state, NodeState::Alive(_)) {
+            alive += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::Node {
+        name: "<list>".into(),
+        reason: format!("{e:?}"),
+    })?;
+    if alive > 0 {
+        return Ok(0);
+    }
+    let mut removed = 0;
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(prefix)
+                && std::fs::remove_file(entry.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
+}

@@ -15,6 +15,7 @@
 pub mod config;
 pub mod contact;
 pub mod error;
+pub mod io;
 pub mod operator;
 pub mod plan;
 pub mod plant;

@@ -21,15 +21,47 @@ use shared::task::Task;
 /// Largest hand force a person applies to a Touch stylus, N (a clamp, rarely reached).
 const MAX_HAND_FORCE_N: f64 = 8.0;
 /// Time constant of pressing onto / releasing a surface, s.
-const PRESS_TIME_CONSTANT_S: f64 = 0.08;
+const PRESS_TIME_CONSTANT_S: f64 = 0.12;
 /// Crossover of the force-regulation loop, rad/s (well below 1/(4·delay) for stability).
 const FORCE_LOOP_CROSSOVER_RAD_S: f64 = 2.0;
 /// Range of the depth correction the force loop may add, m.
 const DEPTH_CORRECTION_RANGE_M: [f64; 2] = [-0.004, 0.008];
 /// Planned speed at which friction compensation reaches its full value, m/s.
 const FRICTION_COMPENSATION_SPEED_M_S: f64 = 0.02;
+/// Gain of the visual correction while writing, 1/s (slow: the loop has the human delay and
+/// the bilateral lag in it).
+const VISUAL_GAIN_PER_S: f64 = 1.5;
+/// Largest visual correction, m.
+const VISUAL_CORRECTION_MAX_M: f64 = 0.004;
 /// Correlation time of the slow random hand force, s.
 const DRIFT_TIME_S: f64 = 0.3;
+
+/// What the person perceives in one cycle (and acts on a reaction delay later).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Percept {
+    /// Felt force pressing onto the paper, N.
+    paper_n: f64,
+    /// Felt force pressing into the ruler, N.
+    ruler_n: f64,
+    /// Where the slave's tool was seen, m.
+    seen_m: Vector3<f64>,
+    /// Where the plan had it then, m.
+    planned_m: Vector3<f64>,
+    /// The pen was down (pressing and felt).
+    pen_down: bool,
+}
+
+impl Percept {
+    fn at(p: &Vector3<f64>) -> Self {
+        Self {
+            paper_n: 0.0,
+            ruler_n: 0.0,
+            seen_m: *p,
+            planned_m: *p,
+            pen_down: false,
+        }
+    }
+}
 
 /// One person, for one trial (all spreads drawn in `new`).
 #[derive(Debug, Clone)]
@@ -53,11 +85,12 @@ pub struct Operator {
     ruler_press_time_s: f64,
     correction_paper_m: f64,
     correction_ruler_m: f64,
-    /// Ring of what the person perceived, one entry per cycle: felt paper force, felt ruler
-    /// force (N) and the slave tool's x as seen (m).
-    felt: Vec<[f64; 3]>,
+    /// Ring of what the person perceived, one entry per cycle, read one delay later.
+    felt: Vec<Percept>,
     felt_head: usize,
-    seen_x_m: f64,
+    seen_m: Vector3<f64>,
+    visual_correction_m: Vector3<f64>,
+    visual_servo: bool,
     delay_s: f64,
     sample: PlanSample,
     amplitude: AmplitudeAdaptation,
@@ -122,9 +155,11 @@ impl Operator {
             ruler_press_time_s: 0.0,
             correction_paper_m: 0.0,
             correction_ruler_m: 0.0,
-            felt: vec![[0.0; 3]; delay_cycles + 1],
+            felt: vec![Percept::at(&sample.position_m); delay_cycles + 1],
             felt_head: 0,
-            seen_x_m: sample.position_m.x,
+            seen_m: sample.position_m,
+            visual_correction_m: Vector3::zeros(),
+            visual_servo: task == Task::Writing,
             delay_s,
             amplitude: AmplitudeAdaptation::new(task == Task::Erasing),
             target_m: sample.position_m,
@@ -180,23 +215,33 @@ impl Operator {
         let [lo, hi] = DEPTH_CORRECTION_RANGE_M;
         if self.paper_press_time_s > self.delay_s + 0.1 {
             self.correction_paper_m = (self.correction_paper_m
-                + ki * (self.intended_paper_n - felt[0]) * dt)
+                + ki * (self.intended_paper_n - felt.paper_n) * dt)
                 .clamp(lo, hi);
         }
         if self.ruler_press_time_s > self.delay_s + 0.1 {
             self.correction_ruler_m = (self.correction_ruler_m
-                + ki * (self.intended_ruler_n - felt[1]) * dt)
+                + ki * (self.intended_ruler_n - felt.ruler_n) * dt)
                 .clamp(lo, hi);
         }
         let paper_depth = self.press_paper
             * (self.intended_paper_n / self.stiffness_n_m + self.correction_paper_m);
         let ruler_depth = self.press_ruler
             * (self.intended_ruler_n / self.stiffness_n_m + self.correction_ruler_m);
-        self.amplitude.observe(felt[2]);
-        let mut planned = s.position_m;
+        self.amplitude.observe(felt.seen_m.x);
+        if self.visual_servo && felt.pen_down {
+            // Watching the pen: pull the hand's aim towards where the ink should be.
+            let mut miss = felt.planned_m - felt.seen_m;
+            miss.z = 0.0;
+            self.visual_correction_m += miss * (VISUAL_GAIN_PER_S * dt);
+            let n = self.visual_correction_m.norm();
+            if n > VISUAL_CORRECTION_MAX_M {
+                self.visual_correction_m *= VISUAL_CORRECTION_MAX_M / n;
+            }
+        }
+        let mut planned = s.position_m + self.visual_correction_m;
         planned.x *= 1.0 + self.amplitude.gain();
         self.target_m = planned - Vector3::z() * paper_depth + self.ruler_normal * ruler_depth;
-        self.seen_x_m = slave_tip_m.x;
+        self.seen_m = *slave_tip_m;
         self.target_velocity_m_s = s.velocity_m_s;
 
         // Friction compensation: push ahead along the planned motion while pressing.
@@ -240,7 +285,13 @@ impl Operator {
     pub fn end_cycle(&mut self, mean_hand_force_n: &Vector3<f64>) {
         let paper = -mean_hand_force_n.z;
         let ruler = mean_hand_force_n.dot(&self.ruler_normal);
-        self.felt[self.felt_head] = [paper, ruler, self.seen_x_m];
+        self.felt[self.felt_head] = Percept {
+            paper_n: paper,
+            ruler_n: ruler,
+            seen_m: self.seen_m,
+            planned_m: self.sample.position_m,
+            pen_down: self.sample.press_paper && paper > 0.5 * self.intended_paper_n,
+        };
         self.felt_head = (self.felt_head + 1) % self.felt.len();
     }
 }

@@ -287,3 +287,51 @@ fn same_seed_same_trial_bit_for_bit() {
     other.seed = 12;
     assert!(run(other).world != a.world);
 }
+
+/// Writes one trial as CSV for inspection: `SIM_DUMP_TASK=writing SIM_DUMP_COND=height=55,letter=A
+/// SIM_DUMP_SEED=0 cargo test --release -p bilateral-sim --test closed_loop dump -- --ignored`.
+#[test]
+#[ignore]
+fn dump_trial() {
+    use std::io::Write;
+    let task: Task = std::env::var("SIM_DUMP_TASK")
+        .unwrap_or_else(|_| "writing".into())
+        .parse()
+        .expect("task");
+    let cond = Condition::parse(task, &std::env::var("SIM_DUMP_COND").unwrap_or_default())
+        .expect("condition");
+    let seed = std::env::var("SIM_DUMP_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let t = run(SimConfig::new(cond, seed));
+    println!("{:?}", judge(&cond, &t));
+    let mut f = std::fs::File::create("/tmp/sim_dump.csv").expect("dump file");
+    writeln!(
+        f,
+        "cycle,seg,px,py,pz,mx,my,mz,sx,sy,sz,fopx,fopy,fopz,fenvx,fenvy,fenvz,fn,mark,\
+         e1,e2,e3,sum1,sum2,sum3,faults"
+    )
+    .expect("write");
+    for (w, st) in t.world.iter().zip(&t.states) {
+        let p = w.planned_tip_m;
+        let m = w.master_tip_m;
+        let s = w.slave_tip_m;
+        let o = w.operator_force_n;
+        let e = w.environment_force_n;
+        writeln!(
+            f,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            w.cycle, w.plan_segment, p[0], p[1], p[2], m[0], m[1], m[2], s[0], s[1], s[2],
+            o[0], o[1], o[2], e[0], e[1], e[2], w.paper_normal_force_n, w.marking,
+            st.master.theta_rad[0] - st.slave.theta_rad[0],
+            st.master.theta_rad[1] - st.slave.theta_rad[1],
+            st.master.theta_rad[2] - st.slave.theta_rad[2],
+            st.master.tau_nm[0] + st.slave.tau_nm[0],
+            st.master.tau_nm[1] + st.slave.tau_nm[1],
+            st.master.tau_nm[2] + st.slave.tau_nm[2],
+            st.faults
+        )
+        .expect("write");
+    }
+}

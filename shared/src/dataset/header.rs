@@ -88,9 +88,13 @@ pub(super) fn decode<'a>(
     let end = start
         .checked_add(header_len)
         .filter(|&e| e <= bytes.len())
-        .ok_or_else(|| bad(format!("header length {header_len} runs past the end of the file")))?;
-    let text = std::str::from_utf8(&bytes[start..end])
-        .map_err(|_| bad("header is not text".into()))?;
+        .ok_or_else(|| {
+            bad(format!(
+                "header length {header_len} runs past the end of the file"
+            ))
+        })?;
+    let text =
+        std::str::from_utf8(&bytes[start..end]).map_err(|_| bad("header is not text".into()))?;
     let value = Parser::new(text)
         .parse_all()
         .map_err(|e| bad(format!("{e} in {:?}", text.trim_end())))?;
@@ -220,7 +224,10 @@ struct Parser<'a> {
 
 impl<'a> Parser<'a> {
     fn new(s: &'a str) -> Self {
-        Self { s: s.as_bytes(), i: 0 }
+        Self {
+            s: s.as_bytes(),
+            i: 0,
+        }
     }
 
     fn parse_all(mut self) -> Result<Value, String> {
@@ -253,7 +260,11 @@ impl<'a> Parser<'a> {
     }
 
     /// Items up to `close`, separated by commas, a trailing comma allowed.
-    fn seq(&mut self, close: u8, mut item: impl FnMut(&mut Self) -> Result<(), String>) -> Result<(), String> {
+    fn seq(
+        &mut self,
+        close: u8,
+        mut item: impl FnMut(&mut Self) -> Result<(), String>,
+    ) -> Result<(), String> {
         loop {
             if self.eat(close) {
                 return Ok(());
@@ -263,7 +274,10 @@ impl<'a> Parser<'a> {
                 return if self.eat(close) {
                     Ok(())
                 } else {
-                    Err(format!("expected ',' or '{}' at byte {}", close as char, self.i))
+                    Err(format!(
+                        "expected ',' or '{}' at byte {}",
+                        close as char, self.i
+                    ))
                 };
             }
         }

@@ -6,7 +6,8 @@ struct TestDir(PathBuf);
 
 impl TestDir {
     fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("bilateral-dataset-{}-{name}", std::process::id()));
+        let p =
+            std::env::temp_dir().join(format!("bilateral-dataset-{}-{name}", std::process::id()));
         let _ = fs::remove_dir_all(&p);
         fs::create_dir_all(&p).unwrap();
         Self(p)
@@ -57,16 +58,18 @@ fn sample_record_has_the_documented_columns_in_order() {
     let names: Vec<&str> = SampleRecord::FIELDS.iter().map(|f| f.0).collect();
     let mut expected = vec!["cycle", "time_s"];
     let joints = |p: &'static str| [1, 2, 3].map(|j| format!("{p}{j}"));
-    let owned: Vec<String> = ["theta_s", "dtheta_s", "tau_s", "theta_m", "dtheta_m", "tau_m"]
-        .into_iter()
-        .chain(["motor_s", "motor_m"])
-        .flat_map(joints)
-        .chain(
-            ["f_op_", "f_env_", "tip_s_", "tip_m_", "plan_"]
-                .iter()
-                .flat_map(|p| ["x", "y", "z"].map(|a| format!("{p}{a}"))),
-        )
-        .collect();
+    let owned: Vec<String> = [
+        "theta_s", "dtheta_s", "tau_s", "theta_m", "dtheta_m", "tau_m",
+    ]
+    .into_iter()
+    .chain(["motor_s", "motor_m"])
+    .flat_map(joints)
+    .chain(
+        ["f_op_", "f_env_", "tip_s_", "tip_m_", "plan_"]
+            .iter()
+            .flat_map(|p| ["x", "y", "z"].map(|a| format!("{p}{a}"))),
+    )
+    .collect();
     expected.extend(owned.iter().map(String::as_str));
     expected.extend([
         "f_paper",
@@ -112,7 +115,10 @@ fn round_trips_through_the_file_and_renames_only_at_finish() {
     for r in &records {
         w.append(r).unwrap();
     }
-    assert!(!path.exists(), "the final name must not exist before finish");
+    assert!(
+        !path.exists(),
+        "the final name must not exist before finish"
+    );
     assert!(partial_path(&path).exists());
     assert_eq!(w.finish().unwrap(), 2500);
     assert!(path.exists() && !partial_path(&path).exists());
@@ -127,7 +133,13 @@ fn round_trips_through_the_file_and_renames_only_at_finish() {
 fn an_empty_dataset_is_valid() {
     let dir = TestDir::new("empty");
     let path = dir.path("trace.npy");
-    assert_eq!(DatasetWriter::<TraceRecord>::create(&path).unwrap().finish().unwrap(), 0);
+    assert_eq!(
+        DatasetWriter::<TraceRecord>::create(&path)
+            .unwrap()
+            .finish()
+            .unwrap(),
+        0
+    );
     assert!(read_npy::<TraceRecord>(&path).unwrap().is_empty());
 }
 
@@ -148,9 +160,18 @@ fn io_errors_name_the_path_and_the_operation() {
     let dir = TestDir::new("ioerr");
     let path = dir.path("no/such/folder/samples.npy");
     let e = DatasetWriter::<SampleRecord>::create(&path).err().unwrap();
-    assert!(matches!(e, DatasetError::Io { op: DatasetOp::Create, .. }));
+    assert!(matches!(
+        e,
+        DatasetError::Io {
+            op: DatasetOp::Create,
+            ..
+        }
+    ));
     let msg = e.to_string();
-    assert!(msg.contains("cannot create") && msg.contains("samples.npy.partial"), "{msg}");
+    assert!(
+        msg.contains("cannot create") && msg.contains("samples.npy.partial"),
+        "{msg}"
+    );
     let e = read_npy::<SampleRecord>(dir.path("missing.npy")).unwrap_err();
     assert!(e.to_string().starts_with("cannot read") && e.to_string().contains("missing.npy"));
 }
@@ -172,7 +193,10 @@ fn write_traces(path: &Path, n: u64) {
 fn patch_header(path: &Path, from: &str, to: &str) {
     assert_eq!(from.len(), to.len());
     let mut b = fs::read(path).unwrap();
-    let at = b.windows(from.len()).position(|w| w == from.as_bytes()).unwrap();
+    let at = b
+        .windows(from.len())
+        .position(|w| w == from.as_bytes())
+        .unwrap();
     b[at..at + from.len()].copy_from_slice(to.as_bytes());
     fs::write(path, b).unwrap();
 }
@@ -193,11 +217,17 @@ fn reader_rejects_each_kind_of_mismatch() {
 
     write_traces(&p, 3);
     patch_header(&p, "False", "True ");
-    assert!(matches!(read_npy::<TraceRecord>(&p), Err(DatasetError::FortranOrder { .. })));
+    assert!(matches!(
+        read_npy::<TraceRecord>(&p),
+        Err(DatasetError::FortranOrder { .. })
+    ));
 
     write_traces(&p, 3);
     patch_header(&p, "(3,), }", "(3,1),}");
-    assert!(matches!(read_npy::<TraceRecord>(&p), Err(DatasetError::BadShape { .. })));
+    assert!(matches!(
+        read_npy::<TraceRecord>(&p),
+        Err(DatasetError::BadShape { .. })
+    ));
 
     write_traces(&p, 3);
     let mut b = fs::read(&p).unwrap();
@@ -214,12 +244,17 @@ fn reader_rejects_each_kind_of_mismatch() {
     ));
 
     fs::write(&p, b"PK\x03\x04 not numpy at all").unwrap();
-    assert!(matches!(read_npy::<TraceRecord>(&p), Err(DatasetError::NotNpy { .. })));
+    assert!(matches!(
+        read_npy::<TraceRecord>(&p),
+        Err(DatasetError::NotNpy { .. })
+    ));
 }
 
 #[test]
 fn numpy_and_pandas_load_the_file_in_one_call() {
-    let probe = Command::new("python3").args(["-c", "import numpy"]).output();
+    let probe = Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output();
     if !probe.map(|o| o.status.success()).unwrap_or(false) {
         println!("NOTICE: python3 with numpy not found; skipping the NumPy round-trip test");
         return;
@@ -231,7 +266,10 @@ fn numpy_and_pandas_load_the_file_in_one_call() {
         w.append(&sample(i)).unwrap();
     }
     w.finish().unwrap();
-    let names: Vec<String> = SampleRecord::FIELDS.iter().map(|f| format!("'{}'", f.0)).collect();
+    let names: Vec<String> = SampleRecord::FIELDS
+        .iter()
+        .map(|f| format!("'{}'", f.0))
+        .collect();
     let script = format!(
         r#"
 import sys, math, numpy as np

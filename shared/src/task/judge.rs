@@ -260,7 +260,9 @@ pub fn erased_fraction(marks: &[TraceRecord]) -> f64 {
             continue;
         }
         // Cells k with |x0 + (k + ½)·cell − x| ≤ half_x.
-        let lo = ((m.x_m - ERASER_HALF_X_M - x0) / ERASING_CELL_M - 0.5).ceil().max(0.0);
+        let lo = ((m.x_m - ERASER_HALF_X_M - x0) / ERASING_CELL_M - 0.5)
+            .ceil()
+            .max(0.0);
         let hi = ((m.x_m + ERASER_HALF_X_M - x0) / ERASING_CELL_M - 0.5).floor();
         if hi < 0.0 {
             continue;

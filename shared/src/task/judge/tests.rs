@@ -68,7 +68,10 @@ fn a_line_beside_the_edge_or_too_short_fails() {
     assert!(!judge_drawing(&short, &r).success);
 
     let under = segment(at(&r, 0.0, 0.002), at(&r, 0.07, 0.002), 0.0001, 0);
-    assert!(!judge_drawing(&under, &r).success, "ink under the ruler body is impossible");
+    assert!(
+        !judge_drawing(&under, &r).success,
+        "ink under the ruler body is impossible"
+    );
 
     // On the edge line but past the ruler's end.
     let past = segment(at(&r, 0.125, -0.0005), at(&r, 0.19, -0.0005), 0.0001, 0);
@@ -100,7 +103,10 @@ fn small_holes_are_bridged_but_a_real_gap_splits_the_line() {
 #[test]
 fn no_marks_is_no_line() {
     let v = judge_drawing(&[], &ruler());
-    assert_eq!((v.line_along_edge_m, v.ink_length_m, v.success), (0.0, 0.0, false));
+    assert_eq!(
+        (v.line_along_edge_m, v.ink_length_m, v.success),
+        (0.0, 0.0, false)
+    );
 }
 
 // ---------------------------------------------------------------------------- erasing
@@ -159,7 +165,10 @@ fn tremor_smaller_than_the_hysteresis_is_not_a_reversal() {
 fn strokes_too_short_or_too_long_miss_the_band() {
     let short = sweep(0.015, 0.0, 1.2, 8.0, 8.0);
     let v = judge_erasing(&short, 0, &[]);
-    assert!(!v.success && v.kept_running && v.reversals_in_band == 0, "{v:?}");
+    assert!(
+        !v.success && v.kept_running && v.reversals_in_band == 0,
+        "{v:?}"
+    );
     let long = sweep(0.055, 0.0, 1.2, 8.0, 8.0);
     assert!(!judge_erasing(&long, 0, &[]).success);
 }
@@ -241,7 +250,11 @@ fn write_letters(
 #[test]
 fn five_clean_letters_succeed_for_both_letters() {
     for letter in [Letter::A, Letter::B] {
-        let v = judge_writing(&write_letters(letter, 5, |_, _, _| {}), letter, VALIDATION_LETTERS);
+        let v = judge_writing(
+            &write_letters(letter, 5, |_, _, _| {}),
+            letter,
+            VALIDATION_LETTERS,
+        );
         assert_eq!(v.letters_attempted, 5, "{letter:?} {v:?}");
         assert_eq!(v.longest_correct_run, 5, "{letter:?} {v:?}");
         assert!(v.success && v.first_failure.is_none(), "{v:?}");
@@ -261,12 +274,27 @@ fn touch_down_dots_are_not_strokes() {
 #[test]
 fn wrong_stroke_order_breaks_the_run_and_says_where() {
     let marks = write_letters(Letter::A, 5, |_, _, _| {});
-    let mut strokes: Vec<Vec<TraceRecord>> = super::strokes(&marks).into_iter().map(<[_]>::to_vec).collect();
+    let mut strokes: Vec<Vec<TraceRecord>> = super::strokes(&marks)
+        .into_iter()
+        .map(<[_]>::to_vec)
+        .collect();
     // Letter 3: crossbar first, then the two diagonals.
     let (a, b) = (strokes[6].clone(), strokes[8].clone());
     let (ca, cb) = (strokes[6][0].cycle, strokes[8][0].cycle);
-    strokes[6] = b.iter().map(|m| TraceRecord { cycle: m.cycle - cb + ca, ..*m }).collect();
-    strokes[8] = a.iter().map(|m| TraceRecord { cycle: m.cycle - ca + cb, ..*m }).collect();
+    strokes[6] = b
+        .iter()
+        .map(|m| TraceRecord {
+            cycle: m.cycle - cb + ca,
+            ..*m
+        })
+        .collect();
+    strokes[8] = a
+        .iter()
+        .map(|m| TraceRecord {
+            cycle: m.cycle - ca + cb,
+            ..*m
+        })
+        .collect();
     let v = judge_writing(&strokes.concat(), Letter::A, VALIDATION_LETTERS);
     assert_eq!(v.longest_correct_run, 2, "{v:?}");
     assert!(!v.success);
@@ -284,7 +312,10 @@ fn a_backwards_stroke_fails_on_its_start() {
     let v = judge_writing(&marks, Letter::B, VALIDATION_LETTERS);
     assert_eq!(v.longest_correct_run, 4);
     assert!(!v.success);
-    assert!(v.first_failure.unwrap().contains("letter 1, stroke 1 of 2: starts"));
+    assert!(v
+        .first_failure
+        .unwrap()
+        .contains("letter 1, stroke 1 of 2: starts"));
 }
 
 #[test]
@@ -311,7 +342,10 @@ fn a_stroke_that_stops_half_way_fails_on_coverage_or_end() {
     });
     let v = judge_writing(&marks, Letter::A, 5);
     assert_eq!(v.longest_correct_run, 4);
-    assert!(v.first_failure.unwrap().contains("letter 5, stroke 2 of 3: ends"));
+    assert!(v
+        .first_failure
+        .unwrap()
+        .contains("letter 5, stroke 2 of 3: ends"));
     // Coverage alone: B's stem drawn without a pen lift but jumping from 30 % to 70 % of it.
     let tpl = letter_strokes(Letter::B);
     let (a, b) = (tpl[0][0], tpl[0][1]);
@@ -322,7 +356,10 @@ fn a_stroke_that_stops_half_way_fails_on_coverage_or_end() {
     let v = judge_writing(&marks, Letter::B, 1);
     assert!(!v.success);
     let why = v.first_failure.unwrap();
-    assert!(why.starts_with("letter 1, stroke 1 of 2: covers 6"), "{why}");
+    assert!(
+        why.starts_with("letter 1, stroke 1 of 2: covers 6"),
+        "{why}"
+    );
 }
 
 #[test]
@@ -336,6 +373,9 @@ fn too_few_letters_and_an_unfinished_letter_are_explained() {
     marks.extend(polyline(&first, last + 300));
     let v = judge_writing(&marks, Letter::A, VALIDATION_LETTERS);
     assert_eq!((v.letters_attempted, v.longest_correct_run), (5, 4));
-    assert!(v.first_failure.unwrap().contains("letter 5: only 1 of 3 strokes"));
+    assert!(v
+        .first_failure
+        .unwrap()
+        .contains("letter 5: only 1 of 3 strokes"));
     assert!(judge_writing(&[], Letter::B, 1).first_failure.is_some());
 }

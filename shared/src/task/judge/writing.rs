@@ -75,7 +75,12 @@ pub fn judge_writing(marks: &[TraceRecord], letter: Letter, required: usize) -> 
                 .enumerate()
                 .try_for_each(|(j, (ink, tpl))| {
                     check_stroke(ink, tpl).map_err(|why| {
-                        format!("letter {}, stroke {} of {}: {why}", k + 1, j + 1, template.len())
+                        format!(
+                            "letter {}, stroke {} of {}: {why}",
+                            k + 1,
+                            j + 1,
+                            template.len()
+                        )
                     })
                 })
         };

@@ -1,0 +1,121 @@
+//! `bilateral`: the one command a user runs. Each subcommand validates its arguments into a
+//! request before any process starts, then hands it to the library.
+
+use anyhow::{Context, Result};
+use bilateral::teleop::{teleop, TeleopRequest};
+use clap::{Parser, Subcommand};
+use shared::clock::ClockMode;
+use shared::task::{Condition, Task};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Bilateral control-based imitation learning on (simulated) Touch robots.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Record demonstrations: the simulated operator teleoperates the master under 4ch
+    /// bilateral control while the slave does the task.
+    Teleop {
+        /// drawing, erasing or writing.
+        #[arg(long)]
+        task: String,
+        /// key=value[,key=value]: inclination=DEG,line=A|B|C (drawing); height=MM (erasing);
+        /// height=MM,letter=A|B (writing). Without it, trials cycle through the paper's
+        /// demonstration conditions.
+        #[arg(long)]
+        condition: Option<String>,
+        /// Number of trials.
+        #[arg(long, default_value_t = 1)]
+        trials: usize,
+        /// Seed of trial 0 (trial i uses seed + i).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// lockstep (as fast as possible, reproducible) or realtime (1 ms wall clock).
+        #[arg(long, default_value = "lockstep")]
+        clock: ClockMode,
+        /// Output folder (one trial-NNN/ per trial).
+        #[arg(long)]
+        out: PathBuf,
+        /// Trial length, s (default: the paper's, 3 / 10 / 15 s).
+        #[arg(long)]
+        duration_s: Option<f64>,
+        /// Keep the finished trials already in --out and run the missing ones.
+        #[arg(long)]
+        resume: bool,
+    },
+    /// Remove shared-memory files left by runs whose processes died (kill -9, power loss).
+    Clean {
+        /// iceoryx2 prefix to clean (default: the deployment's).
+        #[arg(long, default_value = shared::ipc::DEFAULT_PREFIX)]
+        prefix: String,
+    },
+}
+
+fn main() -> ExitCode {
+    shared::process::init_logging();
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    shared::process::install_termination_handler().context("installing signal handlers")?;
+    match cli.command {
+        Command::Teleop {
+            task,
+            condition,
+            trials,
+            seed,
+            clock,
+            out,
+            duration_s,
+            resume,
+        } => {
+            let task: Task = task.parse()?;
+            let condition = condition
+                .map(|c| Condition::parse(task, &c))
+                .transpose()?;
+            let duration_s = duration_s.unwrap_or_else(|| task.demonstration_duration_s());
+            if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
+                anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
+            }
+            if trials == 0 {
+                anyhow::bail!("--trials must be at least 1");
+            }
+            let req = TeleopRequest {
+                task,
+                condition,
+                trials,
+                seed,
+                clock,
+                out,
+                duration_s,
+                resume,
+            };
+            let (done, ok) = teleop(&req)?;
+            println!(
+                "{done} trials of {task}: {ok} successful ({:.1} %), in {}",
+                100.0 * ok as f64 / done.max(1) as f64,
+                req.out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Clean { prefix } => {
+            let (ok, failed) = shared::ipc::cleanup_dead_nodes(&prefix)?;
+            let files = shared::ipc::remove_run_files(&prefix)?;
+            println!("removed {ok} dead nodes ({failed} could not be removed) and {files} files under {prefix}");
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

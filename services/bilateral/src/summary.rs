@@ -1,0 +1,303 @@
+//! The summary of one trial: what happened (synchronisation and force mirroring of the 4ch
+//! law, how far the master leads the slave) and whether the task succeeded by the judges of
+//! `shared::task::judge`. Written as pretty JSON next to the trial's dataset, so a batch of
+//! trials can be tabulated without reading the samples again.
+
+use serde::{Deserialize, Serialize};
+use shared::dataset::{SampleRecord, TraceRecord};
+use shared::kinematics::TouchKinematics;
+use shared::task::geometry::Ruler;
+use shared::task::judge::{self, CYCLE_S};
+use shared::task::{Condition, Letter, Task};
+use std::path::{Path, PathBuf};
+
+/// Paper normal force above which the slave counts as in contact, N: above the contact
+/// model's chatter, well below the ~1 N the demonstrations press with.
+pub const CONTACT_FORCE_N: f64 = 0.2;
+/// Largest lead or lag searched between master and slave, s. The operator's delay
+/// compensation is tens of ms; 200 ms is far beyond it and still short of a stroke period.
+pub const MAX_LEAD_S: f64 = 0.2;
+
+/// Why a summary could not be made or written.
+#[derive(Debug, thiserror::Error)]
+pub enum SummaryError {
+    /// There are no samples to summarise.
+    #[error("the trial has no samples")]
+    NoSamples,
+    /// The JSON could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The summary could not be serialised (should not happen).
+    #[error("cannot serialise the summary for {path}: {source}")]
+    Serialise {
+        /// The file.
+        path: PathBuf,
+        /// The serde error.
+        source: serde_json::Error,
+    },
+}
+
+/// How well the master's reaction force mirrors the slave's during contact (the 4ch law's
+/// force target is τm + τs = 0). `None` where it cannot be computed (no contact, or no slave
+/// force on that joint).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ForceMirror {
+    /// Cycles with paper force above [`CONTACT_FORCE_N`].
+    pub contact_cycles: u64,
+    /// RMS(τm + τs) / RMS(τs) during contact, per joint: 0 is a perfect mirror, 1 is no
+    /// better than the master feeling nothing.
+    pub residual_ratio: [Option<f64>; 3],
+    /// Correlation of τm with −τs during contact, per joint: 1 is a perfect mirror.
+    pub correlation: [Option<f64>; 3],
+}
+
+/// The task's own measures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum TaskMeasure {
+    /// Drawing: the line along the ruler.
+    Drawing {
+        /// All ink, m.
+        ink_length_m: f64,
+        /// Longest line along the ruler edge, m.
+        line_along_edge_m: f64,
+    },
+    /// Erasing: the reciprocating motion.
+    Erasing {
+        /// Fraction of the line under the eraser at least once.
+        erased_fraction: f64,
+        /// Number of reversals.
+        reversals: usize,
+        /// Reversals in the success band of their side.
+        reversals_in_band: usize,
+        /// Reversals the run length requires.
+        reversals_required: usize,
+        /// No stop longer than the judge's timeout.
+        kept_running: bool,
+        /// Tip x of every reversal, m.
+        reversal_x_m: Vec<f64>,
+    },
+    /// Writing: the letters.
+    Writing {
+        /// The letter written.
+        letter: Letter,
+        /// Correct letters needed in a row.
+        letters_required: usize,
+        /// Longest run of correct letters.
+        letters_correct_in_a_row: usize,
+        /// Letter instances found.
+        letters_attempted: usize,
+        /// Why the first wrong letter was wrong.
+        first_failure: Option<String>,
+    },
+}
+
+/// Everything a person or a table needs to know about one trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialSummary {
+    /// The task.
+    pub task: Task,
+    /// The condition, as `key=value`.
+    pub condition: String,
+    /// Seed of the simulated operator / noise.
+    pub seed: u64,
+    /// Name of the clock that paced the trial (realtime or lockstep).
+    pub clock: String,
+    /// Control cycles recorded.
+    pub cycles: u64,
+    /// Length of the trial, s.
+    pub duration_s: f64,
+    /// RMS of θm − θs per joint, rad (position synchronisation).
+    pub sync_rms_rad: [f64; 3],
+    /// RMS of τm + τs per joint, N·m (force law residual, whole trial).
+    pub force_sum_rms_nm: [f64; 3],
+    /// Force mirroring during contact.
+    pub force_mirror: ForceMirror,
+    /// Lag (within ±[`MAX_LEAD_S`]) that best aligns slave tip x with master tip x, s;
+    /// positive when the master moves first. `None` if the tip did not move.
+    pub master_lead_s: Option<f64>,
+    /// The judge's verdict.
+    pub success: bool,
+    /// The task's measures (flattened into the JSON object).
+    #[serde(flatten)]
+    pub measure: TaskMeasure,
+}
+
+/// RMS of the finite values of `v` (0 when there are none).
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v
+        .filter(|x| x.is_finite())
+        .fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// Pearson correlation of two equally long series; `None` if either is constant.
+fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return None;
+    }
+    let (ma, mb) = (
+        a[..n].iter().sum::<f64>() / n as f64,
+        b[..n].iter().sum::<f64>() / n as f64,
+    );
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a[..n].iter().zip(&b[..n]) {
+        let (dx, dy) = (x - ma, y - mb);
+        sab += dx * dy;
+        saa += dx * dx;
+        sbb += dy * dy;
+    }
+    let d = (saa * sbb).sqrt();
+    (d > 1e-300 && d.is_finite()).then(|| sab / d)
+}
+
+/// Lag in cycles (|lag| ≤ `max_lag`) maximising corr(master[t], slave[t + lag]); positive
+/// means the slave follows the master. `None` when a signal is flat.
+pub fn lead_cycles(master: &[f64], slave: &[f64], max_lag: usize) -> Option<i64> {
+    let n = master.len().min(slave.len());
+    let max_lag = max_lag.min(n.saturating_sub(2)) as i64;
+    let mut best: Option<(i64, f64)> = None;
+    for lag in -max_lag..=max_lag {
+        let (m, s) = if lag >= 0 {
+            (&master[..n - lag as usize], &slave[lag as usize..n])
+        } else {
+            (&master[(-lag) as usize..n], &slave[..n - (-lag) as usize])
+        };
+        if let Some(c) = correlation(m, s) {
+            if best.is_none_or(|(_, b)| c > b) {
+                best = Some((lag, c));
+            }
+        }
+    }
+    best.map(|(lag, _)| lag)
+}
+
+impl TrialSummary {
+    /// Summarises a trial. `letters_required` is the writing judge's required run
+    /// ([`judge::DEMONSTRATION_LETTERS`] or [`judge::VALIDATION_LETTERS`]); other tasks ignore it.
+    pub fn compute(
+        samples: &[SampleRecord],
+        marks: &[TraceRecord],
+        condition: &Condition,
+        seed: u64,
+        clock: &str,
+        letters_required: usize,
+    ) -> Result<Self, SummaryError> {
+        let first = samples.first().ok_or(SummaryError::NoSamples)?;
+        let kin = TouchKinematics::TOUCH;
+        let per_joint = |f: &dyn Fn(&SampleRecord, usize) -> f64| {
+            [0, 1, 2].map(|j| rms(samples.iter().map(|r| f(r, j))))
+        };
+        let sync_rms_rad = per_joint(&|r, j| r.theta_m()[j] - r.theta_s()[j]);
+        let force_sum_rms_nm = per_joint(&|r, j| r.tau_m()[j] + r.tau_s()[j]);
+
+        let contact: Vec<&SampleRecord> =
+            samples.iter().filter(|r| r.f_paper > CONTACT_FORCE_N).collect();
+        let joint = |j: usize, f: fn(&SampleRecord) -> [f64; 3]| -> Vec<f64> {
+            contact.iter().map(|r| f(r)[j]).collect()
+        };
+        let force_mirror = ForceMirror {
+            contact_cycles: contact.len() as u64,
+            residual_ratio: [0, 1, 2].map(|j| {
+                let ts = rms(joint(j, SampleRecord::tau_s).into_iter());
+                let sum = rms(contact.iter().map(|r| r.tau_m()[j] + r.tau_s()[j]));
+                (!contact.is_empty() && ts > 1e-9).then(|| sum / ts)
+            }),
+            correlation: [0, 1, 2].map(|j| {
+                let neg_s: Vec<f64> = joint(j, SampleRecord::tau_s).iter().map(|t| -t).collect();
+                correlation(&joint(j, SampleRecord::tau_m), &neg_s)
+            }),
+        };
+
+        let tip_x = |q: [f64; 3]| kin.forward(&q).x;
+        let xs: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_s())).collect();
+        let xm: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_m())).collect();
+        let master_lead_s = lead_cycles(&xm, &xs, (MAX_LEAD_S / CYCLE_S).round() as usize)
+            .map(|l| l as f64 * CYCLE_S);
+
+        let (success, measure) = match *condition {
+            Condition::Drawing {
+                inclination_deg,
+                line,
+            } => {
+                let v = judge::judge_drawing(marks, &Ruler::new(inclination_deg, line));
+                (
+                    v.success,
+                    TaskMeasure::Drawing {
+                        ink_length_m: v.ink_length_m,
+                        line_along_edge_m: v.line_along_edge_m,
+                    },
+                )
+            }
+            Condition::Erasing { .. } => {
+                let v = judge::judge_erasing(&xs, first.cycle, marks);
+                (
+                    v.success,
+                    TaskMeasure::Erasing {
+                        erased_fraction: v.erased_fraction,
+                        reversals: v.reversals.len(),
+                        reversals_in_band: v.reversals_in_band,
+                        reversals_required: v.reversals_required,
+                        kept_running: v.kept_running,
+                        reversal_x_m: v.reversals.iter().map(|r| r.x_m).collect(),
+                    },
+                )
+            }
+            Condition::Writing { letter, .. } => {
+                let v = judge::judge_writing(marks, letter, letters_required);
+                (
+                    v.success,
+                    TaskMeasure::Writing {
+                        letter,
+                        letters_required,
+                        letters_correct_in_a_row: v.longest_correct_run,
+                        letters_attempted: v.letters_attempted,
+                        first_failure: v.first_failure,
+                    },
+                )
+            }
+        };
+        Ok(Self {
+            task: condition.task(),
+            condition: condition.to_string(),
+            seed,
+            clock: clock.to_string(),
+            cycles: samples.len() as u64,
+            duration_s: samples.len() as f64 * CYCLE_S,
+            sync_rms_rad,
+            force_sum_rms_nm,
+            force_mirror,
+            master_lead_s,
+            success,
+            measure,
+        })
+    }
+
+    /// Writes the summary as pretty JSON to `path`.
+    pub fn write_json(&self, path: impl AsRef<Path>) -> Result<(), SummaryError> {
+        let path = path.as_ref();
+        let mut text =
+            serde_json::to_string_pretty(self).map_err(|source| SummaryError::Serialise {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        text.push('\n');
+        std::fs::write(path, text).map_err(|source| SummaryError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

@@ -1,0 +1,188 @@
+//! `bilateral teleop`: a set of recorded demonstrations, one trial folder each, with an
+//! `index.json` rewritten after every trial so an interrupted set is still described.
+
+use crate::binaries::Binaries;
+use crate::summary::TaskMeasure;
+use crate::trial::{run_trial, TrialPlan};
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use shared::clock::ClockMode;
+use shared::task::{Condition, Task};
+use std::path::{Path, PathBuf};
+
+/// What the user asked for, validated.
+#[derive(Debug, Clone)]
+pub struct TeleopRequest {
+    /// Task.
+    pub task: Task,
+    /// Fixed condition, or `None` to cycle through the paper's demonstration conditions.
+    pub condition: Option<Condition>,
+    /// Number of trials.
+    pub trials: usize,
+    /// Seed of trial 0; trial i uses seed + i.
+    pub seed: u64,
+    /// Clock mode.
+    pub clock: ClockMode,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Trial length, s.
+    pub duration_s: f64,
+    /// Keep finished trials of an earlier, interrupted run and run only the missing ones.
+    pub resume: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct IndexEntry {
+    trial: String,
+    condition: String,
+    seed: u64,
+    success: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Index<'a> {
+    task: Task,
+    clock: String,
+    trials_planned: usize,
+    trials_done: usize,
+    successes: usize,
+    format: &'a str,
+    trials: &'a [IndexEntry],
+}
+
+/// The plans of every trial of `req`.
+pub fn plans(req: &TeleopRequest) -> Vec<TrialPlan> {
+    let cycle = req.task.demonstration_conditions();
+    (0..req.trials)
+        .map(|i| TrialPlan {
+            index: i,
+            condition: req.condition.unwrap_or(cycle[i % cycle.len()]),
+            seed: req.seed.wrapping_add(i as u64),
+            clock: req.clock,
+            duration_s: req.duration_s,
+        })
+        .collect()
+}
+
+fn prepare_out(out: &Path, plans: &[TrialPlan], resume: bool) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    let probe = out.join(".write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("the output folder {} is not writable", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    if !resume {
+        if let Some(p) = plans.iter().find(|p| p.final_dir(out).exists()) {
+            bail!(
+                "{} already holds {}: choose another --out, or pass --resume to keep finished trials and run the rest",
+                out.display(),
+                p.final_dir(out).display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn write_index(out: &Path, req: &TeleopRequest, entries: &[IndexEntry]) -> Result<()> {
+    let index = Index {
+        task: req.task,
+        clock: req.clock.to_string(),
+        trials_planned: req.trials,
+        trials_done: entries.len(),
+        successes: entries.iter().filter(|e| e.success).count(),
+        format: "each trial-NNN/ holds samples.npy (1 ms records), trace.npy (marks on the paper), summary.json, plot.png, timing-controller.json and logs/; see README, 'Dataset format'",
+        trials: entries,
+    };
+    let tmp = out.join(".index.json.tmp");
+    let path = out.join("index.json");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&index)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// The task's own measure in a dozen words.
+fn headline(m: &TaskMeasure, master_lead_s: Option<f64>) -> String {
+    match m {
+        TaskMeasure::Drawing {
+            line_along_edge_m, ..
+        } => format!("line along the ruler {:.1} cm", line_along_edge_m * 100.0),
+        TaskMeasure::Erasing {
+            erased_fraction,
+            reversals,
+            reversals_in_band,
+            ..
+        } => format!(
+            "{reversals_in_band}/{reversals} reversals in band, {:.0} % erased, master leads {:.0} ms",
+            erased_fraction * 100.0,
+            master_lead_s.unwrap_or(f64::NAN) * 1e3
+        ),
+        TaskMeasure::Writing {
+            letter,
+            letters_correct_in_a_row,
+            letters_attempted,
+            ..
+        } => format!("{letters_correct_in_a_row}/{letters_attempted} letters {letter:?} in a row"),
+    }
+}
+
+fn read_summary_success(dir: &Path) -> Option<bool> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v.get("success")?.as_bool()
+}
+
+/// Runs the set; returns (done, successes). Stops at the first trial whose recording fails.
+pub fn teleop(req: &TeleopRequest) -> Result<(usize, usize)> {
+    let bins = Binaries::beside_current_exe()?;
+    let plans = plans(req);
+    prepare_out(&req.out, &plans, req.resume)?;
+    let mut entries = Vec::with_capacity(plans.len());
+    for plan in &plans {
+        let final_dir = plan.final_dir(&req.out);
+        let name = final_dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if req.resume && final_dir.exists() {
+            let success = read_summary_success(&final_dir).unwrap_or(false);
+            println!("{name}  kept from the earlier run");
+            entries.push(IndexEntry {
+                trial: name,
+                condition: plan.condition.to_string(),
+                seed: plan.seed,
+                success,
+            });
+            continue;
+        }
+        let Some(result) = run_trial(&bins, &req.out, plan)? else {
+            write_index(&req.out, req, &entries)?;
+            bail!(
+                "interrupted during {name}; {} finished trials are complete in {}",
+                entries.len(),
+                req.out.display()
+            );
+        };
+        let s = &result.summary;
+        println!(
+            "{name}  {:<24} seed {:<6} {}  {}  sync {:.4} rad  |τm+τs| {:.4} N·m  ({:.2} s wall, {:.0}× real time)",
+            plan.condition.to_string(),
+            plan.seed,
+            if s.success { "success" } else { "FAILED " },
+            headline(&s.measure, s.master_lead_s),
+            s.sync_rms_rad.iter().cloned().fold(0.0, f64::max),
+            s.force_sum_rms_nm.iter().cloned().fold(0.0, f64::max),
+            result.wall_s,
+            plan.duration_s / result.wall_s
+        );
+        entries.push(IndexEntry {
+            trial: name,
+            condition: plan.condition.to_string(),
+            seed: plan.seed,
+            success: s.success,
+        });
+        write_index(&req.out, req, &entries)?;
+    }
+    let successes = entries.iter().filter(|e| e.success).count();
+    Ok((entries.len(), successes))
+}

@@ -1,0 +1,159 @@
+//! One trial through the real processes: recorder, controller and hardware started by the
+//! supervisor under a private iceoryx2 prefix, then the recording judged, summarised and
+//! plotted. The trial folder is written as `.trial-NNN.partial` and renamed to `trial-NNN`
+//! only when everything in it is complete, so a crash never leaves a half-written trial that
+//! looks finished.
+
+use crate::binaries::Binaries;
+use crate::plot::plot_trial;
+use crate::summary::TrialSummary;
+use anyhow::{bail, Context, Result};
+use shared::clock::ClockMode;
+use shared::dataset::{read_npy, SampleRecord, TraceRecord};
+use shared::task::{judge, Condition};
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use supervisor::{ProcessSpec, Run, RunOutcome};
+
+/// What one trial runs.
+#[derive(Debug, Clone)]
+pub struct TrialPlan {
+    /// Index within the set (names the folder).
+    pub index: usize,
+    /// Environment.
+    pub condition: Condition,
+    /// Seed of the plant variation and the operator.
+    pub seed: u64,
+    /// Clock mode.
+    pub clock: ClockMode,
+    /// Length, s.
+    pub duration_s: f64,
+}
+
+impl TrialPlan {
+    /// Folder of the finished trial.
+    pub fn final_dir(&self, out: &Path) -> PathBuf {
+        out.join(format!("trial-{:03}", self.index))
+    }
+
+    /// Folder while the trial runs.
+    pub fn partial_dir(&self, out: &Path) -> PathBuf {
+        out.join(format!(".trial-{:03}.partial", self.index))
+    }
+
+    /// 1 ms cycles recorded: samples 0 ..= duration.
+    pub fn cycles(&self) -> u64 {
+        (self.duration_s * 1000.0).round() as u64 + 1
+    }
+}
+
+/// What a finished trial produced.
+#[derive(Debug)]
+pub struct TrialResult {
+    /// The summary written to summary.json.
+    pub summary: TrialSummary,
+    /// The trial folder.
+    pub dir: PathBuf,
+    /// Wall time of the processes, s.
+    pub wall_s: f64,
+}
+
+fn os(v: impl Into<OsString>) -> OsString {
+    v.into()
+}
+
+/// Runs one trial; `Ok(None)` if it was interrupted by a signal (the partial folder stays).
+pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option<TrialResult>> {
+    let partial = plan.partial_dir(out);
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial)
+            .with_context(|| format!("removing the unfinished {}", partial.display()))?;
+    }
+    let logs = partial.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    let task = plan.condition.task().to_string();
+    let condition = plan.condition.to_string();
+    let clock = plan.clock.to_string();
+    let specs = [
+        ProcessSpec {
+            role: "recorder",
+            program: bins.recorder.clone(),
+            args: vec![
+                os("--out"),
+                partial.clone().into(),
+                os("--cycles"),
+                os(plan.cycles().to_string()),
+                os("--task"),
+                os(&task),
+                os("--condition"),
+                os(&condition),
+            ],
+        },
+        ProcessSpec {
+            role: "controller",
+            program: bins.controller.clone(),
+            args: vec![os("--clock"), os(&clock), os("--out"), partial.clone().into()],
+        },
+        ProcessSpec {
+            role: "sim",
+            program: bins.sim.clone(),
+            args: vec![
+                os("--task"),
+                os(&task),
+                os("--condition"),
+                os(&condition),
+                os("--seed"),
+                os(plan.seed.to_string()),
+                os("--clock"),
+                os(&clock),
+                os("--duration-s"),
+                os(plan.duration_s.to_string()),
+                os("--out"),
+                partial.clone().into(),
+            ],
+        },
+    ];
+    let prefix = format!("bl{}t{}_", std::process::id(), plan.index);
+    let limit = Duration::from_secs_f64(plan.duration_s * 3.0 + 30.0);
+    let t0 = Instant::now();
+    let run = Run::start(&specs, &prefix, &logs, Duration::from_secs(10))
+        .with_context(|| format!("starting trial {}", plan.index))?;
+    match run
+        .wait(limit)
+        .with_context(|| format!("trial {} ({condition}, seed {})", plan.index, plan.seed))?
+    {
+        RunOutcome::Completed => {}
+        RunOutcome::Interrupted => return Ok(None),
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+
+    let samples: Vec<SampleRecord> = read_npy(partial.join("samples.npy"))?;
+    let marks: Vec<TraceRecord> = read_npy(partial.join("trace.npy"))?;
+    if samples.len() as u64 != plan.cycles() {
+        bail!(
+            "trial {}: recorded {} samples, expected {}",
+            plan.index,
+            samples.len(),
+            plan.cycles()
+        );
+    }
+    let summary = TrialSummary::compute(
+        &samples,
+        &marks,
+        &plan.condition,
+        plan.seed,
+        &clock,
+        judge::DEMONSTRATION_LETTERS,
+    )?;
+    summary.write_json(partial.join("summary.json"))?;
+    plot_trial(partial.join("plot.png"), &samples, &marks, &plan.condition, &summary)?;
+    let dir = plan.final_dir(out);
+    std::fs::rename(&partial, &dir)
+        .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;
+    Ok(Some(TrialResult {
+        summary,
+        dir,
+        wall_s,
+    }))
+}

@@ -1,0 +1,172 @@
+//! One supervised child: spawned with its stderr in a log file and its stdout read for the
+//! readiness line.
+
+use shared::process::READY_LINE;
+use std::ffi::OsString;
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// What to start.
+#[derive(Debug, Clone)]
+pub struct ProcessSpec {
+    /// Role in the run ("sim", "controller", "recorder", …), used in messages and log names.
+    pub role: &'static str,
+    /// Executable.
+    pub program: PathBuf,
+    /// Arguments.
+    pub args: Vec<OsString>,
+}
+
+/// Why a child could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum SpawnError {
+    /// The executable could not be run.
+    #[error("cannot start {role} ({}): {source}", program.display())]
+    Exec {
+        /// Role.
+        role: &'static str,
+        /// Executable.
+        program: PathBuf,
+        /// OS error.
+        source: std::io::Error,
+    },
+    /// The log file could not be created.
+    #[error("cannot create the log {}: {source}", path.display())]
+    Log {
+        /// Log path.
+        path: PathBuf,
+        /// OS error.
+        source: std::io::Error,
+    },
+    /// The child exited before it was ready.
+    #[error("{role} exited before it was ready ({status}); its log ends:\n{log_tail}")]
+    DiedBeforeReady {
+        /// Role.
+        role: &'static str,
+        /// Exit status.
+        status: String,
+        /// Last lines of its log.
+        log_tail: String,
+    },
+    /// The child did not say READY in time.
+    #[error("{role} was not ready after {:.1} s; its log ends:\n{log_tail}", waited.as_secs_f64())]
+    NotReady {
+        /// Role.
+        role: &'static str,
+        /// How long we waited.
+        waited: Duration,
+        /// Last lines of its log.
+        log_tail: String,
+    },
+}
+
+/// A running child.
+#[derive(Debug)]
+pub struct Child {
+    /// Role.
+    pub role: &'static str,
+    /// The OS process.
+    pub process: std::process::Child,
+    /// Its stderr log.
+    pub log: PathBuf,
+}
+
+/// The last `lines` lines of a log file (for error messages).
+pub fn log_tail(path: &Path, lines: usize) -> String {
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return String::from("(no log)");
+    };
+    let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+    let _ = f.seek(SeekFrom::Start(len.saturating_sub(8192)));
+    let mut text = String::new();
+    let _ = f.read_to_string(&mut text);
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].join("\n")
+}
+
+impl Child {
+    /// Starts `spec` with `env` added, its stderr in `log_dir/<role>.log`, and waits until it
+    /// prints READY on stdout.
+    pub fn start(
+        spec: &ProcessSpec,
+        env: &[(&str, &str)],
+        log_dir: &Path,
+        ready_timeout: Duration,
+    ) -> Result<Self, SpawnError> {
+        let log = log_dir.join(format!("{}.log", spec.role));
+        let log_file = std::fs::File::create(&log).map_err(|source| SpawnError::Log {
+            path: log.clone(),
+            source,
+        })?;
+        let mut cmd = Command::new(&spec.program);
+        cmd.args(&spec.args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(log_file);
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let mut process = cmd.spawn().map_err(|source| SpawnError::Exec {
+            role: spec.role,
+            program: spec.program.clone(),
+            source,
+        })?;
+        let stdout = process.stdout.take().expect("stdout is piped");
+        let (tx, rx) = mpsc::channel();
+        // A reader thread, so a child that never prints cannot block the supervisor; it keeps
+        // draining stdout for the child's lifetime so the pipe never fills.
+        std::thread::spawn(move || {
+            let mut ready_sent = false;
+            for line in BufReader::new(stdout).lines() {
+                let Ok(line) = line else { break };
+                if !ready_sent && line.trim() == READY_LINE {
+                    ready_sent = true;
+                    let _ = tx.send(());
+                }
+            }
+        });
+        let mut child = Self {
+            role: spec.role,
+            process,
+            log,
+        };
+        let step = Duration::from_millis(5);
+        let mut waited = Duration::ZERO;
+        loop {
+            if rx.recv_timeout(step).is_ok() {
+                return Ok(child);
+            }
+            waited += step;
+            if let Ok(Some(status)) = child.process.try_wait() {
+                return Err(SpawnError::DiedBeforeReady {
+                    role: spec.role,
+                    status: status.to_string(),
+                    log_tail: log_tail(&child.log, 15),
+                });
+            }
+            if waited >= ready_timeout {
+                child.kill();
+                return Err(SpawnError::NotReady {
+                    role: spec.role,
+                    waited,
+                    log_tail: log_tail(&child.log, 15),
+                });
+            }
+        }
+    }
+
+    /// Sends SIGTERM (an orderly stop).
+    pub fn terminate(&self) {
+        let pid = nix::unistd::Pid::from_raw(self.process.id() as i32);
+        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+    }
+
+    /// Kills the child and reaps it.
+    pub fn kill(&mut self) {
+        let _ = self.process.kill();
+        let _ = self.process.wait();
+    }
+}
