@@ -30,7 +30,7 @@ const DEPTH_CORRECTION_RANGE_M: [f64; 2] = [-0.004, 0.008];
 const FRICTION_COMPENSATION_SPEED_M_S: f64 = 0.02;
 /// Gain of the visual correction while writing, 1/s (slow: the loop has the human delay and
 /// the bilateral lag in it).
-const VISUAL_GAIN_PER_S: f64 = 1.5;
+const VISUAL_GAIN_PER_S: f64 = 2.5;
 /// Largest visual correction, m.
 const VISUAL_CORRECTION_MAX_M: f64 = 0.004;
 /// Correlation time of the slow random hand force, s.
@@ -47,6 +47,8 @@ struct Percept {
     seen_m: Vector3<f64>,
     /// Where the plan had it then, m.
     planned_m: Vector3<f64>,
+    /// The plan's velocity then, m/s.
+    planned_velocity_m_s: Vector3<f64>,
     /// The pen was down (pressing and felt).
     pen_down: bool,
 }
@@ -58,6 +60,7 @@ impl Percept {
             ruler_n: 0.0,
             seen_m: *p,
             planned_m: *p,
+            planned_velocity_m_s: Vector3::zeros(),
             pen_down: false,
         }
     }
@@ -122,7 +125,7 @@ impl Operator {
         let (paper_n, ruler_n) = match task {
             Task::Drawing => (0.8, 0.6),
             Task::Erasing => (1.5, 0.0),
-            Task::Writing => (0.7, 0.0),
+            Task::Writing => (0.6, 0.0),
         };
         let mu = env.tool.paper_friction;
         let compensation = rng.gen_range(0.4..=0.8);
@@ -230,8 +233,16 @@ impl Operator {
         self.amplitude.observe(felt.seen_m.x);
         if self.visual_servo && felt.pen_down {
             // Watching the pen: pull the hand's aim towards where the ink should be.
+            // Only the cross-track part: along the motion the pen always trails the hand (the
+            // bilateral lag), and a person does not chase that, or they would overshoot.
             let mut miss = felt.planned_m - felt.seen_m;
             miss.z = 0.0;
+            let v = felt.planned_velocity_m_s;
+            let speed = v.norm();
+            if speed > 0.005 {
+                let along = v / speed;
+                miss -= along * miss.dot(&along);
+            }
             self.visual_correction_m += miss * (VISUAL_GAIN_PER_S * dt);
             let n = self.visual_correction_m.norm();
             if n > VISUAL_CORRECTION_MAX_M {
@@ -290,6 +301,7 @@ impl Operator {
             ruler_n: ruler,
             seen_m: self.seen_m,
             planned_m: self.sample.position_m,
+            planned_velocity_m_s: self.sample.velocity_m_s,
             pen_down: self.sample.press_paper && paper > 0.5 * self.intended_paper_n,
         };
         self.felt_head = (self.felt_head + 1) % self.felt.len();
@@ -298,6 +310,8 @@ impl Operator {
 
 /// Gain of the per-reversal amplitude correction (fraction of the miss corrected next time).
 const AMPLITUDE_LEARNING: f64 = 0.4;
+/// Extra amplitude a practised person starts with (they know the eraser falls short).
+const AMPLITUDE_GAIN_PRIOR: f64 = 0.25;
 /// Largest extra amplitude a person adds, as a fraction of the plan.
 const AMPLITUDE_GAIN_MAX: f64 = 0.6;
 /// Time constant with which a new amplitude is taken up, s.
@@ -325,8 +339,8 @@ impl AmplitudeAdaptation {
             high_m: f64::NEG_INFINITY,
             low_m: f64::INFINITY,
             rising: None,
-            target_gain: 0.0,
-            gain: 0.0,
+            target_gain: if enabled { AMPLITUDE_GAIN_PRIOR } else { 0.0 },
+            gain: if enabled { AMPLITUDE_GAIN_PRIOR } else { 0.0 },
         }
     }
 

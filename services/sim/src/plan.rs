@@ -308,11 +308,24 @@ impl Plan {
 }
 
 /// Pen lift between strokes, m.
-const LIFT_M: f64 = 0.006;
+const LIFT_M: f64 = 0.005;
 /// Writing speed along a stroke, m/s (before the letter is scaled to its period).
 const WRITE_SPEED_M_S: f64 = 0.04;
 /// One letter's nominal period, s (4 letters in a 15 s trial with room for a slow person).
-const LETTER_PERIOD_S: f64 = 3.2;
+const LETTER_PERIOD_S: f64 = 3.3;
+/// Pen-up move between strokes: fixed part, s, and speed, m/s.
+const MOVE_BASE_S: f64 = 0.12;
+const MOVE_SPEED_M_S: f64 = 0.15;
+/// Wait above a stroke's start for the pen to arrive (the slave trails the hand), s.
+const SETTLE_ABOVE_S: f64 = 0.06;
+/// Lowering the pen onto the paper, s.
+const TOUCH_DOWN_S: f64 = 0.15;
+/// Pressing before moving, s.
+const SETTLE_ON_PAPER_S: f64 = 0.05;
+/// Lifting the pen at a stroke's end, s.
+const LIFT_S: f64 = 0.1;
+/// Fixed part of a pen-down piece, s (before the strokes are scaled to fill the period).
+const STROKE_BASE_S: f64 = 0.1;
 
 fn build_writing<R: Rng>(
     letter: Letter,
@@ -339,18 +352,27 @@ fn build_writing<R: Rng>(
             rng.gen_range(-0.0005..=0.0005),
             rng.gen_range(-0.0005..=0.0005),
         );
-        // Raw durations first, then one scale so the letter takes its period.
+        // Pen-up transitions take fixed times (scaled by the person's speed); the strokes share
+        // what is left of the letter's period in proportion to their length.
         let seg_start = b.plan.segments.len();
+        let mut transition_s = 0.0;
         for (si, stroke) in strokes.iter().enumerate() {
             let start = place(&stroke[0], jitter);
             if si > 0 || seg_start > 1 {
-                b.line(
-                    start + up,
-                    0.15 + (start + up - b.at).norm() / 0.08,
-                    false,
-                    false,
-                );
-                b.line(start, 0.15, true, false);
+                let d = (start + up - b.at).norm();
+                // Move over, wait for the pen to settle above the start, put it down gently,
+                // let it settle on the paper.
+                let moves = [
+                    MOVE_BASE_S + d / MOVE_SPEED_M_S,
+                    SETTLE_ABOVE_S,
+                    TOUCH_DOWN_S,
+                    SETTLE_ON_PAPER_S,
+                ];
+                b.line(start + up, moves[0] * k, false, false);
+                b.hold(moves[1] * k, false, false);
+                b.line(start, moves[2] * k, true, false);
+                b.hold(moves[3] * k, true, false);
+                transition_s += moves.iter().sum::<f64>() * k;
             }
             // Pen down: split the stroke at sharp corners (a hand stops there).
             pts.clear();
@@ -365,29 +387,35 @@ fn build_writing<R: Rng>(
                 });
                 if sharp || i + 1 == stroke.len() {
                     let len: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-                    b.polyline(&pts, 0.1 + len / WRITE_SPEED_M_S);
+                    b.polyline(&pts, STROKE_BASE_S + len / WRITE_SPEED_M_S);
                     pts.clear();
                     pts.push(q);
                 }
             }
-            b.line(b.at + up, 0.15, false, false);
+            b.line(b.at + up, LIFT_S * k, false, false);
+            transition_s += LIFT_S * k;
         }
         // Back to the first stroke's start, lifted; the next letter descends from there.
+        let d = (first + up - b.at).norm();
         b.line(
             first + up,
-            0.15 + (first + up - b.at).norm() / 0.08,
+            (MOVE_BASE_S + d / MOVE_SPEED_M_S) * k,
             false,
             false,
         );
-        let raw: f64 = b.plan.segments[seg_start..]
+        transition_s += (MOVE_BASE_S + d / MOVE_SPEED_M_S) * k;
+        let strokes_raw: f64 = b.plan.segments[seg_start..]
             .iter()
+            .filter(|s| matches!(s.path, Path::Polyline { .. }))
             .map(|s| s.duration_s)
             .sum();
-        let scale = LETTER_PERIOD_S * k / raw;
+        let scale = ((LETTER_PERIOD_S * k - transition_s) / strokes_raw).max(0.1);
         let mut t = b.plan.segments[seg_start].start_s;
         for s in &mut b.plan.segments[seg_start..] {
             s.start_s = t;
-            s.duration_s *= scale;
+            if matches!(s.path, Path::Polyline { .. }) {
+                s.duration_s *= scale;
+            }
             t += s.duration_s;
         }
         b.t_s = t;

@@ -84,7 +84,7 @@ impl Simulator {
         let task = config.condition.task();
         // Writing moves the whole letter, so its offset is kept small (the outline is ±4 mm).
         let offset_scale = match task {
-            shared::task::Task::Writing => 0.5,
+            shared::task::Task::Writing => 0.33,
             _ => 1.0,
         };
         let variation = PlanVariation {
