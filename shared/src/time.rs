@@ -90,7 +90,7 @@ impl Backoff {
         if self.spins < SPIN_LIMIT {
             self.spins += 1;
             std::hint::spin_loop();
-            if self.spins % 256 != 0 {
+            if !self.spins.is_multiple_of(256) {
                 return Duration::ZERO;
             }
         }

@@ -77,7 +77,8 @@ impl Default for CycleStats {
 impl CycleStats {
     /// Empty statistics (allocates the histograms now, never later).
     pub fn new() -> Self {
-        let h = || Histogram::new_with_bounds(1, MAX_TRACKED_NS, 3).expect("static bounds are valid");
+        let h =
+            || Histogram::new_with_bounds(1, MAX_TRACKED_NS, 3).expect("static bounds are valid");
         Self {
             wake_latency: h(),
             compute: h(),
@@ -90,7 +91,14 @@ impl CycleStats {
 
     /// Records one cycle. `deadline_ns` is when it had to be finished.
     #[inline]
-    pub fn record(&mut self, cycle: u64, due_ns: u64, woke_ns: u64, done_ns: u64, deadline_ns: u64) {
+    pub fn record(
+        &mut self,
+        cycle: u64,
+        due_ns: u64,
+        woke_ns: u64,
+        done_ns: u64,
+        deadline_ns: u64,
+    ) {
         self.cycles += 1;
         self.wake_latency
             .saturating_record(woke_ns.saturating_sub(due_ns).max(1));
@@ -151,7 +159,7 @@ impl CycleStats {
             max_us: h.max() as f64 / 1e3,
         };
         let mut worst = self.worst[..self.worst_len].to_vec();
-        worst.sort_by(|a, b| b.lateness_ns.cmp(&a.lateness_ns));
+        worst.sort_by_key(|m| std::cmp::Reverse(m.lateness_ns));
         TimingSummary {
             process: process.to_string(),
             clock: clock.to_string(),
@@ -174,7 +182,11 @@ mod tests {
         let mut s = CycleStats::new();
         for k in 0..100u64 {
             let due = k * 1_000_000;
-            let done = if k % 10 == 0 { due + 1_300_000 } else { due + 200_000 };
+            let done = if k % 10 == 0 {
+                due + 1_300_000
+            } else {
+                due + 200_000
+            };
             s.record(k, due, due + 50_000, done, due + 1_000_000);
         }
         let sum = s.summary("controller", "realtime", 1000.0);

@@ -83,9 +83,7 @@ fn run() -> Result<ExitCode> {
             resume,
         } => {
             let task: Task = task.parse()?;
-            let condition = condition
-                .map(|c| Condition::parse(task, &c))
-                .transpose()?;
+            let condition = condition.map(|c| Condition::parse(task, &c)).transpose()?;
             let duration_s = duration_s.unwrap_or_else(|| task.demonstration_duration_s());
             if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
                 anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");

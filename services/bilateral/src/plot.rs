@@ -87,7 +87,14 @@ pub fn plot_trial(
     let (head, body) = root.split_vertically(84);
     title(&head, condition, summary).map_err(|e| draw_err(&e))?;
     let (left, right) = body.split_horizontally(640);
-    paper::draw(&left, samples, marks, condition, summary).map_err(|e| draw_err(&e))?;
+    if let Condition::Erasing { .. } = condition {
+        // The reciprocation is the erasing task: give its x(t) the lower part of the panel.
+        let (top, bottom) = left.split_vertically(500);
+        paper::draw(&top, samples, marks, condition, summary).map_err(|e| draw_err(&e))?;
+        paper::draw_sweep(&bottom, samples, summary).map_err(|e| draw_err(&e))?;
+    } else {
+        paper::draw(&left, samples, marks, condition, summary).map_err(|e| draw_err(&e))?;
+    }
     let cells = right.split_evenly((3, 2));
     for j in 0..3 {
         joint_panel(&cells[2 * j], samples, j, Quantity::Angle).map_err(|e| draw_err(&e))?;
@@ -98,7 +105,8 @@ pub fn plot_trial(
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
-type DrawResult = Result<(), DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>>;
+type DrawResult =
+    Result<(), DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>>;
 
 /// The headline: task, condition, verdict; then the numbers that explain it.
 fn title(area: &Area, condition: &Condition, s: &TrialSummary) -> DrawResult {
@@ -154,7 +162,11 @@ fn title(area: &Area, condition: &Condition, s: &TrialSummary) -> DrawResult {
         "{measure}   |   master leads {lead}, sync RMS {mrad} mrad, seed {}, {} clock, {:.2} s",
         s.seed, s.clock, s.duration_s
     );
-    area.draw(&Text::new(line, (20, 54), font(19.0).color(&RGBColor(60, 60, 60))))?;
+    area.draw(&Text::new(
+        line,
+        (20, 54),
+        font(19.0).color(&RGBColor(60, 60, 60)),
+    ))?;
     Ok(())
 }
 
@@ -168,7 +180,9 @@ enum Quantity {
 pub(crate) fn padded_range(values: impl Iterator<Item = f64>, min_span: f64) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        });
     if !lo.is_finite() {
         return (-min_span / 2.0, min_span / 2.0);
     }
@@ -182,7 +196,8 @@ pub(crate) fn padded_range(values: impl Iterator<Item = f64>, min_span: f64) -> 
 fn joint_panel(area: &Area, samples: &[SampleRecord], j: usize, q: Quantity) -> DrawResult {
     let t0 = samples[0].time_s;
     let t = |r: &SampleRecord| r.time_s - t0;
-    let (slave, master): (Vec<(f64, f64)>, Vec<(f64, f64)>) = samples
+    type Series = Vec<(f64, f64)>;
+    let (slave, master): (Series, Series) = samples
         .iter()
         .map(|r| match q {
             Quantity::Angle => ((t(r), r.theta_s()[j]), (t(r), r.theta_m()[j])),
@@ -195,7 +210,7 @@ fn joint_panel(area: &Area, samples: &[SampleRecord], j: usize, q: Quantity) -> 
         if q == Quantity::Angle { 0.02 } else { 0.01 },
     );
     let (caption, unit, s_label, m_label) = match q {
-        Quantity::Angle => (format!("θ{} joint {}", j + 1, j + 1), "rad", "θs", "θm"),
+        Quantity::Angle => (format!("θres joint {}", j + 1), "rad", "θs", "θm"),
         Quantity::Torque => (format!("τres joint {}", j + 1), "N·m", "−τs", "τm"),
     };
     let mut chart = ChartBuilder::on(area)
@@ -247,7 +262,8 @@ fn joint_panel(area: &Area, samples: &[SampleRecord], j: usize, q: Quantity) -> 
 fn contact_spans(samples: &[SampleRecord]) -> Vec<(f64, f64)> {
     samples
         .chunk_by(|a, b| {
-            (a.f_paper > crate::summary::CONTACT_FORCE_N) == (b.f_paper > crate::summary::CONTACT_FORCE_N)
+            (a.f_paper > crate::summary::CONTACT_FORCE_N)
+                == (b.f_paper > crate::summary::CONTACT_FORCE_N)
         })
         .filter(|c| c[0].f_paper > crate::summary::CONTACT_FORCE_N)
         .map(|c| (c[0].time_s, c[c.len() - 1].time_s))

@@ -81,6 +81,8 @@ pub enum TaskMeasure {
         kept_running: bool,
         /// Tip x of every reversal, m.
         reversal_x_m: Vec<f64>,
+        /// Time of every reversal since the start of the trial, s.
+        reversal_time_s: Vec<f64>,
     },
     /// Writing: the letters.
     Writing {
@@ -201,8 +203,10 @@ impl TrialSummary {
         let sync_rms_rad = per_joint(&|r, j| r.theta_m()[j] - r.theta_s()[j]);
         let force_sum_rms_nm = per_joint(&|r, j| r.tau_m()[j] + r.tau_s()[j]);
 
-        let contact: Vec<&SampleRecord> =
-            samples.iter().filter(|r| r.f_paper > CONTACT_FORCE_N).collect();
+        let contact: Vec<&SampleRecord> = samples
+            .iter()
+            .filter(|r| r.f_paper > CONTACT_FORCE_N)
+            .collect();
         let joint = |j: usize, f: fn(&SampleRecord) -> [f64; 3]| -> Vec<f64> {
             contact.iter().map(|r| f(r)[j]).collect()
         };
@@ -250,6 +254,11 @@ impl TrialSummary {
                         reversals_required: v.reversals_required,
                         kept_running: v.kept_running,
                         reversal_x_m: v.reversals.iter().map(|r| r.x_m).collect(),
+                        reversal_time_s: v
+                            .reversals
+                            .iter()
+                            .map(|r| (r.cycle - first.cycle) as f64 * CYCLE_S)
+                            .collect(),
                     },
                 )
             }

@@ -93,7 +93,12 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
         ProcessSpec {
             role: "controller",
             program: bins.controller.clone(),
-            args: vec![os("--clock"), os(&clock), os("--out"), partial.clone().into()],
+            args: vec![
+                os("--clock"),
+                os(&clock),
+                os("--out"),
+                partial.clone().into(),
+            ],
         },
         ProcessSpec {
             role: "sim",
@@ -147,7 +152,24 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
         judge::DEMONSTRATION_LETTERS,
     )?;
     summary.write_json(partial.join("summary.json"))?;
-    plot_trial(partial.join("plot.png"), &samples, &marks, &plan.condition, &summary)?;
+    plot_trial(
+        partial.join("plot.png"),
+        &samples,
+        &marks,
+        &plan.condition,
+        &summary,
+    )?;
+    let run_json = serde_json::json!({
+        "processes_wall_s": wall_s,
+        "analysis_wall_s": t0.elapsed().as_secs_f64() - wall_s,
+        "real_time_factor": plan.duration_s / wall_s,
+        "iceoryx2_prefix": prefix,
+    });
+    std::fs::write(
+        partial.join("run.json"),
+        serde_json::to_string_pretty(&run_json)?,
+    )
+    .with_context(|| format!("writing {}", partial.join("run.json").display()))?;
     let dir = plan.final_dir(out);
     std::fs::rename(&partial, &dir)
         .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;

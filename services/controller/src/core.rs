@@ -147,11 +147,13 @@ impl BilateralController {
         self.output(sample.cycle, sample.timestamp_ns, faults, entered)
     }
 
-    /// A cycle whose sensor sample did not arrive in time (realtime mode). After
-    /// `max_stale_cycles` in a row the controller enters safe stop.
-    pub fn missed(&mut self, cycle: u64) -> StepOutput {
+    /// A realtime tick without a new sensor sample. The command repeats the hold of the last
+    /// sample's cycle (the hardware ignores a command for a cycle it already applied); no new
+    /// state exists for the recorder. After `max_stale_cycles` in a row: safe stop.
+    pub fn missed(&mut self) -> StepOutput {
         self.stale_run = self.stale_run.saturating_add(1);
         let faults = FaultFlags::STALE_SENSOR;
+        let cycle = self.last_cycle.unwrap_or(0);
         let entered = if self.stale_run > self.config.limits.max_stale_cycles {
             self.enter_safe_stop(faults, cycle)
         } else {
@@ -172,7 +174,13 @@ impl BilateralController {
         Some(cause)
     }
 
-    fn output(&mut self, cycle: u64, timestamp_ns: u64, mut faults: u32, entered: Option<u32>) -> StepOutput {
+    fn output(
+        &mut self,
+        cycle: u64,
+        timestamp_ns: u64,
+        mut faults: u32,
+        entered: Option<u32>,
+    ) -> StepOutput {
         let m = self.last_master;
         let s = self.last_slave;
         let (mode, master_ref, slave_ref, master_dob) = match self.safe_stop {
@@ -192,9 +200,7 @@ impl BilateralController {
                     [0.0; JOINTS],
                     self.law.slave_reference(&hold, &s.response),
                     // Gravity only: no DOB, so the master yields to the hand.
-                    self.config
-                        .plant
-                        .gravity_torque(&m.response.theta_rad),
+                    self.config.plant.gravity_torque(&m.response.theta_rad),
                 )
             }
         };
@@ -220,7 +226,11 @@ impl BilateralController {
                 sensor_timestamp_ns: timestamp_ns,
                 master_torque_nm: master_nm,
                 slave_torque_nm: slave_nm,
-                flags: if safe { MotorCommand::FLAG_SAFE_STOP } else { 0 },
+                flags: if safe {
+                    MotorCommand::FLAG_SAFE_STOP
+                } else {
+                    0
+                },
                 reserved: 0,
             },
             state: BilateralState {
@@ -238,6 +248,7 @@ impl BilateralController {
     }
 
     /// Soft joint limits (virtual wall) then torque saturation.
+    #[allow(clippy::needless_range_loop)] // four arrays indexed by joint in lockstep
     fn limit(&self, r: &Response, mut tau: JointVec) -> (JointVec, u32) {
         let l = &self.config.limits;
         let mut faults = 0;

@@ -1,10 +1,10 @@
 //! The controller's iceoryx2 ports — the only file of this crate that knows the transport.
 
+use iceoryx2::prelude::Node;
 use shared::clock::ClockMode;
-use shared::ipc::{self, Delivery, IpcError, Ipc, Notify, Pub, Sub, Topic};
+use shared::ipc::{self, Delivery, Ipc, IpcError, Notify, Pub, Sub, Topic};
 use shared::msg::{BilateralState, ControlEvent, MotorCommand, SensorSample};
 use shared::topics;
-use iceoryx2::prelude::Node;
 
 /// Every port the controller uses, created before the loop starts.
 pub struct Ports {

@@ -76,7 +76,9 @@ fn run() -> Result<std::process::ExitCode> {
         inject_every: args.inject_every,
     };
     let report = rt::run(&ports, ControllerConfig::default(), opts);
-    let summary = report.stats.summary("controller", &args.clock.to_string(), 1000.0);
+    let summary = report
+        .stats
+        .summary("controller", &args.clock.to_string(), 1000.0);
     tracing::info!(
         "controller: {:?} after {} cycles ({} stale), {} deadline misses, wake-up p99 {:.1} µs, compute p99 {:.1} µs",
         report.end,
@@ -97,7 +99,9 @@ fn run() -> Result<std::process::ExitCode> {
     Ok(match report.end {
         LoopEnd::Finished | LoopEnd::Terminated => std::process::ExitCode::SUCCESS,
         LoopEnd::NoHardware => {
-            tracing::error!("controller: no sensor sample arrived: is the hardware process running?");
+            tracing::error!(
+                "controller: no sensor sample arrived: is the hardware process running?"
+            );
             std::process::ExitCode::from(3)
         }
         LoopEnd::HardwareLost => {

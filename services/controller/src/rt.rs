@@ -74,15 +74,18 @@ fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
     );
 }
 
+/// Sends the command, wakes the hardware, and (for a cycle with a fresh sample) the state.
 #[inline]
-fn publish(ports: &Ports, out: &StepOutput, last: bool) {
+fn publish(ports: &Ports, out: &StepOutput, last: bool, fresh: bool) {
     let mut command = out.command;
     if last {
         command.flags |= MotorCommand::FLAG_LAST;
     }
     ipc::send(&ports.command, command);
     let _ = ports.command_ready.notify();
-    ipc::send(&ports.state, out.state);
+    if fresh {
+        ipc::send(&ports.state, out.state);
+    }
     if let Some(cause) = out.entered_safe_stop {
         event(ports, EventKind::SafeStop, out.state.cycle, cause, 0.0);
     }
@@ -90,7 +93,7 @@ fn publish(ports: &Ports, out: &StepOutput, last: bool) {
 
 #[inline]
 fn inject(opts: &LoopOptions, cycle: u64) {
-    if opts.inject_every > 0 && cycle % opts.inject_every == 0 && cycle > 0 {
+    if opts.inject_every > 0 && cycle.is_multiple_of(opts.inject_every) && cycle > 0 {
         let until = monotonic_ns() + opts.inject_delay.as_nanos() as u64;
         while monotonic_ns() < until {
             std::hint::spin_loop();
@@ -143,7 +146,7 @@ fn lockstep(
         inject(opts, sample.cycle);
         let out = ctrl.step(&sample);
         let last = sample.flags & SensorSample::FLAG_LAST != 0;
-        publish(ports, &out, last);
+        publish(ports, &out, last, true);
         report.stats.record_compute(monotonic_ns() - t0);
         report.stepped += 1;
         if last {
@@ -179,7 +182,7 @@ fn realtime(
     let period = CONTROL_PERIOD_NS;
     let mut due = monotonic_ns();
     let mut pending = Some(first);
-    let mut cycle = first.cycle;
+    let mut tick = 0u64;
     let mut without_sample: u32 = 0;
     loop {
         let woke = monotonic_ns();
@@ -188,34 +191,36 @@ fn realtime(
             return;
         }
         let sample = pending.take().or_else(|| ports.newest_sensor());
-        inject(opts, cycle);
+        inject(opts, tick);
+        let fresh = sample.is_some();
         let (out, last) = match sample {
             Some(s) => {
                 without_sample = 0;
-                cycle = s.cycle;
                 report.stepped += 1;
                 (ctrl.step(&s), s.flags & SensorSample::FLAG_LAST != 0)
             }
             None => {
+                // The hardware has not answered the last command yet (its wake-up was late):
+                // repeat the hold, count it, and never invent a state sample.
                 without_sample += 1;
                 report.stale += 1;
-                cycle += 1;
-                (ctrl.missed(cycle), false)
+                (ctrl.missed(), false)
             }
         };
-        publish(ports, &out, last);
+        publish(ports, &out, last, fresh);
         let done = monotonic_ns();
         let deadline = due + period;
-        report.stats.record(cycle, due, woke, done, deadline);
+        report.stats.record(tick, due, woke, done, deadline);
         if done > deadline {
             event(
                 ports,
                 EventKind::DeadlineMiss,
-                cycle,
+                tick,
                 0,
                 (done - deadline) as f64,
             );
         }
+        tick += 1;
         if last {
             report.end = LoopEnd::Finished;
             return;

@@ -1,6 +1,8 @@
 //! The 4ch loop on a model-matched plant: position synchronisation, force mirroring, and the
 //! safe stop. Bounds are derived from Table I in each test's comment.
 
+#![allow(clippy::needless_range_loop)] // joint-indexed arrays side by side
+
 mod common;
 
 use common::Pair;
@@ -35,7 +37,10 @@ fn free_motion_keeps_master_and_slave_synchronised() {
             peak_motion = peak_motion.max((pair.slave.theta[0] - THETA0[0]).abs());
         }
     }
-    assert!(peak_err < 1.3 * bound, "sync error {peak_err:.4} rad vs bound {bound:.4}");
+    assert!(
+        peak_err < 1.3 * bound,
+        "sync error {peak_err:.4} rad vs bound {bound:.4}"
+    );
     // The slave really moved with the master (the sum mode carries 2J: ≈ A/(2Jω²)·2 ≈ 0.5 rad).
     assert!(peak_motion > 0.2, "slave moved only {peak_motion:.3} rad");
     // Joints 2 and 3 (no push) stay synchronised to quantisation-free precision.
@@ -70,8 +75,15 @@ fn contact_force_is_mirrored_at_the_master() {
     }
     let tau_m = out.state.master.tau_nm[1];
     let tau_s = out.state.slave.tau_nm[1];
-    assert!((tau_m + push).abs() < 0.05 * push, "master feels {tau_m:.4}, operator pushes {push}");
-    assert!((tau_m + tau_s).abs() < 0.05 * push, "τm + τs = {:.5}", tau_m + tau_s);
+    assert!(
+        (tau_m + push).abs() < 0.05 * push,
+        "master feels {tau_m:.4}, operator pushes {push}"
+    );
+    assert!(
+        (tau_m + tau_s).abs() < 0.05 * push,
+        "τm + τs = {:.5}",
+        tau_m + tau_s
+    );
     assert!(pair.slave.theta[1] > wall, "slave is pressing on the wall");
     assert!((pair.master.theta[1] - pair.slave.theta[1]).abs() < 2e-3);
 }
@@ -111,12 +123,22 @@ fn an_out_of_order_sample_latches_a_safe_stop_that_holds_the_slave() {
     for _ in 0..2000 {
         pair.step(&out.command, &[0.08, 0.08, 0.0], &[0.0; 3]);
         out = ctrl.step(&pair.sample());
-        assert_eq!(out.state.mode, ControlMode::SafeStop as u32, "safe stop is latched");
+        assert_eq!(
+            out.state.mode,
+            ControlMode::SafeStop as u32,
+            "safe stop is latched"
+        );
     }
     for j in 0..3 {
-        assert!((pair.slave.theta[j] - hold[j]).abs() < 0.01, "slave held on joint {j}");
+        assert!(
+            (pair.slave.theta[j] - hold[j]).abs() < 0.01,
+            "slave held on joint {j}"
+        );
     }
-    assert!(pair.master.theta[0] - THETA0[0] > 0.3, "master yields to the hand");
+    assert!(
+        pair.master.theta[0] - THETA0[0] > 0.3,
+        "master yields to the hand"
+    );
 }
 
 #[test]
@@ -126,12 +148,12 @@ fn missing_samples_trigger_a_safe_stop_after_the_tolerance() {
     let mut ctrl = BilateralController::new(cfg, &pair.sample());
     ctrl.step(&pair.sample());
     let tolerance = cfg.limits.max_stale_cycles as u64;
-    for k in 1..=tolerance {
-        let out = ctrl.missed(k);
+    for _ in 1..=tolerance {
+        let out = ctrl.missed();
         assert!(out.entered_safe_stop.is_none());
         assert_ne!(out.state.faults & FaultFlags::STALE_SENSOR, 0);
     }
-    let out = ctrl.missed(tolerance + 1);
+    let out = ctrl.missed();
     assert_eq!(out.entered_safe_stop, Some(FaultFlags::STALE_SENSOR));
 }
 
@@ -154,7 +176,12 @@ fn non_finite_angles_never_reach_the_motors() {
     let mut s2 = pair.sample();
     s2.cycle = 2;
     s2.flags = SensorSample::FLAG_LAST;
-    assert!(ctrl.step(&s2).command.slave_torque_nm.iter().all(|t| t.is_finite()));
+    assert!(ctrl
+        .step(&s2)
+        .command
+        .slave_torque_nm
+        .iter()
+        .all(|t| t.is_finite()));
 }
 
 #[test]

@@ -60,7 +60,7 @@ fn the_control_path_allocates_nothing() {
         for k in 0..5000u64 {
             pair.step(&out.command, &[0.01, 0.0, 0.0], &[0.0; 3]);
             out = if k % 1000 == 999 {
-                ctrl.missed(pair.cycle)
+                ctrl.missed()
             } else {
                 ctrl.step(&pair.sample())
             };
@@ -82,7 +82,7 @@ fn the_control_path_allocates_nothing() {
     let state_sub = BilateralState::subscriber(&hw).unwrap();
     let mut pair = Pair::new([0.0, 0.3, 0.2]);
     let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
-    let mut cycle = |pair: &mut Pair, ctrl: &mut BilateralController| {
+    let cycle = |pair: &mut Pair, ctrl: &mut BilateralController| {
         assert!(ipc::send(&sensor_pub, pair.sample()));
         let s = ports.next_sensor().expect("sample delivered");
         let out = ctrl.step(&s);

@@ -205,7 +205,14 @@ fn parse_f64(key: &'static str, value: &str) -> Result<f64, ConditionError> {
     Ok(v)
 }
 
-fn range(key: &'static str, value: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ConditionError> {
+fn range(
+    key: &'static str,
+    value: &str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<(), ConditionError> {
     if v < lo || v > hi {
         return Err(ConditionError::BadValue {
             key,
@@ -249,7 +256,12 @@ impl Condition {
                 .ok_or_else(|| ConditionError::Syntax(part.to_string()))?;
             let (key, value) = (key.trim(), value.trim());
             match (&mut cond, key) {
-                (Condition::Drawing { inclination_deg, .. }, "inclination") => {
+                (
+                    Condition::Drawing {
+                        inclination_deg, ..
+                    },
+                    "inclination",
+                ) => {
                     let v = parse_f64("inclination", value)?;
                     range("inclination", value, v, -90.0, 90.0, "degrees")?;
                     *inclination_deg = v;
@@ -314,18 +326,14 @@ impl Condition {
         for (what, p) in geometry::key_points(self) {
             let fail = |reason: String| ConditionError::OutOfWorkspace {
                 condition: self.to_string(),
-                reason: format!(
-                    "{what} at ({:.3}, {:.3}, {:.3}) m: {reason}",
-                    p.x, p.y, p.z
-                ),
+                reason: format!("{what} at ({:.3}, {:.3}, {:.3}) m: {reason}", p.x, p.y, p.z),
             };
             let q = kin.inverse(&p).map_err(|e| fail(e.to_string()))?;
-            for j in 0..3 {
-                if q[j] < limits.joint_min_rad[j] || q[j] > limits.joint_max_rad[j] {
+            for (j, &qj) in q.iter().enumerate() {
+                if qj < limits.joint_min_rad[j] || qj > limits.joint_max_rad[j] {
                     return Err(fail(format!(
-                        "joint {} would be at {:.3} rad, limits {:.2}..{:.2}",
+                        "joint {} would be at {qj:.3} rad, limits {:.2}..{:.2}",
                         j + 1,
-                        q[j],
                         limits.joint_min_rad[j],
                         limits.joint_max_rad[j]
                     )));
@@ -375,7 +383,10 @@ mod tests {
 
     #[test]
     fn rejects_bad_input_with_the_offending_part() {
-        assert!(matches!("painting".parse::<Task>(), Err(ConditionError::UnknownTask(_))));
+        assert!(matches!(
+            "painting".parse::<Task>(),
+            Err(ConditionError::UnknownTask(_))
+        ));
         assert!(matches!(
             Condition::parse(Task::Erasing, "letter=A"),
             Err(ConditionError::UnknownKey { .. })

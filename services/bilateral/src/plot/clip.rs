@@ -5,7 +5,8 @@
 /// The view rectangle `(x0, x1, y0, y1)`.
 pub(crate) type View = (f64, f64, f64, f64);
 
-fn inside(p: (f64, f64), v: View) -> bool {
+/// Whether `p` lies in `v`.
+pub(crate) fn inside(p: (f64, f64), v: View) -> bool {
     p.0 >= v.0 && p.0 <= v.1 && p.1 >= v.2 && p.1 <= v.3
 }
 
@@ -13,7 +14,12 @@ fn inside(p: (f64, f64), v: View) -> bool {
 fn clip_segment(a: (f64, f64), b: (f64, f64), v: View) -> Option<((f64, f64), (f64, f64))> {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, q) in [(-dx, a.0 - v.0), (dx, v.1 - a.0), (-dy, a.1 - v.2), (dy, v.3 - a.1)] {
+    for (p, q) in [
+        (-dx, a.0 - v.0),
+        (dx, v.1 - a.0),
+        (-dy, a.1 - v.2),
+        (dy, v.3 - a.1),
+    ] {
         if p == 0.0 {
             if q < 0.0 {
                 return None;
@@ -27,12 +33,10 @@ fn clip_segment(a: (f64, f64), b: (f64, f64), v: View) -> Option<((f64, f64), (f
             }
         }
     }
-    (t0 <= t1).then(|| {
-        (
-            (a.0 + t0 * dx, a.1 + t0 * dy),
-            (a.0 + t1 * dx, a.1 + t1 * dy),
-        )
-    })
+    (t0 <= t1).then_some((
+        (a.0 + t0 * dx, a.1 + t0 * dy),
+        (a.0 + t1 * dx, a.1 + t1 * dy),
+    ))
 }
 
 /// The pieces of a polyline inside `v`.

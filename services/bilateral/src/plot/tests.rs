@@ -16,14 +16,28 @@ fn plots_every_task_as_a_full_size_png() {
     // Set BILATERAL_KEEP_PLOTS=1 to keep the images for a look.
     let dir = std::env::temp_dir().join(format!("bilateral-plot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for (c, secs) in [(drawing(), 3.0), (erasing(), 8.0), (writing(Letter::B), 15.0), (writing(Letter::A), 15.0)] {
+    for (c, secs) in [
+        (drawing(), 3.0),
+        (erasing(), 8.0),
+        (writing(Letter::B), 15.0),
+        (writing(Letter::A), 15.0),
+    ] {
         let (s, m) = synthetic(&c, secs);
         let sum = TrialSummary::compute(&s, &m, &c, 42, "lockstep", 5).unwrap();
-        let path = dir.join(format!("{}-{}.png", c.task(), c.to_string().replace([',', '='], "_")));
+        let path = dir.join(format!(
+            "{}-{}.png",
+            c.task(),
+            c.to_string().replace([',', '='], "_")
+        ));
         plot_trial(&path, &s, &m, &c, &sum).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(png_size(&bytes), Some(SIZE_PX), "{}", path.display());
-        assert!(bytes.len() > 40_000, "{} is only {} bytes", path.display(), bytes.len());
+        assert!(
+            bytes.len() > 40_000,
+            "{} is only {} bytes",
+            path.display(),
+            bytes.len()
+        );
     }
     if std::env::var_os("BILATERAL_KEEP_PLOTS").is_none() {
         let _ = std::fs::remove_dir_all(&dir);
@@ -39,5 +53,8 @@ fn errors_name_the_file() {
     let sum = TrialSummary::compute(&s, &m, &c, 0, "x", 5).unwrap();
     let e = plot_trial("/nonexistent-folder/p.png", &s, &m, &c, &sum).unwrap_err();
     assert!(e.to_string().contains("/nonexistent-folder/p.png"), "{e}");
-    assert!(matches!(plot_trial("/tmp/x.png", &[], &m, &c, &sum), Err(PlotError::NoSamples)));
+    assert!(matches!(
+        plot_trial("/tmp/x.png", &[], &m, &c, &sum),
+        Err(PlotError::NoSamples)
+    ));
 }

@@ -120,6 +120,9 @@ pub(crate) fn synthetic(c: &Condition, seconds: f64) -> (Vec<SampleRecord>, Vec<
             tip_s_x: ps.x,
             tip_s_y: ps.y,
             tip_s_z: ps.z,
+            tip_m_x: pm.x,
+            tip_m_y: pm.y,
+            tip_m_z: pm.z,
             f_paper: force.z,
             marking: down as u32,
             paper_height_m,
@@ -186,7 +189,10 @@ fn erasing_summary_measures_lead_mirroring_and_success() {
         assert!(r > 0.02 && r < 0.1, "joint {j}: {r}");
         assert!(fm.correlation[j].unwrap() > 0.99);
     }
-    assert!(sum.sync_rms_rad.iter().any(|&e| e > 1e-3), "a leading master is out of sync");
+    assert!(
+        sum.sync_rms_rad.iter().any(|&e| e > 1e-3),
+        "a leading master is out of sync"
+    );
 }
 
 #[test]
@@ -194,7 +200,9 @@ fn drawing_and_writing_summaries_use_their_judges() {
     let (s, m) = synthetic(&drawing(), 3.0);
     let d = TrialSummary::compute(&s, &m, &drawing(), 1, "realtime", 5).unwrap();
     assert!(d.success, "{d:#?}");
-    assert!(matches!(d.measure, TaskMeasure::Drawing { line_along_edge_m, .. } if line_along_edge_m > 0.06));
+    assert!(
+        matches!(d.measure, TaskMeasure::Drawing { line_along_edge_m, .. } if line_along_edge_m > 0.06)
+    );
 
     let c = writing(Letter::B);
     let (s, m) = synthetic(&c, 15.0);
@@ -204,7 +212,11 @@ fn drawing_and_writing_summaries_use_their_judges() {
     assert!(!w5.success, "four letters are not five");
     assert!(matches!(
         w5.measure,
-        TaskMeasure::Writing { letters_correct_in_a_row: 4, first_failure: Some(_), .. }
+        TaskMeasure::Writing {
+            letters_correct_in_a_row: 4,
+            first_failure: Some(_),
+            ..
+        }
     ));
 }
 
@@ -238,8 +250,13 @@ fn errors_are_explicit() {
     assert!(matches!(e, SummaryError::NoSamples));
     let (s, m) = synthetic(&erasing(), 1.0);
     let sum = TrialSummary::compute(&s, &m, &erasing(), 0, "x", 5).unwrap();
-    let e = sum.write_json("/nonexistent-folder/summary.json").unwrap_err();
-    assert!(e.to_string().contains("/nonexistent-folder/summary.json"), "{e}");
+    let e = sum
+        .write_json("/nonexistent-folder/summary.json")
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("/nonexistent-folder/summary.json"),
+        "{e}"
+    );
 }
 
 #[test]

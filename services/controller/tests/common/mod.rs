@@ -3,7 +3,7 @@
 //! simulator's deliberate mismatch, friction and quantisation, so the bounds the tests assert
 //! follow from the gains alone.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use shared::msg::{MotorCommand, SensorSample};
 use shared::params::{JointVec, PlantParams};

@@ -1,0 +1,56 @@
+//! Helpers for the end-to-end tests: where the built binaries are, and running them.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The folder holding `bilateral` and the service binaries (target/<profile>/).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/<test> -> target/<profile>
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target dir")
+        .to_path_buf();
+    for b in [
+        "bilateral",
+        "bilateral-sim",
+        "bilateral-controller",
+        "bilateral-recorder",
+    ] {
+        assert!(
+            dir.join(b).is_file(),
+            "{} is missing: run `cargo build --release --bins` before the tests (tests/run-all.sh does)",
+            dir.join(b).display()
+        );
+    }
+    dir
+}
+
+/// Path of one binary.
+pub fn bin(name: &str) -> PathBuf {
+    bin_dir().join(name)
+}
+
+/// Runs `bilateral` with `args`.
+pub fn bilateral(args: &[&str]) -> Output {
+    Command::new(bin("bilateral"))
+        .args(args)
+        .output()
+        .expect("running bilateral")
+}
+
+/// stderr + stdout as text.
+pub fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout)
+    )
+}
+
+/// The summary.json of a trial folder.
+pub fn summary(trial: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(trial.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&s).expect("valid JSON")
+}

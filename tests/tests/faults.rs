@@ -1,0 +1,148 @@
+//! Loss and crashes through the real processes: the recorder refuses a gap, and a hardware
+//! process killed mid-set leaves every finished trial complete and the broken one unfinished.
+
+use bilateral_tests::{bin, text};
+use shared::dataset::{read_npy, SampleRecord};
+use shared::ipc::{self, Delivery, Topic};
+use shared::msg::{BilateralState, WorldSample};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[test]
+fn the_recorder_fails_loudly_on_a_gap() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("bl_gap_{}_", std::process::id());
+    let rec = Command::new(bin("bilateral-recorder"))
+        .args([
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--cycles",
+            "200",
+            "--task",
+            "drawing",
+        ])
+        .args(["--prefix", &prefix])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Publish once the recorder is subscribed.
+    let node = ipc::node("test_publisher", &prefix).unwrap();
+    let state = BilateralState::publisher(&node, Delivery::Lossless).unwrap();
+    let world = WorldSample::publisher(&node, Delivery::Lossless).unwrap();
+    let t0 = Instant::now();
+    while ipc::subscriber_count::<BilateralState>(&node).unwrap() == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "recorder never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for cycle in (0..50).chain(53..100) {
+        ipc::send(
+            &state,
+            BilateralState {
+                cycle,
+                ..Default::default()
+            },
+        );
+        ipc::send(
+            &world,
+            WorldSample {
+                cycle,
+                ..Default::default()
+            },
+        );
+    }
+    let out = rec.wait_with_output().unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a gap must fail the recording");
+    assert!(
+        msg.contains("expected cycle 50, got 53 (3 samples lost)"),
+        "the error names the gap: {msg}"
+    );
+    // What arrived before the gap is kept, in a valid file, for inspection.
+    let kept: Vec<SampleRecord> = read_npy(dir.path().join("samples.npy")).unwrap();
+    assert_eq!(kept.len(), 50);
+    let _ = ipc::remove_run_files(&prefix);
+}
+
+fn pids_of(name: &str, marker: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.contains(name) && cmd.contains(marker) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+#[test]
+fn a_crash_mid_set_leaves_every_finished_trial_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("set");
+    let out_s = out.to_str().unwrap().to_string();
+    let child = Command::new(bin("bilateral"))
+        .args([
+            "teleop", "--task", "drawing", "--trials", "3", "--clock", "realtime",
+        ])
+        .args(["--duration-s", "1.5", "--out", &out_s])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until trial 2 runs, then kill its hardware process without warning.
+    let t0 = Instant::now();
+    loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "trial 2 never started"
+        );
+        if out.join("trial-001").exists() && out.join(".trial-002.partial").exists() {
+            let pids = pids_of("bilateral-sim", &out_s);
+            if let Some(&pid) = pids.first() {
+                std::thread::sleep(Duration::from_millis(300));
+                let _ = nix::sys::signal::kill(
+                    nix::unistd::Pid::from_raw(pid),
+                    nix::sys::signal::Signal::SIGKILL,
+                );
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success(), "the set must fail: {}", text(&o));
+    assert!(
+        text(&o).contains("trial 2"),
+        "the error names the trial: {}",
+        text(&o)
+    );
+    for t in ["trial-000", "trial-001"] {
+        let s: Vec<SampleRecord> = read_npy(out.join(t).join("samples.npy")).unwrap();
+        assert_eq!(s.len(), 1501, "{t} is complete");
+        assert!(out.join(t).join("summary.json").exists());
+    }
+    assert!(
+        !out.join("trial-002").exists(),
+        "the broken trial does not look finished"
+    );
+    assert!(
+        out.join(".trial-002.partial").exists(),
+        "its data is kept for inspection"
+    );
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("index.json")).unwrap()).unwrap();
+    assert_eq!(index["trials_done"], 2);
+    assert!(
+        pids_of("bilateral-", &out_s).is_empty(),
+        "no process of the set is left running"
+    );
+}

@@ -1,0 +1,215 @@
+//! `bilateral teleop` through the real processes (recorder, controller, sim over iceoryx2).
+
+use bilateral_tests::{bilateral, summary, text};
+use shared::dataset::{read_npy, SampleRecord, TraceRecord};
+
+#[test]
+fn lockstep_runs_are_reproducible_to_the_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    for out in [&a, &b] {
+        let o = bilateral(&[
+            "teleop",
+            "--task",
+            "erasing",
+            "--trials",
+            "1",
+            "--seed",
+            "11",
+            "--duration-s",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    for file in ["samples.npy", "trace.npy"] {
+        let x = std::fs::read(a.join("trial-000").join(file)).unwrap();
+        let y = std::fs::read(b.join("trial-000").join(file)).unwrap();
+        assert!(x.len() > 1000, "{file} is too small");
+        assert!(x == y, "{file} differs between two runs with the same seed");
+    }
+    // A different seed gives a different demonstration.
+    let c = dir.path().join("c");
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "erasing",
+        "--trials",
+        "1",
+        "--seed",
+        "12",
+        "--duration-s",
+        "2",
+        "--out",
+        c.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_ne!(
+        std::fs::read(a.join("trial-000/samples.npy")).unwrap(),
+        std::fs::read(c.join("trial-000/samples.npy")).unwrap()
+    );
+}
+
+#[test]
+fn every_sample_is_recorded_and_forces_mirror() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--trials",
+        "1",
+        "--seed",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = out.join("trial-000");
+    let samples: Vec<SampleRecord> = read_npy(t.join("samples.npy")).unwrap();
+    let marks: Vec<TraceRecord> = read_npy(t.join("trace.npy")).unwrap();
+    assert_eq!(samples.len(), 3001, "3 s at 1 kHz, cycles 0..=3000");
+    for (k, r) in samples.iter().enumerate() {
+        assert_eq!(r.cycle, k as u64, "no gap, no reordering");
+    }
+    assert!(!marks.is_empty(), "the pencil drew");
+    // In contact, the master feels what the slave feels: τm ≈ −τs on the pressing joint.
+    let contact: Vec<&SampleRecord> = samples.iter().filter(|r| r.f_paper > 0.3).collect();
+    assert!(
+        contact.len() > 1000,
+        "pencil on the paper for over a second"
+    );
+    let (mut num, mut den) = (0.0, 0.0);
+    for r in &contact {
+        num += (r.tau_m2 + r.tau_s2).powi(2);
+        den += r.tau_s2.powi(2);
+    }
+    let rel = (num / den).sqrt();
+    assert!(rel < 0.2, "|τm+τs| / |τs| = {rel:.3} in contact");
+    let s = summary(&t);
+    for key in [
+        "task",
+        "condition",
+        "seed",
+        "clock",
+        "cycles",
+        "sync_rms_rad",
+        "force_sum_rms_nm",
+        "success",
+    ] {
+        assert!(s.get(key).is_some(), "summary.json lacks {key}: {s}");
+    }
+    assert!(t.join("plot.png").metadata().unwrap().len() > 20_000);
+}
+
+#[test]
+fn bad_input_is_a_clear_error_and_leaves_nothing_that_looks_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "painting",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("unknown task \"painting\""),
+        "{}",
+        text(&o)
+    );
+
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "erasing",
+        "--condition",
+        "height=250",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("outside the slave's workspace"),
+        "{}",
+        text(&o)
+    );
+
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--condition",
+        "inclination=120",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("inclination=\"120\" is invalid"),
+        "{}",
+        text(&o)
+    );
+
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "writing",
+        "--condition",
+        "height=55,letter=Q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("expected A or B"), "{}", text(&o));
+    assert!(!out.exists(), "nothing was written for rejected arguments");
+
+    // An output folder that cannot exist (a path below a regular file).
+    let file = dir.path().join("plain-file");
+    std::fs::write(&file, b"x").unwrap();
+    let bad = file.join("runs");
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("cannot create the output folder"),
+        "{}",
+        text(&o)
+    );
+
+    // An existing set is never overwritten.
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--trials",
+        "1",
+        "--duration-s",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--trials",
+        "1",
+        "--duration-s",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--resume"), "{}", text(&o));
+}
