@@ -177,7 +177,13 @@ mod tests {
         );
         assert!(e.to_string().contains("2 samples lost"));
         let e = j.push_world(world(1)).unwrap_err();
-        assert!(matches!(e, JoinError::Gap { stream: "world", .. }));
+        assert!(matches!(
+            e,
+            JoinError::Gap {
+                stream: "world",
+                ..
+            }
+        ));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use crate::join::{JoinError, Joiner};
 use iceoryx2::prelude::Node;
 use shared::dataset::{DatasetError, DatasetWriter, SampleRecord};
-use shared::ipc::{self, IpcError, Ipc, Sub, Topic};
+use shared::ipc::{self, Ipc, IpcError, Sub, Topic};
 use shared::msg::{BilateralState, WorldSample};
 use shared::process::termination_requested;
 use std::time::{Duration, Instant};

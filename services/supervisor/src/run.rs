@@ -63,7 +63,9 @@ impl Run {
     ) -> Result<Self, RunError> {
         if let Ok((cleaned, _)) = shared::ipc::cleanup_dead_nodes(prefix) {
             if cleaned > 0 {
-                tracing::info!("removed the resources of {cleaned} dead iceoryx2 nodes under {prefix}");
+                tracing::info!(
+                    "removed the resources of {cleaned} dead iceoryx2 nodes under {prefix}"
+                );
             }
         }
         let mut run = Self {
@@ -136,17 +138,16 @@ impl Run {
 
     /// PIDs of the children by role (for fault-injection tests and reports).
     pub fn pids(&self) -> Vec<(&'static str, u32)> {
-        self.children.iter().map(|c| (c.role, c.process.id())).collect()
+        self.children
+            .iter()
+            .map(|c| (c.role, c.process.id()))
+            .collect()
     }
 
-    /// Stops the children in reverse start order (the last started, the hardware, first
-    /// would drop the robot; so the caller orders specs recorder, controller, hardware and the
-    /// stop goes hardware-side last): SIGTERM to the controller side first, SIGKILL after
-    /// the grace period.
+    /// Stops the children in a safe order: inference and controller first (the hardware's
+    /// watchdog then applies zero torque on its own), the hardware next, the recorder last (it
+    /// drains what is queued and closes its file). SIGTERM, then SIGKILL after a grace period.
     fn stop(&mut self) {
-        // Start order is recorder → controller → hardware; stop the controller first (the
-        // hardware's watchdog then applies zero torque), then the hardware, then the recorder
-        // (which drains and closes its file).
         let order: Vec<usize> = {
             let mut idx: Vec<usize> = (0..self.children.len()).collect();
             idx.sort_by_key(|&i| match self.children[i].role {
@@ -171,7 +172,11 @@ impl Run {
                 std::thread::sleep(Duration::from_millis(2));
             }
             if !matches!(c.process.try_wait(), Ok(Some(_))) {
-                tracing::warn!("{} ignored SIGTERM for {:?}; killing it", c.role, STOP_GRACE);
+                tracing::warn!(
+                    "{} ignored SIGTERM for {:?}; killing it",
+                    c.role,
+                    STOP_GRACE
+                );
                 c.kill();
             }
         }

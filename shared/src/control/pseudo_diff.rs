@@ -24,8 +24,8 @@ impl PseudoDifferentiator {
     /// Feeds the angle measured this cycle (rad); returns the velocity estimate (rad/s).
     #[inline]
     pub fn step(&mut self, theta: f64) -> f64 {
-        self.velocity = (self.velocity + self.cutoff_rad_s * (theta - self.previous_theta))
-            / (1.0 + self.g_t);
+        self.velocity =
+            (self.velocity + self.cutoff_rad_s * (theta - self.previous_theta)) / (1.0 + self.g_t);
         self.previous_theta = theta;
         self.velocity
     }
@@ -71,6 +71,9 @@ mod tests {
             }
         }
         let expected = g * w / (w * w + g * g).sqrt();
-        assert!((peak - expected).abs() / expected < 0.05, "{peak} vs {expected}");
+        assert!(
+            (peak - expected).abs() / expected < 0.05,
+            "{peak} vs {expected}"
+        );
     }
 }

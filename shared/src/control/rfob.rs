@@ -40,8 +40,7 @@ impl ReactionForceObserver {
         let load = self.plant.modelled_load(theta_rad, velocity_rad_s);
         for j in 0..JOINTS {
             let gjv = self.cutoff_rad_s * self.plant.inertia_kgm2[j] * velocity_rad_s[j];
-            self.estimate_nm[j] =
-                self.filters[j].step(applied_torque_nm[j] + gjv - load[j]) - gjv;
+            self.estimate_nm[j] = self.filters[j].step(applied_torque_nm[j] + gjv - load[j]) - gjv;
         }
         self.estimate_nm
     }

@@ -149,14 +149,23 @@ pub fn key_points(c: &Condition) -> Vec<(&'static str, Vector3<f64>)> {
             vec![
                 ("the pencil's start", drawing_start_m()),
                 ("the ruler pivot", Vector3::new(r.pivot_m.x, r.pivot_m.y, z)),
-                ("the end of the line along the ruler", Vector3::new(end.x, end.y, z)),
+                (
+                    "the end of the line along the ruler",
+                    Vector3::new(end.x, end.y, z),
+                ),
             ]
         }
         Condition::Erasing { .. } => {
             let band = ERASING_REVERSAL_BAND_M[1];
             vec![
-                ("the left reversal", Vector3::new(-band, ERASING_LINE_Y_M, z)),
-                ("the right reversal", Vector3::new(band, ERASING_LINE_Y_M, z)),
+                (
+                    "the left reversal",
+                    Vector3::new(-band, ERASING_LINE_Y_M, z),
+                ),
+                (
+                    "the right reversal",
+                    Vector3::new(band, ERASING_LINE_Y_M, z),
+                ),
             ]
         }
         Condition::Writing { letter, .. } => letter_strokes(letter)
