@@ -33,6 +33,9 @@ const FRICTION_COMPENSATION_SPEED_M_S: f64 = 0.02;
 const VISUAL_GAIN_PER_S: f64 = 2.5;
 /// Largest visual correction, m.
 const VISUAL_CORRECTION_MAX_M: f64 = 0.004;
+/// How far ahead of the plan a practised writer moves the hand, s: they know the pen trails
+/// the hand under bilateral control and lead it by about that lag (writing only).
+const WRITING_LEAD_S: f64 = 0.05;
 /// Correlation time of the slow random hand force, s.
 const DRIFT_TIME_S: f64 = 0.3;
 
@@ -96,6 +99,8 @@ pub struct Operator {
     visual_servo: bool,
     delay_s: f64,
     sample: PlanSample,
+    lead_hint: usize,
+    lead_s: f64,
     amplitude: AmplitudeAdaptation,
     target_m: Vector3<f64>,
     target_velocity_m_s: Vector3<f64>,
@@ -164,6 +169,12 @@ impl Operator {
             visual_correction_m: Vector3::zeros(),
             visual_servo: task == Task::Writing,
             delay_s,
+            lead_hint: 0,
+            lead_s: if task == Task::Writing {
+                WRITING_LEAD_S
+            } else {
+                0.0
+            },
             amplitude: AmplitudeAdaptation::new(task == Task::Erasing),
             target_m: sample.position_m,
             target_velocity_m_s: Vector3::zeros(),
@@ -249,14 +260,20 @@ impl Operator {
                 self.visual_correction_m *= VISUAL_CORRECTION_MAX_M / n;
             }
         }
-        let mut planned = s.position_m + self.visual_correction_m;
+        // The hand aims where the plan will be one lag ahead (the pen then follows the plan).
+        let aim = if self.lead_s > 0.0 {
+            self.plan.sample(t_s + self.lead_s, &mut self.lead_hint)
+        } else {
+            s
+        };
+        let mut planned = aim.position_m + self.visual_correction_m;
         planned.x *= 1.0 + self.amplitude.gain();
         self.target_m = planned - Vector3::z() * paper_depth + self.ruler_normal * ruler_depth;
         self.seen_m = *slave_tip_m;
-        self.target_velocity_m_s = s.velocity_m_s;
+        self.target_velocity_m_s = aim.velocity_m_s;
 
         // Friction compensation: push ahead along the planned motion while pressing.
-        let v = s.velocity_m_s;
+        let v = aim.velocity_m_s;
         let speed = v.norm();
         let ahead = v
             / (speed * speed + FRICTION_COMPENSATION_SPEED_M_S * FRICTION_COMPENSATION_SPEED_M_S)
