@@ -31,7 +31,10 @@ fn the_recorder_fails_loudly_on_a_gap() {
     let state = BilateralState::publisher(&node, Delivery::Lossless).unwrap();
     let world = WorldSample::publisher(&node, Delivery::Lossless).unwrap();
     let t0 = Instant::now();
-    while ipc::subscriber_count::<BilateralState>(&node).unwrap() == 0 {
+    // Both subscriptions must exist, or the first world samples would go nowhere.
+    while ipc::subscriber_count::<BilateralState>(&node).unwrap() == 0
+        || ipc::subscriber_count::<WorldSample>(&node).unwrap() == 0
+    {
         assert!(
             t0.elapsed() < Duration::from_secs(10),
             "recorder never subscribed"
