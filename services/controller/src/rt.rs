@@ -60,18 +60,8 @@ pub struct LoopReport {
 }
 
 fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
-    ipc::send(
-        &ports.events,
-        ControlEvent {
-            cycle,
-            timestamp_ns: monotonic_ns(),
-            kind: kind as u32,
-            source: ProcessKind::Controller as u32,
-            code,
-            reserved: 0,
-            value,
-        },
-    );
+    let e = ControlEvent::now(kind, ProcessKind::Controller, cycle, code, value);
+    ipc::send(&ports.events, e);
 }
 
 /// Sends the command, wakes the hardware, and (for a cycle with a fresh sample) the state.

@@ -69,18 +69,8 @@ fn main() -> ExitCode {
 }
 
 fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32) {
-    ipc::send(
-        &ports.events,
-        ControlEvent {
-            cycle,
-            timestamp_ns: monotonic_ns(),
-            kind: kind as u32,
-            source: ProcessKind::Hardware as u32,
-            code,
-            reserved: 0,
-            value: 0.0,
-        },
-    );
+    let e = ControlEvent::now(kind, ProcessKind::Hardware, cycle, code, 0.0);
+    ipc::send(&ports.events, e);
 }
 
 fn run() -> Result<ExitCode> {

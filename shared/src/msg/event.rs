@@ -99,4 +99,19 @@ pub struct ControlEvent {
     pub value: f64,
 }
 
+impl ControlEvent {
+    /// An event of `kind` from `source` at `cycle`, stamped now.
+    pub fn now(kind: EventKind, source: ProcessKind, cycle: u64, code: u32, value: f64) -> Self {
+        Self {
+            cycle,
+            timestamp_ns: crate::time::monotonic_ns(),
+            kind: kind as u32,
+            source: source as u32,
+            code,
+            reserved: 0,
+            value,
+        }
+    }
+}
+
 const _: () = assert!(core::mem::size_of::<ControlEvent>() == 40);
