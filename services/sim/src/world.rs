@@ -5,11 +5,10 @@
 use crate::contact::{sphere_plane, Block, ContactLaw, ContactState};
 use crate::tool::Tool;
 use nalgebra::{Vector2, Vector3};
-use shared::task::geometry::{self, Ruler, RULER_HEIGHT_M, RULER_LENGTH_M, RULER_WIDTH_M};
+use shared::task::geometry::{
+    self, Ruler, RULER_BEFORE_PIVOT_M, RULER_HEIGHT_M, RULER_LENGTH_M, RULER_WIDTH_M,
+};
 use shared::task::Condition;
-
-/// How far the ruler extends before its pivot (the rest of RULER_LENGTH_M lies after it), m.
-const RULER_BEFORE_PIVOT_M: f64 = 0.03;
 
 /// One ink or erase mark: where the tool touched the paper at the end of a cycle (the
 /// dataset's `trace.npy` record, so the judges read the simulator's marks as they are).

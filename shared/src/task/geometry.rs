@@ -20,6 +20,8 @@ pub const RULER_HEIGHT_M: f64 = 0.004;
 pub const RULER_WIDTH_M: f64 = 0.03;
 /// Length of the ruler along its edge, from 3 cm before the pivot, m.
 pub const RULER_LENGTH_M: f64 = 0.15;
+/// How far the ruler extends before its pivot (the rest of RULER_LENGTH_M lies after it), m.
+pub const RULER_BEFORE_PIVOT_M: f64 = 0.03;
 /// How far along the edge the pencil is meant to draw, m (the judge needs ≥ 5 cm).
 pub const DRAWING_STROKE_M: f64 = 0.065;
 /// Shortest line along the edge that counts as success (PAPER-NOTES), m.

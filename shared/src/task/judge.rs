@@ -37,10 +37,9 @@ pub const RULER_BAND_M: f64 = 0.003;
 /// How far into the ruler's body a mark may seem to lie, m: the tip radius (0.5 mm), to
 /// absorb the contact model's penetration. Ink cannot really be under the ruler.
 pub const RULER_BODY_TOLERANCE_M: f64 = 0.0005;
-/// Where the ruler begins, measured back from the pivot along the edge, m (the ruler of
-/// [`geometry::RULER_LENGTH_M`] starts 3 cm before the pivot). Marks beyond either end of the
-/// ruler are not along its edge.
-pub const RULER_BEFORE_PIVOT_M: f64 = 0.03;
+/// Where the ruler begins, measured back from the pivot along the edge (marks beyond either
+/// end of the ruler are not along its edge).
+pub use geometry::RULER_BEFORE_PIVOT_M;
 /// Resolution at which ink along the edge is binned, m.
 pub const DRAWING_BIN_M: f64 = 0.001;
 /// Longest hole in a line that still counts as one line, m: a light moment of the pencil
