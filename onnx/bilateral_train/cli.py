@@ -1,0 +1,119 @@
+"""Command line: `python -m bilateral_train train|export|inspect …`."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+import torch
+
+from . import contract
+from .contract import ContractError
+from .dataset import DatasetError
+from .export import ExportError, export_checkpoint
+from .train import ConfigError, Recipe, load_checkpoint, train
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m bilateral_train", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    fit = commands.add_parser("train", help="train a policy and export it (onnx/CONTRACT.md)")
+    fit.add_argument("--data", type=Path, action="append", required=True,
+                     help="demonstration folder with index.json and trial-*/samples.npy (repeatable)")
+    fit.add_argument("--kind", choices=contract.KINDS, required=True)
+    fit.add_argument("--training", choices=contract.TRAININGS, required=True)
+    fit.add_argument("--layers", type=int, default=6, help="LSTM layers (default 6)")
+    fit.add_argument("--units", type=int, default=50, help="units per LSTM layer (default 50)")
+    fit.add_argument("--window", type=int, default=150, help="steps per random window (default 150)")
+    fit.add_argument("--batch", type=int, default=100, help="windows per mini-batch (default 100)")
+    fit.add_argument("--epochs", type=int, required=True, help="most epochs to train")
+    fit.add_argument("--batches-per-epoch", type=int,
+                     help="default: as many as cover the training steps once")
+    fit.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate at epoch 0 (default 3e-3)")
+    fit.add_argument("--lr-end", type=float,
+                     help="learning rate at the last epoch, cosine in between (default --lr / 10)")
+    fit.add_argument("--patience", type=int, default=40,
+                     help="stop after this many epochs without a better validation loss (default 40)")
+    fit.add_argument("--clip", type=float, default=1.0, help="gradient norm clip (default 1)")
+    fit.add_argument("--ar-reset-steps", type=int, default=contract.DEFAULT_AR_RESET_STEPS,
+                     help="autoregressive: put the recorded input back every N steps (default 10)")
+    fit.add_argument("--seed", type=int, default=0)
+    fit.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    fit.add_argument("--out", type=Path, required=True, help="the ONNX model to write (…/NAME.onnx)")
+    fit.add_argument("--checkpoint", type=Path, help="default: NAME.ckpt.pt beside --out")
+    fit.add_argument("--resume", action="store_true",
+                     help="continue from --checkpoint where it stopped (starts fresh when there is none)")
+    fit.add_argument("--stop-after", type=int, metavar="EPOCHS",
+                     help="train at most this many epochs in this run, then stop (resume later)")
+
+    export = commands.add_parser("export", help="export a checkpoint's best weights again")
+    export.add_argument("--checkpoint", type=Path, required=True)
+    export.add_argument("--out", type=Path, required=True)
+
+    show = commands.add_parser("inspect", help="print an ONNX model's contract metadata")
+    show.add_argument("model", type=Path)
+    return parser
+
+
+def _inspect(path: Path) -> None:
+    meta = contract.check_file(path)
+    print(f"{path}: conforms to the model contract {meta['bilateral.contract']}")
+    for key in ("kind", "training", "ar_reset_steps", "task", "layers", "units", "step_period_s",
+                "epochs", "best_epoch", "val_loss", "seed", "export_max_abs_diff", "dataset"):
+        if f"bilateral.{key}" in meta:
+            print(f"  {key:<20} {meta[f'bilateral.{key}']}")
+    for side in ("input", "output"):
+        names = meta[f"bilateral.{side}_layout"].split(",")
+        units = meta[f"bilateral.{side}_units"].split(",")
+        low = contract.parse_floats(meta[f"bilateral.{side}_min"])
+        high = contract.parse_floats(meta[f"bilateral.{side}_max"])
+        print(f"  {side} ({len(names)} values, state_{'in' if side == 'input' else 'out'}):")
+        print(f"    {'value':<10} {'unit':<6} {'min':>14} {'max':>14}")
+        for name, unit, lo, hi in zip(names, units, low, high):
+            print(f"    {name:<10} {unit:<6} {lo:>14.6g} {hi:>14.6g}")
+    shape = f"[{meta['bilateral.layers']}, 1, {meta['bilateral.units']}]"
+    print(f"  h_in, c_in, h_out, c_out: float32 {shape}, zeros at a trial's first step")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "train":
+            torch.set_num_threads(args.threads)
+            recipe = Recipe(
+                data=tuple(str(d.resolve()) for d in args.data),
+                kind=args.kind,
+                training=args.training,
+                layers=args.layers,
+                units=args.units,
+                window=args.window,
+                batch=args.batch,
+                epochs=args.epochs,
+                lr=args.lr,
+                lr_end=args.lr_end if args.lr_end is not None else args.lr / 10,
+                patience=args.patience,
+                clip=args.clip,
+                seed=args.seed,
+                ar_reset_steps=args.ar_reset_steps,
+                batches_per_epoch=args.batches_per_epoch,
+            )
+            if args.out.suffix != ".onnx":
+                raise ConfigError(f"--out {args.out}: expected a .onnx file name")
+            checkpoint = args.checkpoint or args.out.with_suffix(".ckpt.pt")
+            command = "python -m bilateral_train " + shlex.join(sys.argv[1:] if argv is None else argv)
+            train(recipe, args.out, checkpoint, args.resume, command, args.stop_after)
+        elif args.command == "export":
+            checkpoint = load_checkpoint(args.checkpoint)
+            if checkpoint["best"]["state"] is None:
+                raise ConfigError(f"{args.checkpoint}: no epoch finished yet, nothing to export")
+            difference = export_checkpoint(checkpoint, args.out)
+            print(f"wrote {args.out} (best epoch {checkpoint['best']['epoch']}, max abs diff {difference:.1e})")
+        else:
+            _inspect(args.model)
+    except (ConfigError, DatasetError, ContractError, ExportError) as error:
+        print(f"bilateral_train: error: {error}", file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,70 @@
+"""The policy (LSTM layers + one linear layer) and the ways it is rolled out over a sequence."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+LayerWeights = tuple[Tensor, Tensor, Tensor, Tensor]  # w_ih, w_hh, b_ih, b_hh of one layer
+
+
+class Policy(nn.Module):
+    """nn.LSTM (tanh) with `layers` layers of `units`, then nn.Linear to the output values.
+    Sequences are time-major: [steps, batch, values]."""
+
+    def __init__(self, n_in: int, n_out: int, layers: int, units: int) -> None:
+        super().__init__()
+        self.lstm = nn.LSTM(n_in, units, layers)
+        self.head = nn.Linear(units, n_out)
+
+    def forward(self, inputs: Tensor) -> Tensor:
+        """Teacher forcing: every step's input given, the state starting at zeros."""
+        hidden, _ = self.lstm(inputs)
+        return self.head(hidden)
+
+    def layer_weights(self) -> list[LayerWeights]:
+        return [
+            tuple(getattr(self.lstm, f"{name}_l{layer}") for name in ("weight_ih", "weight_hh", "bias_ih", "bias_hh"))
+            for layer in range(self.lstm.num_layers)
+        ]
+
+
+def rollout(policy: Policy, recorded: Tensor, fed_back_from: int, reset_steps: int | None) -> Tensor:
+    """Steps the policy one 20 ms step at a time through `recorded` [steps, batch, n_in].
+
+    Input columns `fed_back_from:` take the previous step's output columns of the same index
+    (the policy's input and output layouts agree there); the other columns are always the
+    recorded ones. Every `reset_steps` steps (and at step 0) the recorded input is put back;
+    `reset_steps=None` puts it back at step 0 only (a free-running rollout).
+
+    Uses torch.lstm_cell per layer with explicit (h, c): measured faster for this than nn.LSTM
+    over 1-step chunks. Returns the outputs [steps, batch, n_out]."""
+    weights = policy.layer_weights()
+    batch = recorded.shape[1]
+    units = policy.lstm.hidden_size
+    h = [recorded.new_zeros(batch, units) for _ in weights]
+    c = [recorded.new_zeros(batch, units) for _ in weights]
+    outputs: list[Tensor] = []
+    for step in range(recorded.shape[0]):
+        x = recorded[step]
+        if outputs and not (reset_steps is not None and step % reset_steps == 0):
+            previous = outputs[-1]
+            x = torch.cat((x[:, :fed_back_from], previous[:, fed_back_from:]), dim=1) if fed_back_from else previous
+        for layer, layer_weights in enumerate(weights):
+            h[layer], c[layer] = torch.lstm_cell(x, (h[layer], c[layer]), *layer_weights)
+            x = h[layer]
+        outputs.append(policy.head(x))
+    return torch.stack(outputs)
+
+
+class SingleStep(nn.Module):
+    """One 20 ms step with the state passed in and out, as the contract's graph:
+    (state_in [1, n_in], h_in, c_in [layers, 1, units]) -> (state_out [1, n_out], h_out, c_out)."""
+
+    def __init__(self, policy: Policy) -> None:
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, state_in: Tensor, h_in: Tensor, c_in: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        hidden, (h_out, c_out) = self.policy.lstm(state_in.unsqueeze(0), (h_in, c_in))
+        return self.policy.head(hidden[0]), h_out, c_out

@@ -1,0 +1,378 @@
+"""Training: random windows, teacher forcing or autoregressive, a run-time-like validation
+rollout for early stopping, per-epoch checkpoints that a resumed run continues exactly, and the
+record (loss PNG, train JSON) next to the exported model."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from . import contract
+from .dataset import Dataset, Normaliser, Trial, downsample, load_dataset
+from .export import export_checkpoint
+from .model import Policy, rollout
+
+VERIFY_STEPS = 150  # steps of real data kept in the checkpoint for the export's self-check
+N_SLAVE = len(contract.SLAVE)
+
+
+class ConfigError(ValueError):
+    """Training options that cannot work together, or a checkpoint that does not fit them."""
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything that decides the trained weights; a resumed run must use the same."""
+
+    data: tuple[str, ...]
+    kind: str
+    training: str
+    layers: int
+    units: int
+    window: int
+    batch: int
+    epochs: int
+    lr: float
+    lr_end: float
+    patience: int
+    clip: float
+    seed: int
+    ar_reset_steps: int
+    batches_per_epoch: int | None
+
+    def check(self) -> None:
+        if self.kind not in contract.KINDS:
+            raise ConfigError(f"--kind {self.kind!r}: expected one of {list(contract.KINDS)}")
+        if self.training not in contract.TRAININGS:
+            raise ConfigError(f"--training {self.training!r}: expected one of {list(contract.TRAININGS)}")
+        if self.kind == "s2m" and self.training == "autoregressive":
+            raise ConfigError(
+                "--kind s2m cannot be trained --training autoregressive: its input (slave) is not "
+                "its output (master), so there is no prediction to feed back as the next input"
+            )
+        positive = {
+            "--layers": self.layers,
+            "--units": self.units,
+            "--window": self.window,
+            "--batch": self.batch,
+            "--epochs": self.epochs,
+            "--ar-reset-steps": self.ar_reset_steps,
+            "--patience": self.patience,
+        }
+        for option, value in positive.items():
+            if value < 1:
+                raise ConfigError(f"{option} must be at least 1, got {value}")
+        if self.batches_per_epoch is not None and self.batches_per_epoch < 1:
+            raise ConfigError(f"--batches-per-epoch must be at least 1, got {self.batches_per_epoch}")
+        if not (self.lr > 0 and 0 < self.lr_end <= self.lr):
+            raise ConfigError(f"need 0 < --lr-end <= --lr, got --lr {self.lr} --lr-end {self.lr_end}")
+        if self.clip <= 0:
+            raise ConfigError(f"--clip must be positive, got {self.clip}")
+
+    @property
+    def reset_steps(self) -> int:
+        """bilateral.ar_reset_steps: 0 for teacher forcing."""
+        return self.ar_reset_steps if self.training == "autoregressive" else 0
+
+
+def _columns(layout: Sequence[str]) -> list[int]:
+    return [contract.VALUES.index(name) for name in layout]
+
+
+def initial_virtual_master(slave: np.ndarray) -> np.ndarray:
+    """The virtual master at the first step (CONTRACT.md): the slave's θ, θ̇ with τ = −τs."""
+    return np.concatenate((slave[..., :6], -slave[..., 6:9]), axis=-1)
+
+
+class WindowSampler:
+    """Random windows of `window` steps (window + 1 samples: inputs and their next-step
+    targets) from the 20 ms sequences of the training trials, every phase offset."""
+
+    def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int) -> None:
+        sequences = [normaliser.normalise(s) for t in trials for s in downsample(t.values)]
+        self.lengths = np.array([len(s) for s in sequences])
+        shortest = int(self.lengths.min()) - 1
+        self.window = min(window, shortest)
+        self.data = np.zeros((len(sequences), int(self.lengths.max()), len(contract.VALUES)), np.float32)
+        for row, sequence in enumerate(sequences):
+            self.data[row, : len(sequence)] = sequence
+        self.steps = int((self.lengths - 1).sum())
+
+    def draw(self, rng: np.random.Generator, batch: int) -> torch.Tensor:
+        """[window + 1, batch, 18]"""
+        which = rng.integers(0, len(self.data), size=batch)
+        starts = rng.integers(0, self.lengths[which] - self.window)
+        steps = starts[:, None] + np.arange(self.window + 1)
+        return torch.from_numpy(self.data[which[:, None], steps].transpose(1, 0, 2).copy())
+
+
+def validation_sequences(trials: Sequence[Trial], normaliser: Normaliser, kind: str) -> torch.Tensor:
+    """Every phase offset of the validation trials, cut to a common length: [steps + 1, n, 18].
+    For sm2sm the master values of the first sample are the initial virtual master."""
+    raw = [s for t in trials for s in downsample(t.values)]
+    length = min(len(s) for s in raw)
+    stacked = np.stack([s[:length] for s in raw], axis=1)
+    if kind == "sm2sm":
+        stacked = stacked.copy()
+        stacked[0, :, N_SLAVE:] = initial_virtual_master(stacked[0, :, :N_SLAVE])
+    return torch.from_numpy(normaliser.normalise(stacked))
+
+
+def runtime_rollout(policy: Policy, kind: str, inputs: torch.Tensor) -> torch.Tensor:
+    """The policy as the runtime uses it, on recorded inputs [steps, n, n_in]:
+    s2m gets the measured (recorded) slave every step; sm2sm gets the recorded slave and its own
+    predicted master (the virtual master); s2s runs free, its prediction fed back, since in
+    closed loop the measured slave follows the predicted one."""
+    if kind == "s2m":
+        return policy(inputs)
+    return rollout(policy, inputs, N_SLAVE if kind == "sm2sm" else 0, reset_steps=None)
+
+
+def _rng_states(rng: np.random.Generator) -> dict[str, Any]:
+    return {"torch": torch.get_rng_state(), "numpy": rng.bit_generator.state, "random": random.getstate()}
+
+
+def _restore_rng_states(states: dict[str, Any], rng: np.random.Generator) -> None:
+    torch.set_rng_state(states["torch"])
+    rng.bit_generator.state = states["numpy"]
+    random.setstate(states["random"])
+
+
+def _save_atomically(checkpoint: dict[str, Any], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    torch.save(checkpoint, partial)
+    os.replace(partial, path)
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    try:
+        # Our own file: it holds NumPy and Python RNG states besides tensors.
+        return torch.load(path, weights_only=False)
+    except Exception as error:  # torch raises assorted types for truncated or foreign files
+        raise ConfigError(f"{path}: not a readable checkpoint ({error})") from error
+
+
+def _learning_rate(recipe: Recipe, epoch: int) -> float:
+    """Cosine from --lr at epoch 0 to --lr-end at the last epoch."""
+    progress = epoch / max(recipe.epochs - 1, 1)
+    return recipe.lr_end + 0.5 * (recipe.lr - recipe.lr_end) * (1 + math.cos(math.pi * progress))
+
+
+def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, policy: Policy,
+                      sampler: WindowSampler, validation: torch.Tensor) -> dict[str, Any]:
+    in_columns = _columns(contract.input_layout(recipe.kind))
+    verify = validation[: min(VERIFY_STEPS, validation.shape[0] - 1), 0, in_columns]
+    if verify.shape[0] < 50:
+        raise ConfigError(
+            f"validation trials give only {verify.shape[0]} steps; the export check needs 50 (1 s of data)"
+        )
+    return {
+        "format": 1,
+        "recipe": asdict(recipe),
+        "task": dataset.task,
+        "dataset": dataset.describe(),
+        "fingerprint": dataset.fingerprint(),
+        "train_trials": [t.name for t in dataset.train],
+        "validation_trials": [t.name for t in dataset.validation],
+        "normaliser": {"min": normaliser.minimum.tolist(), "max": normaliser.maximum.tolist()},
+        "window": sampler.window,
+        "batches_per_epoch": recipe.batches_per_epoch or math.ceil(sampler.steps / (recipe.batch * sampler.window)),
+        "verify_inputs": verify.clone(),
+        "epoch": 0,
+        "history": [],
+        "best": {"epoch": 0, "val_loss": math.inf, "state": None},
+        "finished": None,
+        "wall_time_s": 0.0,
+        "command_lines": [],
+    }
+
+
+def _check_resumable(checkpoint: dict[str, Any], recipe: Recipe, dataset: Dataset, path: Path) -> None:
+    stored = checkpoint["recipe"]
+    differences = [  # the data folders are compared by content (the fingerprint), not by path
+        f"{name} {stored[name]!r} in the checkpoint, {value!r} now"
+        for name, value in asdict(recipe).items()
+        if name != "data" and stored.get(name) != value
+    ]
+    if differences:
+        raise ConfigError(f"{path}: --resume with different options: " + "; ".join(differences))
+    if checkpoint["fingerprint"] != dataset.fingerprint():
+        raise ConfigError(f"{path}: --resume with different data than the checkpoint was trained on")
+
+
+def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, command_line: str,
+          stop_after: int | None = None) -> dict[str, Any] | None:
+    """Trains (or resumes) and exports; returns the training record, or None when stopped by
+    `stop_after` before the end (the checkpoint then holds everything to resume)."""
+    recipe.check()
+    run_started = time.perf_counter()
+    dataset = load_dataset([Path(d) for d in recipe.data])
+    normaliser = Normaliser.fit(dataset.train)
+    in_columns = _columns(contract.input_layout(recipe.kind))
+    out_columns = _columns(contract.output_layout(recipe.kind))
+
+    torch.manual_seed(recipe.seed)
+    np_rng = np.random.default_rng(recipe.seed)
+    random.seed(recipe.seed)
+    policy = Policy(len(in_columns), len(out_columns), recipe.layers, recipe.units)
+    optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
+    sampler = WindowSampler(dataset.train, normaliser, recipe.window)
+    validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
+    val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]
+
+    if resume and checkpoint_path.is_file():
+        checkpoint = load_checkpoint(checkpoint_path)
+        _check_resumable(checkpoint, recipe, dataset, checkpoint_path)
+        policy.load_state_dict(checkpoint["model"])
+        optimiser.load_state_dict(checkpoint["optimiser"])
+        _restore_rng_states(checkpoint["rng"], np_rng)
+        print(f"resuming {checkpoint_path} after epoch {checkpoint['epoch']}")
+    else:
+        checkpoint = _fresh_checkpoint(recipe, dataset, normaliser, policy, sampler, validation)
+    checkpoint["command_lines"].append(command_line)
+    wall_before = checkpoint["wall_time_s"]
+    if sampler.window < recipe.window and checkpoint["epoch"] == 0:
+        print(f"note: --window {recipe.window} is longer than the shortest 20 ms sequence; using {sampler.window} steps")
+
+    epochs_this_run = 0
+    bar = tqdm(total=recipe.epochs, initial=checkpoint["epoch"], desc=out.name, unit="epoch", dynamic_ncols=True)
+    while checkpoint["finished"] is None:
+        if stop_after is not None and epochs_this_run == stop_after:
+            bar.close()
+            print(f"stopped after {stop_after} epoch(s) as asked; continue with --resume")
+            return None
+        epoch = checkpoint["epoch"]
+        for group in optimiser.param_groups:
+            group["lr"] = _learning_rate(recipe, epoch)
+        started = time.perf_counter()
+        policy.train()
+        losses = []
+        for _ in range(checkpoint["batches_per_epoch"]):
+            window = sampler.draw(np_rng, recipe.batch)
+            inputs, targets = window[:-1][..., in_columns], window[1:][..., out_columns]
+            if recipe.training == "autoregressive":
+                predicted = rollout(policy, inputs, 0, recipe.ar_reset_steps)
+            else:
+                predicted = policy(inputs)
+            loss = torch.nn.functional.mse_loss(predicted, targets)
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), recipe.clip)
+            optimiser.step()
+            losses.append(loss.item())
+        trained = time.perf_counter()
+        policy.eval()
+        with torch.no_grad():
+            val_loss = torch.nn.functional.mse_loss(runtime_rollout(policy, recipe.kind, val_inputs), val_targets).item()
+        finished = time.perf_counter()
+
+        checkpoint["epoch"] = epoch + 1
+        checkpoint["history"].append({
+            "epoch": epoch + 1,
+            "train_loss": float(np.mean(losses)),
+            "val_loss": val_loss,
+            "lr": optimiser.param_groups[0]["lr"],
+            "train_s": trained - started,
+            "val_s": finished - trained,
+        })
+        best = checkpoint["best"]
+        if val_loss < best["val_loss"]:
+            best.update(epoch=epoch + 1, val_loss=val_loss,
+                        state={k: v.detach().clone() for k, v in policy.state_dict().items()})
+        if not math.isfinite(val_loss) or not math.isfinite(checkpoint["history"][-1]["train_loss"]):
+            checkpoint["finished"] = f"diverged at epoch {epoch + 1} (loss not finite)"
+        elif epoch + 1 - best["epoch"] >= recipe.patience:
+            checkpoint["finished"] = f"early stop at epoch {epoch + 1}: no better validation for {recipe.patience} epochs"
+        elif epoch + 1 == recipe.epochs:
+            checkpoint["finished"] = f"all {recipe.epochs} epochs"
+        checkpoint["model"] = policy.state_dict()
+        checkpoint["optimiser"] = optimiser.state_dict()
+        checkpoint["rng"] = _rng_states(np_rng)
+        checkpoint["wall_time_s"] = wall_before + time.perf_counter() - run_started
+        _save_atomically(checkpoint, checkpoint_path)
+        epochs_this_run += 1
+        bar.update(1)
+        bar.set_postfix(loss=f"{checkpoint['history'][-1]['train_loss']:.2e}", val=f"{val_loss:.2e}",
+                        best=f"{best['val_loss']:.2e}@{best['epoch']}")
+    bar.close()
+    if checkpoint["best"]["state"] is None:
+        raise ConfigError(f"{checkpoint_path}: training {checkpoint['finished']} before any finite validation loss")
+    print(f"{out.name}: {checkpoint['finished']}; best validation {checkpoint['best']['val_loss']:.3e} "
+          f"at epoch {checkpoint['best']['epoch']}")
+
+    max_abs_diff = export_checkpoint(checkpoint, out)
+    checkpoint["wall_time_s"] = wall_before + time.perf_counter() - run_started
+    _save_atomically(checkpoint, checkpoint_path)
+    record = training_record(checkpoint, out, max_abs_diff)
+    record_path = out.with_suffix(".train.json")
+    record_path.write_text(json.dumps(record, indent=2) + "\n")
+    plot_losses(checkpoint, out.with_suffix(".loss.png"))
+    print(f"{out.name}: {record['seconds_per_epoch']['train']:.2f} s/epoch training + "
+          f"{record['seconds_per_epoch']['validation']:.2f} s validation; wall {record['wall_time_s']:.0f} s; "
+          f"export max abs diff {max_abs_diff:.1e}; wrote {out}, {record_path.name}, {out.with_suffix('.loss.png').name}")
+    return record
+
+
+def training_record(checkpoint: dict[str, Any], out: Path, max_abs_diff: float) -> dict[str, Any]:
+    history = checkpoint["history"]
+    return {
+        "model": out.name,
+        "command_lines": checkpoint["command_lines"],
+        "recipe": checkpoint["recipe"],
+        "task": checkpoint["task"],
+        "dataset": checkpoint["dataset"],
+        "train_trials": checkpoint["train_trials"],
+        "validation_trials": checkpoint["validation_trials"],
+        "window_steps": checkpoint["window"],
+        "batches_per_epoch": checkpoint["batches_per_epoch"],
+        "epochs_used": len(history),
+        "stopped": checkpoint["finished"],
+        "best_epoch": checkpoint["best"]["epoch"],
+        "best_val_loss": checkpoint["best"]["val_loss"],
+        "validation": "MSE (normalised) of the run-time rollout over every phase offset of the validation trials",
+        "wall_time_s": checkpoint["wall_time_s"],
+        "seconds_per_epoch": {
+            "train": float(np.mean([h["train_s"] for h in history])),
+            "validation": float(np.mean([h["val_s"] for h in history])),
+        },
+        "threads": torch.get_num_threads(),
+        "export_max_abs_diff": max_abs_diff,
+        "versions": {"torch": torch.__version__, "numpy": np.__version__},
+        "history": history,
+    }
+
+
+def plot_losses(checkpoint: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot
+
+    history = checkpoint["history"]
+    epochs = [h["epoch"] for h in history]
+    figure, axes = pyplot.subplots(figsize=(7, 4), dpi=100)
+    axes.semilogy(epochs, [h["train_loss"] for h in history], label=f"train ({checkpoint['recipe']['training']})")
+    axes.semilogy(epochs, [h["val_loss"] for h in history], label="validation (run-time rollout)")
+    best = checkpoint["best"]
+    axes.axvline(best["epoch"], color="grey", linestyle=":", label=f"best epoch {best['epoch']}")
+    axes.set_xlabel("epoch")
+    axes.set_ylabel("MSE (normalised)")
+    axes.set_title(f"{path.name.removesuffix('.loss.png')}: {checkpoint['recipe']['kind']}, "
+                   f"{checkpoint['recipe']['layers']}x{checkpoint['recipe']['units']} LSTM")
+    axes.legend()
+    axes.grid(True, which="both", alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path)
+    pyplot.close(figure)

@@ -1,0 +1,72 @@
+"""Bad demonstrations are refused with a message naming the file and the field."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import numpy.lib.recfunctions as rfn
+import pytest
+
+from bilateral_train.cli import main
+from bilateral_train.dataset import DatasetError, downsample, load_dataset
+from synthetic import write_dataset
+
+
+def test_split_and_downsampling(dataset: Path) -> None:
+    loaded = load_dataset([dataset])
+    assert loaded.task == "drawing"
+    assert [t.name.split("/")[1] for t in loaded.validation] == ["trial-004", "trial-005"]  # last of each condition
+    assert len(loaded.train) == 4
+    sequences = downsample(loaded.train[0].values)
+    assert len(sequences) == 20
+    np.testing.assert_array_equal(sequences[7][1], loaded.train[0].values[27])
+    assert [len(s) for s in sequences[:2]] == [61, 60]  # 1201 records: offset 0 gets the last one
+
+
+def bad(tmp_path: Path, trial: int, edit) -> Path:
+    return write_dataset(tmp_path / "bad", edit=lambda n, r: edit(r) if n == trial else r)
+
+
+def test_missing_column_names_file_and_field(tmp_path: Path) -> None:
+    folder = bad(tmp_path, 2, lambda r: rfn.drop_fields(r, "tau_m2", usemask=False))
+    with pytest.raises(DatasetError, match=r"trial-002/samples\.npy: missing field\(s\) tau_m2"):
+        load_dataset([folder])
+
+
+def test_nan_names_file_field_and_record(tmp_path: Path) -> None:
+    def poison(records: np.ndarray) -> np.ndarray:
+        records["dtheta_s3"][17] = np.nan
+        return records
+
+    folder = bad(tmp_path, 1, poison)
+    with pytest.raises(DatasetError, match=r"trial-001/samples\.npy: field 'dtheta_s3' is nan at record 17"):
+        load_dataset([folder])
+
+
+def test_cycle_gap_is_refused(tmp_path: Path) -> None:
+    folder = bad(tmp_path, 0, lambda r: np.delete(r, slice(50, 53)))
+    with pytest.raises(DatasetError, match=r"trial-000/samples\.npy: field 'cycle' jumps from 49 to 53"):
+        load_dataset([folder])
+
+
+def test_no_trials_names_the_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    folder = write_dataset(tmp_path / "empty", conditions=0)
+    assert main(["train", "--data", str(folder), "--kind", "s2s", "--training", "teacher-forcing",
+                 "--epochs", "1", "--out", str(tmp_path / "m.onnx")]) == 2
+    assert f"{folder.resolve()}: no trial-*/samples.npy found" in capsys.readouterr().err
+
+
+def test_missing_index_and_unknown_task(tmp_path: Path) -> None:
+    folder = write_dataset(tmp_path / "demo", task="juggling")
+    with pytest.raises(DatasetError, match=r"index\.json: field 'task' is 'juggling'"):
+        load_dataset([folder])
+    (folder / "index.json").unlink()
+    with pytest.raises(DatasetError, match=r"index\.json: missing"):
+        load_dataset([folder])
+
+
+def test_not_a_structured_array(tmp_path: Path) -> None:
+    folder = bad(tmp_path, 0, lambda r: np.zeros((len(r), 18)))
+    with pytest.raises(DatasetError, match=r"trial-000/samples\.npy: expected a 1-D structured array"):
+        load_dataset([folder])

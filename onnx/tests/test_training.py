@@ -1,0 +1,81 @@
+"""Training on the synthetic demonstrations: both modes learn, S2M+AR is refused, and a
+resumed run is the uninterrupted one."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from bilateral_train.cli import main
+from bilateral_train.train import ConfigError, Recipe, load_checkpoint
+
+SMALL = ["--layers", "2", "--units", "16", "--window", "30", "--batch", "16", "--batches-per-epoch", "4",
+         "--lr", "1e-2", "--threads", "1"]
+
+
+def train(dataset: Path, out: Path, kind: str, training: str, epochs: int, *extra: str) -> int:
+    return main(["train", "--data", str(dataset), "--kind", kind, "--training", training,
+                 "--epochs", str(epochs), "--out", str(out), *SMALL, *extra])
+
+
+@pytest.mark.parametrize("training", ["teacher-forcing", "autoregressive"])
+def test_training_lowers_the_loss(dataset: Path, tmp_path: Path, training: str) -> None:
+    out = tmp_path / "s2s.onnx"
+    assert train(dataset, out, "s2s", training, 25) == 0
+    record = json.loads(out.with_suffix(".train.json").read_text())
+    history = record["history"]
+    assert history[-1]["train_loss"] < 0.3 * history[0]["train_loss"]
+    assert record["best_val_loss"] < 0.5 * history[0]["val_loss"]
+    assert record["epochs_used"] == len(history) == 25
+    assert out.with_suffix(".loss.png").stat().st_size > 0
+    assert record["export_max_abs_diff"] <= 1e-5
+
+
+def test_s2m_autoregressive_is_refused(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert train(dataset, tmp_path / "s2m.onnx", "s2m", "autoregressive", 1) == 2
+    assert "--kind s2m cannot be trained --training autoregressive" in capsys.readouterr().err
+    assert not (tmp_path / "s2m.onnx").exists()
+    recipe = Recipe(data=(str(dataset),), kind="s2m", training="autoregressive", layers=1, units=4, window=5,
+                    batch=2, epochs=1, lr=1e-3, lr_end=1e-4, patience=1, clip=1.0, seed=0, ar_reset_steps=10,
+                    batches_per_epoch=None)
+    with pytest.raises(ConfigError, match="no prediction to feed back"):
+        recipe.check()
+
+
+def test_resume_continues_the_same_run(dataset: Path, tmp_path: Path) -> None:
+    whole, pieces = tmp_path / "whole.onnx", tmp_path / "pieces.onnx"
+    assert train(dataset, whole, "s2s", "autoregressive", 6) == 0
+    # Interrupted twice (as if the session were killed), then resumed to the end.
+    assert train(dataset, pieces, "s2s", "autoregressive", 6, "--stop-after", "2") == 0
+    assert not pieces.exists()
+    assert load_checkpoint(pieces.with_suffix(".ckpt.pt"))["epoch"] == 2
+    assert train(dataset, pieces, "s2s", "autoregressive", 6, "--resume", "--stop-after", "3") == 0
+    assert train(dataset, pieces, "s2s", "autoregressive", 6, "--resume") == 0
+
+    a = json.loads(whole.with_suffix(".train.json").read_text())
+    b = json.loads(pieces.with_suffix(".train.json").read_text())
+    assert b["epochs_used"] == a["epochs_used"] == 6
+    assert [(h["train_loss"], h["val_loss"]) for h in b["history"]] == [(h["train_loss"], h["val_loss"]) for h in a["history"]]
+    assert len(b["command_lines"]) == 3
+    state_a = load_checkpoint(whole.with_suffix(".ckpt.pt"))["model"]
+    state_b = load_checkpoint(pieces.with_suffix(".ckpt.pt"))["model"]
+    assert all(torch.equal(state_a[k], state_b[k]) for k in state_a)
+    assert whole.read_bytes() != b"" and pieces.stat().st_size == whole.stat().st_size
+
+
+def test_resume_with_other_options_is_refused(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "m.onnx"
+    assert train(dataset, out, "s2s", "teacher-forcing", 4, "--stop-after", "1") == 0
+    assert train(dataset, out, "s2s", "teacher-forcing", 4, "--resume", "--seed", "7") == 2
+    assert "seed 0 in the checkpoint, 7 now" in capsys.readouterr().err
+
+
+def test_export_again_from_the_checkpoint(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "m.onnx"
+    assert train(dataset, out, "s2m", "teacher-forcing", 2) == 0
+    again = tmp_path / "again.onnx"
+    assert main(["export", "--checkpoint", str(out.with_suffix(".ckpt.pt")), "--out", str(again)]) == 0
+    assert again.read_bytes() == out.read_bytes()
