@@ -2,7 +2,9 @@
 //! of [`topics`](crate::topics) with their fixed quality of service. Only set-up code lives here;
 //! it allocates, and is called before a realtime loop starts.
 
-use crate::msg::{BilateralState, ControlEvent, MotorCommand, SensorSample, WorldSample};
+use crate::msg::{
+    BilateralState, ControlEvent, ModelCommand, MotorCommand, SensorSample, WorldSample,
+};
 use crate::topics;
 use iceoryx2::config::Config;
 use iceoryx2::port::notifier::Notifier;
@@ -139,6 +141,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
     service: &'static str,
     buffer: usize,
     safe_overflow: bool,
+    publishers: usize,
 ) -> Result<PubSubFactory<Ipc, T, ()>, IpcError> {
     let e = service_err(service);
     let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
@@ -147,7 +150,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .subscriber_max_buffer_size(buffer)
         .history_size(0)
         .enable_safe_overflow(safe_overflow)
-        .max_publishers(2)
+        .max_publishers(publishers)
         .max_subscribers(topics::MAX_SUBSCRIBERS)
         .max_nodes(8)
         .open_or_create()
@@ -162,10 +165,18 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
     const BUFFER: usize;
     /// Whether a full buffer overwrites the oldest sample (hardware topics) or not (recorded).
     const SAFE_OVERFLOW: bool;
+    /// Most publishers (one per process that writes the topic, plus a test probe).
+    const PUBLISHERS: usize = 2;
 
     /// The service's port factory.
     fn service(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Self, ()>, IpcError> {
-        pubsub::<Self>(node, Self::NAME, Self::BUFFER, Self::SAFE_OVERFLOW)
+        pubsub::<Self>(
+            node,
+            Self::NAME,
+            Self::BUFFER,
+            Self::SAFE_OVERFLOW,
+            Self::PUBLISHERS,
+        )
     }
 
     /// A publisher with the given delivery guarantee.
@@ -220,10 +231,17 @@ impl Topic for WorldSample {
     const BUFFER: usize = topics::RECORDED_BUFFER;
     const SAFE_OVERFLOW: bool = false;
 }
+impl Topic for ModelCommand {
+    const NAME: &'static str = topics::MODEL_COMMAND;
+    const BUFFER: usize = topics::HARDWARE_BUFFER;
+    const SAFE_OVERFLOW: bool = true;
+}
 impl Topic for ControlEvent {
     const NAME: &'static str = topics::EVENTS;
     const BUFFER: usize = topics::EVENT_BUFFER;
     const SAFE_OVERFLOW: bool = true;
+    // Every process reports events, the supervisor too.
+    const PUBLISHERS: usize = 8;
 }
 
 /// Publishes a copy of `value`: loan, write, send — no allocation after the publisher exists.

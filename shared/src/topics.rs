@@ -11,6 +11,8 @@ pub const SENSOR_READY: &str = "bilateral/hw/sensor-ready";
 pub const COMMAND_READY: &str = "bilateral/hw/command-ready";
 /// Controller → recorder, inference: [`BilateralState`](crate::msg::BilateralState), every 1 ms.
 pub const STATE: &str = "bilateral/controller/state";
+/// Inference → controller: [`ModelCommand`](crate::msg::ModelCommand), every 20 ms.
+pub const MODEL_COMMAND: &str = "bilateral/inference/command";
 /// Simulator → recorder: [`WorldSample`](crate::msg::WorldSample), every 1 ms.
 pub const WORLD: &str = "bilateral/sim/world";
 /// Any process → supervisor: [`ControlEvent`](crate::msg::ControlEvent), when something happens.

@@ -17,6 +17,7 @@ pub fn bin_dir() -> PathBuf {
         "bilateral-sim",
         "bilateral-controller",
         "bilateral-recorder",
+        "bilateral-inference",
     ] {
         assert!(
             dir.join(b).is_file(),
@@ -53,4 +54,11 @@ pub fn text(o: &Output) -> String {
 pub fn summary(trial: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(trial.join("summary.json")).expect("summary.json");
     serde_json::from_str(&s).expect("valid JSON")
+}
+
+/// A model file of the repository (`onnx/models/…` or a test fixture), by path from the root.
+pub fn repo_file(rel: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(rel);
+    assert!(p.is_file(), "{} is missing", p.display());
+    p
 }

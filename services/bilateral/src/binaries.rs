@@ -11,6 +11,8 @@ pub struct Binaries {
     pub controller: PathBuf,
     /// The recorder.
     pub recorder: PathBuf,
+    /// The inference process.
+    pub inference: PathBuf,
 }
 
 /// A service executable is missing.
@@ -46,6 +48,7 @@ impl Binaries {
             sim: find("bilateral-sim")?,
             controller: find("bilateral-controller")?,
             recorder: find("bilateral-recorder")?,
+            inference: find("bilateral-inference")?,
         })
     }
 }

@@ -1,8 +1,10 @@
-//! Post-processing of one recorded trial: the JSON summary (`summary`) and the at-a-glance PNG
-//! (`plot`). Both read the dataset records of `shared::dataset`.
+//! The `bilateral` command's library: sets of trials through the real processes (`set`,
+//! `trial`), and the post-processing of one recorded trial — the JSON summary (`summary`) and
+//! the at-a-glance PNG (`plot`), both reading the dataset records of `shared::dataset`.
 
 pub mod binaries;
+pub mod model;
 pub mod plot;
+pub mod set;
 pub mod summary;
-pub mod teleop;
 pub mod trial;

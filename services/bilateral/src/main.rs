@@ -2,7 +2,9 @@
 //! request before any process starts, then hands it to the library.
 
 use anyhow::{Context, Result};
-use bilateral::teleop::{teleop, TeleopRequest};
+use bilateral::binaries::Binaries;
+use bilateral::model::check_model;
+use bilateral::set::{run_set, SetRequest};
 use clap::{Parser, Subcommand};
 use shared::clock::ClockMode;
 use shared::task::{Condition, Task};
@@ -49,6 +51,42 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Let a trained model drive the slave alone (no operator at the master): the inference
+    /// process steps the ONNX policy every 20 ms and the controller runs the slave half of the
+    /// 4ch law against its predictions. Writes the same trial folders as `teleop`.
+    Run {
+        /// The ONNX model (see onnx/CONTRACT.md), e.g. onnx/models/drawing-sm2sm-ar.onnx.
+        #[arg(long)]
+        model: PathBuf,
+        /// drawing, erasing or writing (must match the model's task).
+        #[arg(long)]
+        task: String,
+        /// key=value[,key=value], as for `teleop`. Without it, trials cycle through the
+        /// paper's demonstration conditions.
+        #[arg(long)]
+        condition: Option<String>,
+        /// Number of trials.
+        #[arg(long, default_value_t = 1)]
+        trials: usize,
+        /// Seed of trial 0 (plant variation; trial i uses seed + i).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// lockstep (as fast as possible, reproducible) or realtime (1 ms wall clock).
+        #[arg(long, default_value = "lockstep")]
+        clock: ClockMode,
+        /// Output folder (one trial-NNN/ per trial).
+        #[arg(long)]
+        out: PathBuf,
+        /// Trial length, s (default: the paper's demonstration length).
+        #[arg(long)]
+        duration_s: Option<f64>,
+        /// Ramp the slave's command between 20 ms predictions instead of holding each.
+        #[arg(long)]
+        interpolate: bool,
+        /// Keep the finished trials already in --out and run the missing ones.
+        #[arg(long)]
+        resume: bool,
+    },
     /// Remove shared-memory files left by runs whose processes died (kill -9, power loss).
     Clean {
         /// iceoryx2 prefix to clean (default: the deployment's).
@@ -68,6 +106,54 @@ fn main() -> ExitCode {
     }
 }
 
+/// Validates the arguments every set of trials shares.
+#[allow(clippy::too_many_arguments)] // one per command-line flag
+fn request(
+    task: &str,
+    condition: Option<String>,
+    trials: usize,
+    seed: u64,
+    clock: ClockMode,
+    out: PathBuf,
+    duration_s: Option<f64>,
+    resume: bool,
+) -> Result<SetRequest> {
+    let task: Task = task.parse()?;
+    let condition = condition.map(|c| Condition::parse(task, &c)).transpose()?;
+    let duration_s = duration_s.unwrap_or_else(|| task.demonstration_duration_s());
+    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
+        anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
+    }
+    if trials == 0 {
+        anyhow::bail!("--trials must be at least 1");
+    }
+    Ok(SetRequest {
+        task,
+        condition,
+        trials,
+        seed,
+        clock,
+        out,
+        duration_s,
+        resume,
+        model: None,
+    })
+}
+
+fn report(req: &SetRequest, (done, ok): (usize, usize)) {
+    let what = if req.model.is_some() {
+        "autonomous trials"
+    } else {
+        "trials"
+    };
+    println!(
+        "{done} {what} of {}: {ok} successful ({:.1} %), in {}",
+        req.task,
+        100.0 * ok as f64 / done.max(1) as f64,
+        req.out.display()
+    );
+}
+
 fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
     shared::process::install_termination_handler().context("installing signal handlers")?;
@@ -82,31 +168,32 @@ fn run() -> Result<ExitCode> {
             duration_s,
             resume,
         } => {
-            let task: Task = task.parse()?;
-            let condition = condition.map(|c| Condition::parse(task, &c)).transpose()?;
-            let duration_s = duration_s.unwrap_or_else(|| task.demonstration_duration_s());
-            if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
-                anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
-            }
-            if trials == 0 {
-                anyhow::bail!("--trials must be at least 1");
-            }
-            let req = TeleopRequest {
-                task,
-                condition,
-                trials,
-                seed,
-                clock,
-                out,
-                duration_s,
-                resume,
-            };
-            let (done, ok) = teleop(&req)?;
-            println!(
-                "{done} trials of {task}: {ok} successful ({:.1} %), in {}",
-                100.0 * ok as f64 / done.max(1) as f64,
-                req.out.display()
-            );
+            let req = request(
+                &task, condition, trials, seed, clock, out, duration_s, resume,
+            )?;
+            report(&req, run_set(&req)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Run {
+            model,
+            task,
+            condition,
+            trials,
+            seed,
+            clock,
+            out,
+            duration_s,
+            interpolate,
+            resume,
+        } => {
+            let mut req = request(
+                &task, condition, trials, seed, clock, out, duration_s, resume,
+            )?;
+            let bins = Binaries::beside_current_exe()?;
+            let model = check_model(&bins, &model, req.task, interpolate)?;
+            println!("model {}: {}", model.path.display(), model.contract);
+            req.model = Some(model);
+            report(&req, run_set(&req)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Clean { prefix } => {

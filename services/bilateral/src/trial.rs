@@ -29,6 +29,20 @@ pub struct TrialPlan {
     pub clock: ClockMode,
     /// Length, s.
     pub duration_s: f64,
+    /// `Some`: the model drives the slave alone; `None`: the operator demonstrates.
+    pub model: Option<ModelRun>,
+}
+
+/// An autonomous run's model and how the controller uses it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ModelRun {
+    /// The ONNX file.
+    pub path: PathBuf,
+    /// What the file's contract says (kind, training, size), as `bilateral-inference --check`
+    /// printed it.
+    pub contract: String,
+    /// Ramp between model commands instead of holding them.
+    pub interpolate: bool,
 }
 
 impl TrialPlan {
@@ -75,7 +89,7 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
     let task = plan.condition.task().to_string();
     let condition = plan.condition.to_string();
     let clock = plan.clock.to_string();
-    let specs = [
+    let mut specs = vec![
         ProcessSpec {
             role: "recorder",
             program: bins.recorder.clone(),
@@ -89,6 +103,7 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
                 os("--condition"),
                 os(&condition),
             ],
+            stop_after: None,
         },
         ProcessSpec {
             role: "controller",
@@ -99,6 +114,7 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
                 os("--out"),
                 partial.clone().into(),
             ],
+            stop_after: None,
         },
         ProcessSpec {
             role: "sim",
@@ -117,8 +133,37 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
                 os("--out"),
                 partial.clone().into(),
             ],
+            stop_after: None,
         },
     ];
+    if let Some(model) = &plan.model {
+        // Inference must be subscribed before the first state exists, so it starts before the
+        // controller; it serves until the controller has finished.
+        specs.insert(
+            1,
+            ProcessSpec {
+                role: "inference",
+                program: bins.inference.clone(),
+                args: vec![
+                    os("--model"),
+                    model.path.clone().into(),
+                    os("--task"),
+                    os(&task),
+                    os("--clock"),
+                    os(&clock),
+                    os("--out"),
+                    partial.clone().into(),
+                ],
+                stop_after: Some("controller"),
+            },
+        );
+        let controller = &mut specs[2].args;
+        controller.push(os("--autonomous"));
+        if model.interpolate {
+            controller.push(os("--interpolate"));
+        }
+        specs[3].args.push(os("--no-operator"));
+    }
     let prefix = format!("bl{}t{}_", std::process::id(), plan.index);
     let limit = Duration::from_secs_f64(plan.duration_s * 3.0 + 30.0);
     let t0 = Instant::now();
@@ -160,6 +205,7 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
         &summary,
     )?;
     let run_json = serde_json::json!({
+        "model": plan.model,
         "processes_wall_s": wall_s,
         "analysis_wall_s": t0.elapsed().as_secs_f64() - wall_s,
         "real_time_factor": plan.duration_s / wall_s,

@@ -6,9 +6,16 @@
 //! order or carry non-finite values. In safe stop the slave holds where it was with a zero force
 //! command (the slave half of the 4ch law against a resting command), and the master is
 //! gravity-compensated only, so it goes limp in the operator's hand instead of fighting it.
+//!
+//! In autonomous mode the slave half of the law is unchanged and its command is the model's
+//! prediction ([`ModelCommand`]) instead of the master's response; the master is gravity
+//! compensated only. A command older than [`AutonomousConfig::max_command_age_cycles`], or an
+//! invalid one, latches the same safe stop.
 
 use shared::control::{FourChannelLaw, Observation, Response, RobotObserver};
-use shared::msg::{BilateralState, ControlMode, FaultFlags, MotorCommand, SensorSample};
+use shared::msg::{
+    BilateralState, ControlMode, FaultFlags, ModelCommand, MotorCommand, SensorSample,
+};
 use shared::params::{ControlGains, JointVec, PlantParams, SafetyLimits, JOINTS};
 
 /// Everything the controller is built from.
@@ -20,6 +27,83 @@ pub struct ControllerConfig {
     pub gains: ControlGains,
     /// Torque and joint limits, stale-sample tolerance.
     pub limits: SafetyLimits,
+    /// `Some` for autonomous operation (model commands), `None` for teleoperation.
+    pub autonomous: Option<AutonomousConfig>,
+}
+
+/// How model commands are used in autonomous mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AutonomousConfig {
+    /// Model step period, control cycles (20 = 20 ms).
+    pub model_period_cycles: u64,
+    /// A command is stale this many cycles after the state it was predicted from; a stale
+    /// command latches safe stop (inference lost or too slow).
+    pub max_command_age_cycles: u64,
+    /// Cycles to wait for the first command before counting inference as lost.
+    pub first_command_timeout_cycles: u64,
+    /// Ramp linearly from the previous command to the new one over one model period instead
+    /// of holding each command until the next (adds one period of delay, removes the steps).
+    pub interpolate: bool,
+}
+
+impl Default for AutonomousConfig {
+    fn default() -> Self {
+        Self {
+            model_period_cycles: 20,
+            // Three model periods: one late step is jitter, three in a row is a lost process.
+            max_command_age_cycles: 60,
+            first_command_timeout_cycles: 2000,
+            interpolate: false,
+        }
+    }
+}
+
+/// The model commands of autonomous mode, as far as they have arrived.
+#[derive(Debug, Clone, Copy)]
+struct ModelTrack {
+    config: AutonomousConfig,
+    /// Held command before the first prediction: the slave's start pose at rest.
+    start: Response,
+    /// Newest command and the cycle it was predicted from.
+    current: Option<(Response, u64)>,
+    /// The command before it (interpolation start).
+    previous: Response,
+    /// Cycle of the first sample.
+    first_cycle: u64,
+}
+
+impl ModelTrack {
+    fn command_at(&self, cycle: u64) -> Response {
+        let Some((current, from)) = self.current else {
+            return self.start;
+        };
+        if !self.config.interpolate {
+            return current;
+        }
+        let alpha = ((cycle.saturating_sub(from)) as f64
+            / self.config.model_period_cycles.max(1) as f64)
+            .clamp(0.0, 1.0);
+        let mix = |a: &JointVec, b: &JointVec| {
+            [
+                a[0] + (b[0] - a[0]) * alpha,
+                a[1] + (b[1] - a[1]) * alpha,
+                a[2] + (b[2] - a[2]) * alpha,
+            ]
+        };
+        Response {
+            theta_rad: mix(&self.previous.theta_rad, &current.theta_rad),
+            dtheta_rad_s: mix(&self.previous.dtheta_rad_s, &current.dtheta_rad_s),
+            tau_nm: mix(&self.previous.tau_nm, &current.tau_nm),
+        }
+    }
+
+    /// Whether, at `cycle`, the newest command is too old (or the first never came).
+    fn stale(&self, cycle: u64) -> bool {
+        match self.current {
+            Some((_, from)) => cycle > from + self.config.max_command_age_cycles,
+            None => cycle > self.first_cycle + self.config.first_command_timeout_cycles,
+        }
+    }
 }
 
 /// What one step produced.
@@ -60,6 +144,10 @@ pub struct BilateralController {
     last_timestamp_ns: u64,
     stale_run: u32,
     safe_stop: Option<SafeStop>,
+    model: Option<ModelTrack>,
+    /// Fault bits raised between cycles (model command, external request), reported in the
+    /// next cycle's state so the recording shows why a safe stop began.
+    pending_faults: u32,
 }
 
 impl BilateralController {
@@ -86,6 +174,20 @@ impl BilateralController {
             last_timestamp_ns: first.timestamp_ns,
             stale_run: 0,
             safe_stop: None,
+            pending_faults: 0,
+            model: config.autonomous.map(|a| {
+                let start = Response {
+                    theta_rad: first.slave_theta_rad,
+                    ..Default::default()
+                };
+                ModelTrack {
+                    config: a,
+                    start,
+                    current: None,
+                    previous: start,
+                    first_cycle: first.cycle,
+                }
+            }),
             config,
         }
     }
@@ -103,6 +205,35 @@ impl BilateralController {
     /// Forces a safe stop (e.g. the supervisor's policy after a run of deadline misses).
     pub fn request_safe_stop(&mut self, cause: u32) -> Option<u32> {
         self.enter_safe_stop(cause, self.last_cycle.unwrap_or(0))
+    }
+
+    /// Takes a model command (autonomous mode; ignored in teleoperation). An invalid one, or
+    /// one from before the newest already taken, latches safe stop.
+    pub fn set_model_command(&mut self, command: &ModelCommand) -> Option<u32> {
+        let cycle = self.last_cycle.unwrap_or(0);
+        self.model?;
+        if !command.is_valid() {
+            return self.enter_safe_stop(FaultFlags::MODEL_INVALID, cycle);
+        }
+        let track = self.model.as_mut()?;
+        if let Some((current, from)) = track.current {
+            if command.cycle <= from {
+                return None;
+            }
+            track.previous = current;
+        }
+        track.current = Some((command.command.into(), command.cycle));
+        None
+    }
+
+    /// The autonomous-mode settings, `None` in teleoperation.
+    pub fn autonomous(&self) -> Option<AutonomousConfig> {
+        self.config.autonomous
+    }
+
+    /// The cycle of the newest model command taken, if any.
+    pub fn model_command_cycle(&self) -> Option<u64> {
+        self.model.and_then(|m| m.current.map(|(_, c)| c))
     }
 
     /// One control cycle on a new sensor sample.
@@ -135,6 +266,10 @@ impl BilateralController {
             self.last_cycle = Some(sample.cycle);
             return self.output(sample.cycle, sample.timestamp_ns, faults, entered);
         }
+        if self.model.is_some_and(|m| m.stale(sample.cycle)) {
+            faults |= FaultFlags::INFERENCE_STALE;
+            entered = entered.or(self.enter_safe_stop(faults, sample.cycle));
+        }
         self.stale_run = 0;
         self.last_cycle = Some(sample.cycle);
         self.last_timestamp_ns = sample.timestamp_ns;
@@ -163,6 +298,7 @@ impl BilateralController {
     }
 
     fn enter_safe_stop(&mut self, cause: u32, cycle: u64) -> Option<u32> {
+        self.pending_faults |= cause;
         if self.safe_stop.is_some() {
             return None;
         }
@@ -181,16 +317,25 @@ impl BilateralController {
         mut faults: u32,
         entered: Option<u32>,
     ) -> StepOutput {
+        faults |= std::mem::take(&mut self.pending_faults);
         let m = self.last_master;
         let s = self.last_slave;
-        let (mode, master_ref, slave_ref, master_dob) = match self.safe_stop {
-            None => (
+        let (mode, master_ref, slave_ref, master_dob) = match (self.safe_stop, &self.model) {
+            (None, Some(model)) => (
+                ControlMode::Autonomous,
+                [0.0; JOINTS],
+                self.law
+                    .slave_reference(&model.command_at(cycle), &s.response),
+                // Nobody holds the master: gravity only, so it rests where it is.
+                self.config.plant.gravity_torque(&m.response.theta_rad),
+            ),
+            (None, None) => (
                 ControlMode::Teleoperation,
                 self.law.master_reference(&m.response, &s.response),
                 self.law.slave_reference(&m.response, &s.response),
                 m.disturbance_nm,
             ),
-            Some(stop) => {
+            (Some(stop), _) => {
                 let hold = Response {
                     theta_rad: stop.hold_theta_rad,
                     ..Default::default()

@@ -3,7 +3,7 @@
 use iceoryx2::prelude::Node;
 use shared::clock::ClockMode;
 use shared::ipc::{self, Delivery, Ipc, IpcError, Notify, Pub, Sub, Topic};
-use shared::msg::{BilateralState, ControlEvent, MotorCommand, SensorSample};
+use shared::msg::{BilateralState, ControlEvent, ModelCommand, MotorCommand, SensorSample};
 use shared::topics;
 
 /// Every port the controller uses, created before the loop starts.
@@ -20,12 +20,14 @@ pub struct Ports {
     pub state: Pub<BilateralState>,
     /// Faults and deadline misses for the supervisor.
     pub events: Pub<ControlEvent>,
+    /// Model commands from the inference process (autonomous mode only).
+    pub model_command: Option<Sub<ModelCommand>>,
 }
 
 impl Ports {
     /// Opens every port under `prefix`. In lockstep the state publisher waits for a slow
     /// recorder (nothing is lost); in realtime it never waits (the recorder sees a gap).
-    pub fn open(prefix: &str, clock: ClockMode) -> Result<Self, IpcError> {
+    pub fn open(prefix: &str, clock: ClockMode, autonomous: bool) -> Result<Self, IpcError> {
         let node = ipc::node("controller", prefix)?;
         let delivery = match clock {
             ClockMode::Lockstep => Delivery::Lossless,
@@ -37,6 +39,11 @@ impl Ports {
             command_ready: ipc::notifier(&node, topics::COMMAND_READY)?,
             state: BilateralState::publisher(&node, delivery)?,
             events: ControlEvent::publisher(&node, Delivery::NeverBlock)?,
+            model_command: if autonomous {
+                Some(ModelCommand::subscriber(&node)?)
+            } else {
+                None
+            },
             node,
         })
     }
@@ -48,6 +55,17 @@ impl Ports {
         let mut newest = None;
         while let Some(s) = ipc::receive(&self.sensor) {
             newest = Some(s);
+        }
+        newest
+    }
+
+    /// The newest model command waiting, if any (autonomous mode).
+    #[inline]
+    pub fn newest_model_command(&self) -> Option<ModelCommand> {
+        let sub = self.model_command.as_ref()?;
+        let mut newest = None;
+        while let Some(c) = ipc::receive(sub) {
+            newest = Some(c);
         }
         newest
     }

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use controller::core::ControllerConfig;
+use controller::core::{AutonomousConfig, ControllerConfig};
 use controller::io::Ports;
 use controller::rt::{self, LoopEnd, LoopOptions};
 use shared::clock::ClockMode;
@@ -29,6 +29,16 @@ struct Args {
     /// CPU core to pin the loop to.
     #[arg(long)]
     cpu: Option<usize>,
+    /// Autonomous mode: the slave follows the inference process's model commands.
+    #[arg(long)]
+    autonomous: bool,
+    /// Autonomous mode: ramp between model commands over one model period instead of holding
+    /// each one (smoother torque, one more period of delay).
+    #[arg(long)]
+    interpolate: bool,
+    /// Autonomous mode: a model command older than this many cycles latches safe stop.
+    #[arg(long, default_value_t = AutonomousConfig::default().max_command_age_cycles)]
+    max_command_age_cycles: u64,
     /// Seconds to wait for the hardware's first sample.
     #[arg(long, default_value_t = 10.0)]
     first_sample_timeout_s: f64,
@@ -65,7 +75,16 @@ fn run() -> Result<std::process::ExitCode> {
             tracing::warn!("realtime guarantee missing: {missing}");
         }
     }
-    let ports = Ports::open(&prefix, args.clock).context("opening the controller's ports")?;
+    let ports = Ports::open(&prefix, args.clock, args.autonomous)
+        .context("opening the controller's ports")?;
+    let config = ControllerConfig {
+        autonomous: args.autonomous.then_some(AutonomousConfig {
+            interpolate: args.interpolate,
+            max_command_age_cycles: args.max_command_age_cycles,
+            ..AutonomousConfig::default()
+        }),
+        ..ControllerConfig::default()
+    };
     shared::process::notify_ready();
     let opts = LoopOptions {
         clock: args.clock,
@@ -74,8 +93,9 @@ fn run() -> Result<std::process::ExitCode> {
         realtime_hardware_lost_cycles: 200,
         inject_delay: Duration::from_micros(args.inject_delay_us),
         inject_every: args.inject_every,
+        lockstep_inference_timeout: Duration::from_secs(5),
     };
-    let report = rt::run(&ports, ControllerConfig::default(), opts);
+    let report = rt::run(&ports, config, opts);
     let summary = report
         .stats
         .summary("controller", &args.clock.to_string(), 1000.0);

@@ -6,7 +6,7 @@ use crate::core::{BilateralController, ControllerConfig, StepOutput};
 use crate::io::Ports;
 use shared::clock::ClockMode;
 use shared::ipc;
-use shared::msg::{ControlEvent, EventKind, MotorCommand, ProcessKind, SensorSample};
+use shared::msg::{ControlEvent, EventKind, FaultFlags, MotorCommand, ProcessKind, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
 use shared::process::termination_requested;
 use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
@@ -29,6 +29,9 @@ pub struct LoopOptions {
     pub inject_delay: Duration,
     /// Period of the injected delay, cycles (0 = never).
     pub inject_every: u64,
+    /// Lockstep, autonomous: how long to wait for the model command of a model cycle before
+    /// counting inference as lost (safe stop, and no more waiting).
+    pub lockstep_inference_timeout: Duration,
 }
 
 /// How the loop ended.
@@ -57,6 +60,8 @@ pub struct LoopReport {
     pub stale: u64,
     /// Safe stop, if entered: (cycle, cause bits).
     pub safe_stop: Option<(u64, u32)>,
+    /// Model commands taken (autonomous mode).
+    pub model_commands: u64,
 }
 
 fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
@@ -99,6 +104,7 @@ pub fn run(ports: &Ports, config: ControllerConfig, opts: LoopOptions) -> LoopRe
         stepped: 0,
         stale: 0,
         safe_stop: None,
+        model_commands: 0,
     };
     let Some(first) = Backoff::wait_for(opts.first_sample_timeout, || {
         if termination_requested() {
@@ -131,6 +137,8 @@ fn lockstep(
     report: &mut LoopReport,
 ) {
     let mut sample = first;
+    let model_period = ctrl.autonomous().map(|a| a.model_period_cycles.max(1));
+    let mut inference_alive = true;
     loop {
         let t0 = monotonic_ns();
         inject(opts, sample.cycle);
@@ -142,6 +150,13 @@ fn lockstep(
         if last {
             report.end = LoopEnd::Finished;
             return;
+        }
+        if let Some(period) = model_period {
+            if inference_alive && sample.cycle.is_multiple_of(period) {
+                // The model answers the state just published; the next cycle uses it, so
+                // every run is reproducible regardless of how fast inference is.
+                inference_alive = wait_model_command(ports, ctrl, sample.cycle, opts, report);
+            }
         }
         match Backoff::wait_for(opts.lockstep_hardware_timeout, || {
             if termination_requested() {
@@ -158,6 +173,44 @@ fn lockstep(
                 report.end = LoopEnd::HardwareLost;
                 return;
             }
+        }
+    }
+}
+
+/// Lockstep: waits for the command predicted from the state of `cycle`. `false` when inference
+/// is lost (timeout or an invalid command): the controller is then in safe stop.
+fn wait_model_command(
+    ports: &Ports,
+    ctrl: &mut BilateralController,
+    cycle: u64,
+    opts: &LoopOptions,
+    report: &mut LoopReport,
+) -> bool {
+    let got = Backoff::wait_for(opts.lockstep_inference_timeout, || {
+        if termination_requested() {
+            return Some(None);
+        }
+        let sub = ports.model_command.as_ref()?;
+        match ipc::receive(sub) {
+            Some(c) if c.cycle >= cycle => Some(Some(c)),
+            _ => None,
+        }
+    });
+    match got {
+        Some(Some(command)) => {
+            report.model_commands += 1;
+            let entered = ctrl.set_model_command(&command);
+            if let Some(cause) = entered {
+                event(ports, EventKind::SafeStop, cycle, cause, 0.0);
+            }
+            command.is_valid()
+        }
+        Some(None) => true,
+        None => {
+            if let Some(cause) = ctrl.request_safe_stop(FaultFlags::INFERENCE_STALE) {
+                event(ports, EventKind::SafeStop, cycle, cause, 0.0);
+            }
+            false
         }
     }
 }
@@ -181,6 +234,12 @@ fn realtime(
             return;
         }
         let sample = pending.take().or_else(|| ports.newest_sensor());
+        if let Some(command) = ports.newest_model_command() {
+            report.model_commands += 1;
+            if let Some(cause) = ctrl.set_model_command(&command) {
+                event(ports, EventKind::SafeStop, command.cycle, cause, 0.0);
+            }
+        }
         inject(opts, tick);
         let fresh = sample.is_some();
         let (out, last) = match sample {

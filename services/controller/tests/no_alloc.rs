@@ -4,11 +4,11 @@
 mod common;
 
 use common::Pair;
-use controller::core::{BilateralController, ControllerConfig};
+use controller::core::{AutonomousConfig, BilateralController, ControllerConfig};
 use controller::io::Ports;
 use shared::clock::ClockMode;
 use shared::ipc::{self, Delivery, Topic};
-use shared::msg::{BilateralState, MotorCommand, SensorSample};
+use shared::msg::{BilateralState, ModelCommand, MotorCommand, RobotState, SensorSample};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
@@ -73,9 +73,43 @@ fn the_control_path_allocates_nothing() {
     });
     assert_eq!(n, 0, "controller step allocated {n} times");
 
+    // 1b. Autonomous mode: model commands taken, interpolated, then one going stale.
+    let mut pair = Pair::new([0.0, 0.3, 0.2]);
+    let config = ControllerConfig {
+        autonomous: Some(AutonomousConfig {
+            interpolate: true,
+            ..AutonomousConfig::default()
+        }),
+        ..ControllerConfig::default()
+    };
+    let mut ctrl = BilateralController::new(config, &pair.sample());
+    let (_, n) = counted(|| {
+        let mut out = ctrl.step(&pair.sample());
+        for k in 0..3000u64 {
+            if k % 20 == 0 && k < 2000 {
+                let command = ModelCommand {
+                    cycle: k,
+                    command: RobotState {
+                        theta_rad: [0.01 * (k as f64 / 1000.0), 0.3, 0.2],
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                };
+                ctrl.set_model_command(&command);
+            }
+            pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
+            out = ctrl.step(&pair.sample());
+        }
+        assert!(
+            ctrl.safe_stop().is_some(),
+            "the stale command latched safe stop"
+        );
+    });
+    assert_eq!(n, 0, "autonomous step allocated {n} times");
+
     // 2. The iceoryx2 ports of the loop, for real, with a hardware and a recorder side.
     let prefix = format!("bl_noalloc_{}_", std::process::id());
-    let ports = Ports::open(&prefix, ClockMode::Lockstep).unwrap();
+    let ports = Ports::open(&prefix, ClockMode::Lockstep, false).unwrap();
     let hw = ipc::node("hw", &prefix).unwrap();
     let sensor_pub = SensorSample::publisher(&hw, Delivery::NeverBlock).unwrap();
     let command_sub = MotorCommand::subscriber(&hw).unwrap();

@@ -46,6 +46,7 @@ pub enum RunError {
 #[derive(Debug)]
 pub struct Run {
     children: Vec<Child>,
+    stop_after: Vec<Option<&'static str>>,
     prefix: String,
 }
 
@@ -70,6 +71,7 @@ impl Run {
         }
         let mut run = Self {
             children: Vec::with_capacity(specs.len()),
+            stop_after: specs.iter().map(|s| s.stop_after).collect(),
             prefix: prefix.to_string(),
         };
         let env = [(shared::ipc::PREFIX_ENV, prefix)];
@@ -90,6 +92,7 @@ impl Run {
     pub fn wait(mut self, limit: Duration) -> Result<RunOutcome, RunError> {
         let started = Instant::now();
         let mut done = vec![false; self.children.len()];
+        let mut told_to_stop = vec![false; self.children.len()];
         loop {
             if termination_requested() {
                 self.stop();
@@ -111,6 +114,20 @@ impl Run {
                         self.stop();
                         return Err(err);
                     }
+                }
+            }
+            for i in 0..self.children.len() {
+                let Some(after) = self.stop_after[i] else {
+                    continue;
+                };
+                let served_done = self
+                    .children
+                    .iter()
+                    .zip(&done)
+                    .any(|(c, d)| c.role == after && *d);
+                if served_done && !done[i] && !told_to_stop[i] {
+                    self.children[i].terminate();
+                    told_to_stop[i] = true;
                 }
             }
             if done.iter().all(|d| *d) {

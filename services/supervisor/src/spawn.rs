@@ -18,6 +18,9 @@ pub struct ProcessSpec {
     pub program: PathBuf,
     /// Arguments.
     pub args: Vec<OsString>,
+    /// A serving child (inference) that runs until the child of this role has exited; it is
+    /// then stopped with SIGTERM and must exit 0.
+    pub stop_after: Option<&'static str>,
 }
 
 /// Why a child could not be started.
@@ -134,12 +137,15 @@ impl Child {
             log,
         };
         let step = Duration::from_millis(5);
-        let mut waited = Duration::ZERO;
+        let started = std::time::Instant::now();
         loop {
-            if rx.recv_timeout(step).is_ok() {
-                return Ok(child);
+            match rx.recv_timeout(step) {
+                Ok(()) => return Ok(child),
+                // stdout closed without READY: the child is exiting; give it a moment to be
+                // reaped so the error says how it ended.
+                Err(mpsc::RecvTimeoutError::Disconnected) => std::thread::sleep(step),
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
             }
-            waited += step;
             if let Ok(Some(status)) = child.process.try_wait() {
                 return Err(SpawnError::DiedBeforeReady {
                     role: spec.role,
@@ -147,6 +153,7 @@ impl Child {
                     log_tail: log_tail(&child.log, 15),
                 });
             }
+            let waited = started.elapsed();
             if waited >= ready_timeout {
                 child.kill();
                 return Err(SpawnError::NotReady {

@@ -44,6 +44,10 @@ impl FaultFlags {
     pub const NON_FINITE: u32 = 1 << 5;
     /// The hardware reported its watchdog tripped.
     pub const HARDWARE_WATCHDOG: u32 = 1 << 6;
+    /// Autonomous mode: no model command arrived within the allowed age.
+    pub const INFERENCE_STALE: u32 = 1 << 7;
+    /// Autonomous mode: the inference process reported an unusable model output.
+    pub const MODEL_INVALID: u32 = 1 << 8;
 }
 
 /// Kind of a [`ControlEvent`].

@@ -2,12 +2,14 @@
 //! counter it belongs to, so gaps, staleness and ordering can be checked by any receiver.
 
 mod event;
+mod model;
 mod motor;
 mod sensor;
 mod state;
 mod world;
 
 pub use event::{ControlEvent, ControlMode, EventKind, FaultFlags, ProcessKind};
+pub use model::{ModelCommand, ModelFault};
 pub use motor::MotorCommand;
 pub use sensor::SensorSample;
 pub use state::{BilateralState, RobotState};

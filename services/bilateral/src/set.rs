@@ -1,9 +1,10 @@
-//! `bilateral teleop`: a set of recorded demonstrations, one trial folder each, with an
-//! `index.json` rewritten after every trial so an interrupted set is still described.
+//! A set of recorded trials — demonstrations (`bilateral teleop`) or autonomous runs of a model
+//! (`bilateral run`) — one trial folder each, with an `index.json` rewritten after every trial
+//! so an interrupted set is still described.
 
 use crate::binaries::Binaries;
 use crate::summary::TaskMeasure;
-use crate::trial::{run_trial, TrialPlan};
+use crate::trial::{run_trial, ModelRun, TrialPlan};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use shared::clock::ClockMode;
@@ -12,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 /// What the user asked for, validated.
 #[derive(Debug, Clone)]
-pub struct TeleopRequest {
+pub struct SetRequest {
     /// Task.
     pub task: Task,
     /// Fixed condition, or `None` to cycle through the paper's demonstration conditions.
@@ -29,6 +30,8 @@ pub struct TeleopRequest {
     pub duration_s: f64,
     /// Keep finished trials of an earlier, interrupted run and run only the missing ones.
     pub resume: bool,
+    /// `Some`: the model drives the slave alone (no operator); `None`: demonstrations.
+    pub model: Option<ModelRun>,
 }
 
 #[derive(Debug, Serialize)]
@@ -42,6 +45,8 @@ struct IndexEntry {
 #[derive(Debug, Serialize)]
 struct Index<'a> {
     task: Task,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    model: Option<&'a ModelRun>,
     clock: String,
     trials_planned: usize,
     trials_done: usize,
@@ -51,7 +56,7 @@ struct Index<'a> {
 }
 
 /// The plans of every trial of `req`.
-pub fn plans(req: &TeleopRequest) -> Vec<TrialPlan> {
+pub fn plans(req: &SetRequest) -> Vec<TrialPlan> {
     let cycle = req.task.demonstration_conditions();
     (0..req.trials)
         .map(|i| TrialPlan {
@@ -60,6 +65,7 @@ pub fn plans(req: &TeleopRequest) -> Vec<TrialPlan> {
             seed: req.seed.wrapping_add(i as u64),
             clock: req.clock,
             duration_s: req.duration_s,
+            model: req.model.clone(),
         })
         .collect()
 }
@@ -83,9 +89,10 @@ fn prepare_out(out: &Path, plans: &[TrialPlan], resume: bool) -> Result<()> {
     Ok(())
 }
 
-fn write_index(out: &Path, req: &TeleopRequest, entries: &[IndexEntry]) -> Result<()> {
+fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<()> {
     let index = Index {
         task: req.task,
+        model: req.model.as_ref(),
         clock: req.clock.to_string(),
         trials_planned: req.trials,
         trials_done: entries.len(),
@@ -133,7 +140,7 @@ fn read_summary_success(dir: &Path) -> Option<bool> {
 }
 
 /// Runs the set; returns (done, successes). Stops at the first trial whose recording fails.
-pub fn teleop(req: &TeleopRequest) -> Result<(usize, usize)> {
+pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
     let bins = Binaries::beside_current_exe()?;
     let plans = plans(req);
     prepare_out(&req.out, &plans, req.resume)?;

@@ -1,0 +1,176 @@
+//! `bilateral-inference`: an ONNX LSTM policy as a process, stepping every 20 ms.
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use inference::contract::ContractError;
+use inference::io::Ports;
+use inference::policy::Policy;
+use inference::rt::{self, LoopEnd, LoopOptions};
+use inference::session::{self, ModelSession, SessionOptions, DEFAULT_RANGE_MARGIN};
+use shared::clock::ClockMode;
+use shared::realtime::{self, RealtimeRequest};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Runs a trained policy (ONNX, with the contract of onnx/CONTRACT.md) against the controller.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    /// The model file.
+    #[arg(long)]
+    model: PathBuf,
+    /// realtime: step every 20 ms on CLOCK_MONOTONIC; lockstep: answer every 20th state.
+    #[arg(long, default_value = "lockstep")]
+    clock: ClockMode,
+    /// Refuse a model trained on another task.
+    #[arg(long)]
+    task: Option<String>,
+    /// Refuse a model of another kind (s2s, s2m, sm2sm).
+    #[arg(long)]
+    kind: Option<String>,
+    /// Load and check the model, print its contract, and exit.
+    #[arg(long)]
+    check: bool,
+    /// iceoryx2 prefix of this run (default: $BILATERAL_IOX_PREFIX or "bilateral_").
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Write timing-inference.json here at the end.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The ONNX Runtime shared library (default: $ORT_DYLIB_PATH, else the one `bash
+    /// onnx/setup.sh` installs in .venv).
+    #[arg(long)]
+    ort_library: Option<PathBuf>,
+    /// ONNX Runtime intra-op threads.
+    #[arg(long, default_value_t = 1)]
+    intra_threads: usize,
+    /// Let ONNX Runtime's threads spin between steps.
+    #[arg(long)]
+    spinning: bool,
+    /// Refuse predictions further than this fraction of the trained range outside it.
+    #[arg(long, default_value_t = DEFAULT_RANGE_MARGIN)]
+    range_margin: f64,
+    /// SCHED_FIFO priority (realtime mode; below the controller's).
+    #[arg(long, default_value_t = 60)]
+    priority: i32,
+    /// CPU core to pin the loop to.
+    #[arg(long)]
+    cpu: Option<usize>,
+    /// Seconds to wait for the controller's first state.
+    #[arg(long, default_value_t = 30.0)]
+    first_state_timeout_s: f64,
+}
+
+fn main() -> ExitCode {
+    shared::process::init_logging();
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            tracing::error!("inference: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    shared::process::install_termination_handler().context("installing signal handlers")?;
+    let library = session::find_library(args.ort_library.as_deref()).context(
+        "the ONNX Runtime library was not found: run `bash onnx/setup.sh`, or set ORT_DYLIB_PATH / --ort-library",
+    )?;
+    let env = session::environment(&library)?;
+    let options = SessionOptions {
+        intra_threads: args.intra_threads,
+        spinning: args.spinning,
+        range_margin: args.range_margin,
+    };
+    let mut model = ModelSession::load(&env, &args.model, options)?;
+    let contract = model.contract().clone();
+    if let Some(task) = &args.task {
+        if &contract.task != task {
+            return Err(ContractError::Mismatch {
+                path: args.model.clone(),
+                field: "bilateral.task",
+                found: contract.task.clone(),
+                expected: task.clone(),
+            }
+            .into());
+        }
+    }
+    if let Some(kind) = &args.kind {
+        if contract.kind.name() != kind {
+            return Err(ContractError::Mismatch {
+                path: args.model.clone(),
+                field: "bilateral.kind",
+                found: contract.kind.to_string(),
+                expected: kind.clone(),
+            }
+            .into());
+        }
+    }
+    if args.check {
+        println!("{}: {}", args.model.display(), contract.describe());
+        return Ok(ExitCode::SUCCESS);
+    }
+    model
+        .warm_up(50)
+        .with_context(|| format!("warming up {}", args.model.display()))?;
+    if args.clock == ClockMode::Realtime {
+        let report = realtime::apply(&RealtimeRequest {
+            fifo_priority: Some(args.priority),
+            cpu: args.cpu,
+            lock_memory: true,
+        });
+        for missing in report.missing() {
+            tracing::warn!("realtime guarantee missing: {missing}");
+        }
+    }
+    let prefix = args.prefix.unwrap_or_else(shared::ipc::prefix_from_env);
+    let ports = Ports::open(&prefix, args.clock).context("opening the inference ports")?;
+    tracing::info!("inference: {}", contract.describe());
+    shared::process::notify_ready();
+    let mut policy = Policy::new(model);
+    let opts = LoopOptions {
+        clock: args.clock,
+        period_cycles: (contract.step_period_s * 1000.0).round() as u64,
+        first_state_timeout: Duration::from_secs_f64(args.first_state_timeout_s),
+        state_timeout: Duration::from_secs(match args.clock {
+            ClockMode::Lockstep => 10,
+            ClockMode::Realtime => 1,
+        }),
+    };
+    let report = rt::run(&ports, &mut policy, opts);
+    let summary = report
+        .stats
+        .summary("inference", &args.clock.to_string(), 20_000.0);
+    tracing::info!(
+        "inference: {:?} after {} steps, {} deadline misses, compute p99 {:.1} µs",
+        report.end,
+        report.steps,
+        summary.deadline_misses,
+        summary.compute.p99_us
+    );
+    if let Some(dir) = &args.out {
+        let path = dir.join("timing-inference.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some((cycle, e)) = &report.fault {
+        bail!(
+            "{}: step at cycle {cycle} refused: {e}; the controller was told and holds the slave",
+            args.model.display()
+        );
+    }
+    Ok(match report.end {
+        LoopEnd::Terminated => ExitCode::SUCCESS,
+        LoopEnd::NoController => {
+            tracing::error!("inference: no state arrived: is the controller running?");
+            ExitCode::from(3)
+        }
+        LoopEnd::ControllerLost => {
+            tracing::error!("inference: the controller's states stopped: controller lost");
+            ExitCode::from(4)
+        }
+    })
+}

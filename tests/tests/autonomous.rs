@@ -1,0 +1,162 @@
+//! `bilateral run` through the real processes: recorder, inference (ONNX Runtime), controller
+//! and sim over iceoryx2, in lockstep. The ONNX Runtime library comes from `bash onnx/setup.sh`
+//! (or $ORT_DYLIB_PATH).
+
+use bilateral_tests::{bilateral, repo_file, text};
+use shared::dataset::{read_npy, SampleRecord};
+use shared::msg::{ControlMode, FaultFlags};
+
+fn run(model: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let model = repo_file(model);
+    let mut args = vec![
+        "run",
+        "--model",
+        model.to_str().unwrap(),
+        "--task",
+        "drawing",
+        "--seed",
+        "3",
+        "--duration-s",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    bilateral(&args)
+}
+
+fn max_motion(samples: &[SampleRecord], from: usize) -> f64 {
+    let start = samples[from].theta_s();
+    samples[from..]
+        .iter()
+        .flat_map(|r| (0..3).map(move |j| (r.theta_s()[j] - start[j]).abs()))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_model_that_predicts_rest_holds_the_slave_in_autonomous_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hold");
+    let o = run("services/inference/tests/fixtures/hold.onnx", &out, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let samples: Vec<SampleRecord> = read_npy(out.join("trial-000/samples.npy")).unwrap();
+    assert_eq!(samples.len(), 1001, "every 1 ms sample recorded");
+    assert!(
+        samples
+            .iter()
+            .all(|r| r.mode == ControlMode::Autonomous as u32),
+        "the whole run is autonomous, never safe stop"
+    );
+    // The S2S hold model commands "stay where you are": the slave moves less than 10 mrad.
+    let motion = max_motion(&samples, 0);
+    assert!(motion < 0.01, "slave moved {motion} rad under a hold model");
+    let timing: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("trial-000/timing-inference.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        timing["cycles"], 51,
+        "one step per 20 ms over 1 s, cycle 0 included"
+    );
+    let run_json = std::fs::read_to_string(out.join("trial-000/run.json")).unwrap();
+    assert!(
+        run_json.contains("s2s (teacher-forcing, 2 × 4 LSTM"),
+        "{run_json}"
+    );
+}
+
+#[test]
+fn a_model_that_emits_nan_is_never_sent_and_the_slave_is_held() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nan");
+    let o = run(
+        "services/inference/tests/fixtures/nan-at-run-time.onnx",
+        &out,
+        &[],
+    );
+    let msg = text(&o);
+    assert!(!o.status.success(), "a NaN model must fail the run: {msg}");
+    assert!(
+        msg.contains("inference failed") && msg.contains("non-finite state_out value theta_s1"),
+        "{msg}"
+    );
+    assert!(
+        !out.join("trial-000").exists(),
+        "a failed trial never looks complete"
+    );
+    // The recording of the failed trial is kept in its partial folder: the controller was in
+    // safe stop from the first model step on, and the slave stayed put.
+    let samples: Vec<SampleRecord> = read_npy(out.join(".trial-000.partial/samples.npy")).unwrap();
+    assert_eq!(samples.len(), 1001);
+    let stop = samples
+        .iter()
+        .position(|r| r.mode == ControlMode::SafeStop as u32)
+        .expect("safe stop entered");
+    assert!(
+        stop <= 1,
+        "safe stop at cycle {stop}, expected right after the first step"
+    );
+    assert!(samples[stop].faults & FaultFlags::MODEL_INVALID != 0);
+    assert!(samples[stop..]
+        .iter()
+        .all(|r| r.mode == ControlMode::SafeStop as u32));
+    let motion = max_motion(&samples, stop);
+    assert!(motion < 0.01, "slave moved {motion} rad in safe stop");
+}
+
+#[test]
+fn a_model_that_always_emits_nan_fails_its_warm_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nan");
+    let o = run("services/inference/tests/fixtures/nan.onnx", &out, &[]);
+    let msg = text(&o);
+    assert!(!o.status.success());
+    assert!(
+        msg.contains("inference exited before it was ready")
+            && msg.contains("warming up")
+            && msg.contains("non-finite state_out value theta_s1"),
+        "{msg}"
+    );
+    assert!(!out.join("trial-000").exists());
+}
+
+#[test]
+fn a_broken_or_wrong_model_is_refused_before_any_process_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    for (model, expect) in [
+        (
+            "services/inference/tests/fixtures/wrong-shape.onnx",
+            "state_in",
+        ),
+        (
+            "services/inference/tests/fixtures/missing-key.onnx",
+            "bilateral.output_max",
+        ),
+    ] {
+        let out = dir.path().join("x");
+        let o = run(model, &out, &[]);
+        let msg = text(&o);
+        assert!(!o.status.success());
+        assert!(
+            msg.contains("model refused") && msg.contains(expect),
+            "{msg}"
+        );
+        assert!(!out.exists(), "nothing written for a refused model");
+    }
+    let model = repo_file("services/inference/tests/fixtures/hold.onnx");
+    let o = bilateral(&[
+        "run",
+        "--model",
+        model.to_str().unwrap(),
+        "--task",
+        "erasing",
+        "--out",
+        dir.path().join("y").to_str().unwrap(),
+    ]);
+    let msg = text(&o);
+    assert!(
+        !o.status.success()
+            && msg.contains("bilateral.task is drawing, but the run expects erasing"),
+        "{msg}"
+    );
+}
