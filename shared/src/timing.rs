@@ -30,6 +30,7 @@ pub struct CycleStats {
     misses: u64,
     worst: [Miss; WORST_KEPT],
     worst_len: usize,
+    first_due_ns: Option<u64>,
 }
 
 /// Percentiles of one histogram, µs.
@@ -45,6 +46,16 @@ pub struct Percentiles {
     pub p999_us: f64,
     /// Maximum, µs.
     pub max_us: f64,
+}
+
+/// One bucket of a log-spaced histogram: the count of values up to `upper_us` (and above the
+/// previous bucket's bound).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Bucket {
+    /// Upper bound, µs.
+    pub upper_us: f64,
+    /// Values in the bucket.
+    pub count: u64,
 }
 
 /// What a process reports about its cycles at the end of a run.
@@ -66,6 +77,16 @@ pub struct TimingSummary {
     pub compute: Percentiles,
     /// The worst misses, latest first among equals.
     pub worst_misses: Vec<Miss>,
+    /// Monotonic due time of the first cycle recorded, ns (turns a miss's `due_ns` into a
+    /// time into the run).
+    #[serde(default)]
+    pub first_due_ns: u64,
+    /// Wake-up latency distribution, buckets growing by 25 % from 1 µs (empty ones left out).
+    #[serde(default)]
+    pub wake_histogram: Vec<Bucket>,
+    /// Compute time distribution, same buckets.
+    #[serde(default)]
+    pub compute_histogram: Vec<Bucket>,
 }
 
 impl Default for CycleStats {
@@ -86,6 +107,7 @@ impl CycleStats {
             misses: 0,
             worst: [Miss::default(); WORST_KEPT],
             worst_len: 0,
+            first_due_ns: None,
         }
     }
 
@@ -100,6 +122,9 @@ impl CycleStats {
         deadline_ns: u64,
     ) {
         self.cycles += 1;
+        if self.first_due_ns.is_none() {
+            self.first_due_ns = Some(due_ns);
+        }
         self.wake_latency
             .saturating_record(woke_ns.saturating_sub(due_ns).max(1));
         self.compute
@@ -158,6 +183,18 @@ impl CycleStats {
             p999_us: h.value_at_quantile(0.999) as f64 / 1e3,
             max_us: h.max() as f64 / 1e3,
         };
+        let buckets = |h: &Histogram<u64>| -> Vec<Bucket> {
+            if h.is_empty() {
+                return Vec::new();
+            }
+            h.iter_log(1000, 1.25)
+                .filter(|v| v.count_since_last_iteration() > 0)
+                .map(|v| Bucket {
+                    upper_us: v.value_iterated_to() as f64 / 1e3,
+                    count: v.count_since_last_iteration(),
+                })
+                .collect()
+        };
         let mut worst = self.worst[..self.worst_len].to_vec();
         worst.sort_by_key(|m| std::cmp::Reverse(m.lateness_ns));
         TimingSummary {
@@ -169,6 +206,9 @@ impl CycleStats {
             wake_latency: p(&self.wake_latency),
             compute: p(&self.compute),
             worst_misses: worst,
+            first_due_ns: self.first_due_ns.unwrap_or(0),
+            wake_histogram: buckets(&self.wake_latency),
+            compute_histogram: buckets(&self.compute),
         }
     }
 }
@@ -195,6 +235,15 @@ mod tests {
         assert_eq!(sum.worst_misses.len(), 10);
         assert!(sum.worst_misses.iter().all(|m| m.lateness_ns == 300_000));
         assert!((sum.wake_latency.p50_us - 50.0).abs() < 0.1);
+        let counted: u64 = sum.compute_histogram.iter().map(|b| b.count).sum();
+        assert_eq!(counted, 100, "every cycle is in one bucket");
+        let over_ms: u64 = sum
+            .compute_histogram
+            .iter()
+            .filter(|b| b.upper_us > 1000.0)
+            .map(|b| b.count)
+            .sum();
+        assert_eq!(over_ms, 10, "the 1.25 ms cycles are in buckets above 1 ms");
     }
 
     #[test]

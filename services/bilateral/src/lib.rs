@@ -3,8 +3,10 @@
 //! the at-a-glance PNG (`plot`), both reading the dataset records of `shared::dataset`.
 
 pub mod binaries;
+pub mod jitter;
 pub mod model;
 pub mod plot;
+pub mod reporting;
 pub mod set;
 pub mod summary;
 pub mod trial;

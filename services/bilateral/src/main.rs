@@ -87,6 +87,13 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Print the deadline-miss report of a run (a trial folder, or every trial of a set):
+    /// per process the cycles, misses and latency percentiles, the worst cycles, faults and
+    /// exits. Rewrites report.json, report.txt and jitter.png in the folder.
+    Report {
+        /// A trial folder (trial-NNN) or a set folder holding trials.
+        run_dir: PathBuf,
+    },
     /// Remove shared-memory files left by runs whose processes died (kill -9, power loss).
     Clean {
         /// iceoryx2 prefix to clean (default: the deployment's).
@@ -194,6 +201,16 @@ fn run() -> Result<ExitCode> {
             println!("model {}: {}", model.path.display(), model.contract);
             req.model = Some(model);
             report(&req, run_set(&req)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Report { run_dir } => {
+            let dirs = bilateral::reporting::run_dirs(&run_dir)?;
+            for dir in &dirs {
+                print!("{}", bilateral::reporting::report(dir)?);
+                if dirs.len() > 1 {
+                    println!();
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Clean { prefix } => {

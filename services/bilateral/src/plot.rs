@@ -20,7 +20,7 @@ use std::sync::OnceLock;
 /// Image size, px.
 pub const SIZE_PX: (u32, u32) = (1600, 1000);
 /// Font family name the font is registered under.
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Slave colour (solid lines).
@@ -52,7 +52,7 @@ pub enum PlotError {
     },
 }
 
-fn register_font() -> Result<(), PlotError> {
+pub(crate) fn register_font() -> Result<(), PlotError> {
     static DONE: OnceLock<bool> = OnceLock::new();
     let ok = *DONE.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok()

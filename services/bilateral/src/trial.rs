@@ -14,7 +14,7 @@ use shared::task::{judge, Condition};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use supervisor::{ProcessSpec, Run, RunOutcome};
+use supervisor::{EventLog, ProcessSpec, Run, RunOutcome, RunRecord};
 
 /// What one trial runs.
 #[derive(Debug, Clone)]
@@ -75,6 +75,17 @@ pub struct TrialResult {
 
 fn os(v: impl Into<OsString>) -> OsString {
     v.into()
+}
+
+/// Writes the run's event log, its deadline-miss report and the jitter histogram.
+fn write_report(dir: &Path, record: &RunRecord) {
+    let result = EventLog::from_record(record)
+        .write(dir)
+        .map_err(anyhow::Error::from)
+        .and_then(|_| crate::reporting::report(dir));
+    if let Err(e) = result {
+        tracing::warn!("the report of {} is incomplete: {e:#}", dir.display());
+    }
 }
 
 /// Runs one trial; `Ok(None)` if it was interrupted by a signal (the partial folder stays).
@@ -169,8 +180,10 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
     let t0 = Instant::now();
     let run = Run::start(&specs, &prefix, &logs, Duration::from_secs(10))
         .with_context(|| format!("starting trial {}", plan.index))?;
-    match run
-        .wait(limit)
+    let (outcome, record) = run.wait(limit);
+    // The report is written whatever happened: a failed run is the one that needs it most.
+    write_report(&partial, &record);
+    match outcome
         .with_context(|| format!("trial {} ({condition}, seed {})", plan.index, plan.seed))?
     {
         RunOutcome::Completed => {}

@@ -10,7 +10,7 @@ use clap::Parser;
 use shared::clock::ClockMode;
 use shared::dataset::{DatasetWriter, TraceRecord};
 use shared::ipc;
-use shared::msg::{ControlEvent, EventKind, MotorCommand, ProcessKind, SensorSample};
+use shared::msg::{ControlEvent, EventKind, FaultFlags, MotorCommand, ProcessKind, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
 use shared::process::termination_requested;
 use shared::task::{Condition, Task};
@@ -88,6 +88,18 @@ fn run() -> Result<ExitCode> {
         None => None,
     };
     let prefix = args.prefix.unwrap_or_else(ipc::prefix_from_env);
+    if args.clock == ClockMode::Realtime {
+        // Locked memory only: the sim is driven by the controller's commands, and systemd (or
+        // the supervisor's config) sets its scheduling.
+        let report = shared::realtime::apply(&shared::realtime::RealtimeRequest {
+            fifo_priority: None,
+            cpu: None,
+            lock_memory: true,
+        });
+        for missing in report.missing() {
+            tracing::warn!("realtime guarantee missing: {missing}");
+        }
+    }
     let ports = Ports::open(&prefix, args.clock).context("opening the hardware ports")?;
     shared::process::notify_ready();
 
@@ -100,6 +112,12 @@ fn run() -> Result<ExitCode> {
         let mut sample = sim.sensor();
         if tripped {
             sample.flags |= SensorSample::FLAG_WATCHDOG_TRIPPED;
+        }
+        if args.clock == ClockMode::Realtime {
+            // A real driver stamps the moment the encoders were read; every latency
+            // downstream (controller, inference deadline) is measured from it. Lockstep keeps
+            // the simulated time so runs stay bit-for-bit reproducible.
+            sample.timestamp_ns = monotonic_ns();
         }
         ipc::send(&ports.sensor, sample);
         ipc::send(&ports.world, sim.world());
@@ -162,7 +180,7 @@ fn run() -> Result<ExitCode> {
                         &ports,
                         EventKind::Fault,
                         expected,
-                        SensorSample::FLAG_WATCHDOG_TRIPPED,
+                        FaultFlags::HARDWARE_WATCHDOG,
                     );
                     next_own_tick = monotonic_ns();
                 }

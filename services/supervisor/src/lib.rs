@@ -3,10 +3,13 @@
 //! on SIGINT/SIGTERM — then removes the run's shared-memory files.
 //!
 //! - [`spawn`]: one child process with its log and readiness handshake.
-//! - [`run`]: a set of children started, watched and stopped as one run.
+//! - [`run`]: a set of children started, watched and stopped as one run, its events collected.
+//! - [`report`]: the deadline-miss report built from what a run left in its folder.
 
+pub mod report;
 pub mod run;
 pub mod spawn;
 
-pub use run::{Run, RunError, RunOutcome};
+pub use report::{EventLog, RunReport};
+pub use run::{ChildExit, Run, RunError, RunOutcome, RunRecord};
 pub use spawn::{Child, ProcessSpec, SpawnError};

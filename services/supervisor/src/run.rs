@@ -1,9 +1,47 @@
-//! A run: children started in order, watched together, stopped in order.
+//! A run: children started in order, watched together, stopped in order. While it runs, the
+//! supervisor collects every event the processes publish (deadline misses, faults, safe stops)
+//! and when each child exited, for the run's report.
 
 use crate::spawn::{log_tail, Child, ProcessSpec, SpawnError};
+use iceoryx2::prelude::Node;
+use serde::Serialize;
+use shared::ipc::{self, Ipc, Sub, Topic};
+use shared::msg::ControlEvent;
 use shared::process::termination_requested;
+use shared::time::monotonic_ns;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+/// Most events kept per run (a pathological run of misses is counted beyond this, not kept).
+pub const MAX_EVENTS_KEPT: usize = 100_000;
+
+/// How and when one child ended.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct ChildExit {
+    /// Role.
+    pub role: &'static str,
+    /// Exit status in words ("exit status: 0", "signal: 9 (SIGKILL)").
+    pub status: String,
+    /// Whether it exited 0.
+    pub success: bool,
+    /// Monotonic time it was seen to have exited, ns.
+    pub at_ns: u64,
+    /// Whether the supervisor stopped it (SIGTERM/SIGKILL) rather than it ending on its own.
+    pub stopped_by_supervisor: bool,
+}
+
+/// What a run left for its report, whatever its outcome.
+#[derive(Debug, Default)]
+pub struct RunRecord {
+    /// Monotonic time the first child was started, ns.
+    pub started_ns: u64,
+    /// Events the processes published, in arrival order.
+    pub events: Vec<ControlEvent>,
+    /// Events beyond [`MAX_EVENTS_KEPT`], counted only.
+    pub events_dropped: u64,
+    /// How each child ended.
+    pub exits: Vec<ChildExit>,
+}
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -48,6 +86,8 @@ pub struct Run {
     children: Vec<Child>,
     stop_after: Vec<Option<&'static str>>,
     prefix: String,
+    events: Option<(Sub<ControlEvent>, Node<Ipc>)>,
+    record: RunRecord,
 }
 
 /// Grace period between SIGTERM and SIGKILL when stopping.
@@ -69,10 +109,20 @@ impl Run {
                 );
             }
         }
+        // Subscribed before any child starts, so no event is missed.
+        let events = ipc::node("supervisor", prefix)
+            .and_then(|node| Ok((ControlEvent::subscriber(&node)?, node)))
+            .map_err(|e| tracing::warn!("the run's events will not be collected: {e}"))
+            .ok();
         let mut run = Self {
             children: Vec::with_capacity(specs.len()),
             stop_after: specs.iter().map(|s| s.stop_after).collect(),
             prefix: prefix.to_string(),
+            events,
+            record: RunRecord {
+                started_ns: monotonic_ns(),
+                ..RunRecord::default()
+            },
         };
         let env = [(shared::ipc::PREFIX_ENV, prefix)];
         for spec in specs {
@@ -88,8 +138,42 @@ impl Run {
     }
 
     /// Waits until every child has exited, the first one fails, a signal arrives, or `limit`
-    /// passes. Children are always stopped and reaped when this returns.
-    pub fn wait(mut self, limit: Duration) -> Result<RunOutcome, RunError> {
+    /// passes. Children are always stopped and reaped when this returns, and the record of the
+    /// run comes back whatever the outcome.
+    pub fn wait(mut self, limit: Duration) -> (Result<RunOutcome, RunError>, RunRecord) {
+        let outcome = self.watch(limit);
+        self.drain_events();
+        (outcome, std::mem::take(&mut self.record))
+    }
+
+    fn drain_events(&mut self) {
+        let Some((sub, _)) = &self.events else {
+            return;
+        };
+        while let Some(e) = ipc::receive(sub) {
+            if self.record.events.len() < MAX_EVENTS_KEPT {
+                self.record.events.push(e);
+            } else {
+                self.record.events_dropped += 1;
+            }
+        }
+    }
+
+    fn note_exit(&mut self, i: usize, status: &std::process::ExitStatus, by_us: bool) {
+        let role = self.children[i].role;
+        if self.record.exits.iter().any(|e| e.role == role) {
+            return;
+        }
+        self.record.exits.push(ChildExit {
+            role,
+            status: status.to_string(),
+            success: status.success(),
+            at_ns: monotonic_ns(),
+            stopped_by_supervisor: by_us,
+        });
+    }
+
+    fn watch(&mut self, limit: Duration) -> Result<RunOutcome, RunError> {
         let started = Instant::now();
         let mut done = vec![false; self.children.len()];
         let mut told_to_stop = vec![false; self.children.len()];
@@ -98,19 +182,25 @@ impl Run {
                 self.stop();
                 return Ok(RunOutcome::Interrupted);
             }
-            for (i, c) in self.children.iter_mut().enumerate() {
+            self.drain_events();
+            for i in 0..self.children.len() {
                 if done[i] {
                     continue;
                 }
-                if let Ok(Some(status)) = c.process.try_wait() {
+                if let Ok(Some(status)) = self.children[i].process.try_wait() {
                     done[i] = true;
+                    self.note_exit(i, &status, told_to_stop[i]);
                     if !status.success() {
+                        let c = &self.children[i];
                         let err = RunError::ChildFailed {
                             role: c.role,
                             status: status.to_string(),
                             log: c.log.clone(),
                             log_tail: log_tail(&c.log, 15),
                         };
+                        // Let the survivors report what they saw (safe stop, lost peers).
+                        std::thread::sleep(Duration::from_millis(20));
+                        self.drain_events();
                         self.stop();
                         return Err(err);
                     }
@@ -176,31 +266,37 @@ impl Run {
             idx
         };
         for i in order {
-            let c = &mut self.children[i];
-            if matches!(c.process.try_wait(), Ok(Some(_))) {
+            if let Ok(Some(status)) = self.children[i].process.try_wait() {
+                self.note_exit(i, &status, false);
                 continue;
             }
-            c.terminate();
+            self.children[i].terminate();
             let t = Instant::now();
             while t.elapsed() < STOP_GRACE {
-                if matches!(c.process.try_wait(), Ok(Some(_))) {
+                if matches!(self.children[i].process.try_wait(), Ok(Some(_))) {
                     break;
                 }
                 std::thread::sleep(Duration::from_millis(2));
             }
-            if !matches!(c.process.try_wait(), Ok(Some(_))) {
+            if !matches!(self.children[i].process.try_wait(), Ok(Some(_))) {
                 tracing::warn!(
                     "{} ignored SIGTERM for {:?}; killing it",
-                    c.role,
+                    self.children[i].role,
                     STOP_GRACE
                 );
-                c.kill();
+                self.children[i].kill();
+            }
+            if let Ok(Some(status)) = self.children[i].process.try_wait() {
+                self.note_exit(i, &status, true);
             }
         }
         self.cleanup();
     }
 
     fn cleanup(&mut self) {
+        self.drain_events();
+        // The supervisor's own node goes first: files are removed only once no node lives.
+        self.events = None;
         match shared::ipc::remove_run_files(&self.prefix) {
             Ok(_) => {}
             Err(e) => tracing::warn!("could not remove the run's shared memory: {e}"),

@@ -48,6 +48,74 @@ impl FaultFlags {
     pub const INFERENCE_STALE: u32 = 1 << 7;
     /// Autonomous mode: the inference process reported an unusable model output.
     pub const MODEL_INVALID: u32 = 1 << 8;
+    /// The deadline-miss policy stopped the run (too many misses in a row).
+    pub const DEADLINE_POLICY: u32 = 1 << 9;
+
+    const NAMES: [(u32, &'static str); 10] = [
+        (Self::STALE_SENSOR, "stale sensor"),
+        (Self::OUT_OF_ORDER, "out-of-order sample"),
+        (Self::SENSOR_GAP, "sensor gap"),
+        (Self::TORQUE_LIMITED, "torque limited"),
+        (Self::JOINT_LIMIT, "joint limit"),
+        (Self::NON_FINITE, "non-finite value"),
+        (Self::HARDWARE_WATCHDOG, "hardware watchdog"),
+        (Self::INFERENCE_STALE, "inference stale"),
+        (Self::MODEL_INVALID, "invalid model output"),
+        (Self::DEADLINE_POLICY, "deadline-miss policy"),
+    ];
+
+    /// The names of the bits set in `bits`, joined with ", " ("none" for 0).
+    pub fn describe(bits: u32) -> String {
+        let names: Vec<&str> = Self::NAMES
+            .iter()
+            .filter(|(b, _)| bits & b != 0)
+            .map(|(_, n)| *n)
+            .collect();
+        if names.is_empty() {
+            "none".into()
+        } else {
+            names.join(", ")
+        }
+    }
+}
+
+impl EventKind {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            1 => Some(Self::Ready),
+            2 => Some(Self::SafeStop),
+            3 => Some(Self::Fault),
+            4 => Some(Self::DeadlineMiss),
+            5 => Some(Self::Finished),
+            _ => None,
+        }
+    }
+}
+
+impl ProcessKind {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            1 => Some(Self::Hardware),
+            2 => Some(Self::Controller),
+            3 => Some(Self::Recorder),
+            4 => Some(Self::Inference),
+            5 => Some(Self::Supervisor),
+            _ => None,
+        }
+    }
+
+    /// Lower-case name, as in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Hardware => "hardware",
+            Self::Controller => "controller",
+            Self::Recorder => "recorder",
+            Self::Inference => "inference",
+            Self::Supervisor => "supervisor",
+        }
+    }
 }
 
 /// Kind of a [`ControlEvent`].
