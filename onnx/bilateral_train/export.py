@@ -17,7 +17,7 @@ import torch
 from . import contract
 from .model import Policy, SingleStep
 
-TOLERANCE = 1e-5  # max abs difference PyTorch vs onnxruntime, any output of any step
+TOLERANCE = 1e-5  # max difference PyTorch vs onnxruntime (see max_abs_difference)
 
 
 class ExportError(RuntimeError):
@@ -92,7 +92,9 @@ def to_onnx(policy: Policy) -> bytes:
 
 def max_abs_difference(policy: Policy, graph: bytes, inputs: torch.Tensor) -> float:
     """Runs `inputs` [steps, n_in] through the policy as a sequence in PyTorch and step by step
-    in onnxruntime (h, c fed back); the largest difference of any output, and of the final h, c."""
+    in onnxruntime (h, c fed back). Returns the largest difference of any step's output and of
+    the final h, and of the final c relative to max(1, |c|): the cell state is unbounded (|c|
+    reaches 45 in the drawing models, where one float32 step is 4e-6), h and outputs are not."""
     with torch.no_grad():
         hidden, (h_ref, c_ref) = policy.lstm(inputs[:, None, :])
         expected = policy.head(hidden)[:, 0, :].numpy()
@@ -108,7 +110,7 @@ def max_abs_difference(policy: Policy, graph: bytes, inputs: torch.Tensor) -> fl
     return float(max(
         np.abs(np.stack(outputs) - expected).max(),
         np.abs(h - h_ref.numpy()).max(),
-        np.abs(c - c_ref.numpy()).max(),
+        (np.abs(c - c_ref.numpy()) / np.maximum(1.0, np.abs(c_ref.numpy()))).max(),
     ))
 
 

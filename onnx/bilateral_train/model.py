@@ -16,6 +16,24 @@ class Policy(nn.Module):
         super().__init__()
         self.lstm = nn.LSTM(n_in, units, layers)
         self.head = nn.Linear(units, n_out)
+        self._initialise()
+
+    def _initialise(self) -> None:
+        """Initialisation for a deep stack. With PyTorch's default, U(±1/√units), each layer
+        passes on about 0.3 of its input's scale (the gates start near 0.5), six layers about
+        1e-3, and training first learns a clock instead of the dynamics: measured on the
+        drawing demonstrations, 6x50 teacher forcing stayed at the mean-trajectory loss (1.4e-2)
+        for 300 Adam steps. Input weights 4x wider keep the scale through the stack (3e-3 after
+        200 steps); recurrent weights orthogonal per gate; biases zero, the forget gate's 1."""
+        units = self.lstm.hidden_size
+        for layer in range(self.lstm.num_layers):
+            nn.init.uniform_(getattr(self.lstm, f"weight_ih_l{layer}"), -4 / units**0.5, 4 / units**0.5)
+            for gate in getattr(self.lstm, f"weight_hh_l{layer}").data.split(units):
+                nn.init.orthogonal_(gate)
+            nn.init.zeros_(getattr(self.lstm, f"bias_hh_l{layer}"))
+            bias = getattr(self.lstm, f"bias_ih_l{layer}")
+            nn.init.zeros_(bias)
+            nn.init.ones_(bias.data[units : 2 * units])  # PyTorch's gate order: input, forget, cell, output
 
     def forward(self, inputs: Tensor) -> Tensor:
         """Teacher forcing: every step's input given, the state starting at zeros."""

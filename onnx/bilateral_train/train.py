@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from . import contract
 from .dataset import Dataset, Normaliser, Trial, downsample, load_dataset
-from .export import export_checkpoint
+from .export import export_checkpoint, policy_from_checkpoint
 from .model import Policy, rollout
 
 VERIFY_STEPS = 150  # steps of real data kept in the checkpoint for the export's self-check
@@ -130,13 +130,14 @@ def validation_sequences(trials: Sequence[Trial], normaliser: Normaliser, kind: 
 
 
 def runtime_rollout(policy: Policy, kind: str, inputs: torch.Tensor) -> torch.Tensor:
-    """The policy as the runtime uses it, on recorded inputs [steps, n, n_in]:
-    s2m gets the measured (recorded) slave every step; sm2sm gets the recorded slave and its own
-    predicted master (the virtual master); s2s runs free, its prediction fed back, since in
-    closed loop the measured slave follows the predicted one."""
-    if kind == "s2m":
-        return policy(inputs)
-    return rollout(policy, inputs, N_SLAVE if kind == "sm2sm" else 0, reset_steps=None)
+    """The policy as the runtime uses it, on recorded inputs [steps, n, n_in]: the measured
+    slave comes in every step (here: the recorded one), and sm2sm gets its own predicted master
+    back as the virtual master. (Feeding s2s its own prediction instead, as if the slave tracked
+    it perfectly, was tried: with no ruler or paper to stop the drift it ranked a model that had
+    learned only the mean trajectory best.)"""
+    if kind == "sm2sm":
+        return rollout(policy, inputs, N_SLAVE, reset_steps=None)
+    return policy(inputs)
 
 
 def _rng_states(rng: np.random.Generator) -> dict[str, Any]:
@@ -293,10 +294,10 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
                         state={k: v.detach().clone() for k, v in policy.state_dict().items()})
         if not math.isfinite(val_loss) or not math.isfinite(checkpoint["history"][-1]["train_loss"]):
             checkpoint["finished"] = f"diverged at epoch {epoch + 1} (loss not finite)"
-        elif epoch + 1 - best["epoch"] >= recipe.patience:
-            checkpoint["finished"] = f"early stop at epoch {epoch + 1}: no better validation for {recipe.patience} epochs"
         elif epoch + 1 == recipe.epochs:
             checkpoint["finished"] = f"all {recipe.epochs} epochs"
+        elif epoch + 1 - best["epoch"] >= recipe.patience:
+            checkpoint["finished"] = f"early stop at epoch {epoch + 1}: no better validation for {recipe.patience} epochs"
         checkpoint["model"] = policy.state_dict()
         checkpoint["optimiser"] = optimiser.state_dict()
         checkpoint["rng"] = _rng_states(np_rng)
@@ -315,10 +316,12 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     max_abs_diff = export_checkpoint(checkpoint, out)
     checkpoint["wall_time_s"] = wall_before + time.perf_counter() - run_started
     _save_atomically(checkpoint, checkpoint_path)
+    with torch.no_grad():  # the first validation sequence, for the plot
+        shown = runtime_rollout(policy_from_checkpoint(checkpoint), recipe.kind, val_inputs[:, :1])[:, 0]
+    plot_training(checkpoint, shown.numpy(), val_targets[:, 0].numpy(), normaliser, out.with_suffix(".loss.png"))
     record = training_record(checkpoint, out, max_abs_diff)
-    record_path = out.with_suffix(".train.json")
+    record_path = out.with_suffix(".train.json")  # written last: train-drawing.sh takes it for "done"
     record_path.write_text(json.dumps(record, indent=2) + "\n")
-    plot_losses(checkpoint, out.with_suffix(".loss.png"))
     print(f"{out.name}: {record['seconds_per_epoch']['train']:.2f} s/epoch training + "
           f"{record['seconds_per_epoch']['validation']:.2f} s validation; wall {record['wall_time_s']:.0f} s; "
           f"export max abs diff {max_abs_diff:.1e}; wrote {out}, {record_path.name}, {out.with_suffix('.loss.png').name}")
@@ -354,25 +357,43 @@ def training_record(checkpoint: dict[str, Any], out: Path, max_abs_diff: float) 
     }
 
 
-def plot_losses(checkpoint: dict[str, Any], path: Path) -> None:
+def plot_training(checkpoint: dict[str, Any], predicted: np.ndarray, recorded: np.ndarray,
+                  normaliser: Normaliser, path: Path) -> None:
+    """Loss curves, and the best epoch's run-time rollout of the first validation sequence
+    against the recording: the values that command the slave (θ and τ of the last 9 outputs)."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot
 
-    history = checkpoint["history"]
+    recipe, history, best = checkpoint["recipe"], checkpoint["history"], checkpoint["best"]
+    figure, (losses, angles, torques) = pyplot.subplots(3, 1, figsize=(8, 9), dpi=100)
     epochs = [h["epoch"] for h in history]
-    figure, axes = pyplot.subplots(figsize=(7, 4), dpi=100)
-    axes.semilogy(epochs, [h["train_loss"] for h in history], label=f"train ({checkpoint['recipe']['training']})")
-    axes.semilogy(epochs, [h["val_loss"] for h in history], label="validation (run-time rollout)")
-    best = checkpoint["best"]
-    axes.axvline(best["epoch"], color="grey", linestyle=":", label=f"best epoch {best['epoch']}")
-    axes.set_xlabel("epoch")
-    axes.set_ylabel("MSE (normalised)")
-    axes.set_title(f"{path.name.removesuffix('.loss.png')}: {checkpoint['recipe']['kind']}, "
-                   f"{checkpoint['recipe']['layers']}x{checkpoint['recipe']['units']} LSTM")
-    axes.legend()
-    axes.grid(True, which="both", alpha=0.3)
+    losses.semilogy(epochs, [h["train_loss"] for h in history], label=f"train ({recipe['training']})")
+    losses.semilogy(epochs, [h["val_loss"] for h in history], label="validation (run-time rollout)")
+    losses.axvline(best["epoch"], color="grey", linestyle=":", label=f"best epoch {best['epoch']}")
+    losses.set_xlabel("epoch")
+    losses.set_ylabel("MSE (normalised)")
+    losses.set_title(f"{path.name.removesuffix('.loss.png')}: {recipe['kind']}, "
+                     f"{recipe['layers']}x{recipe['units']} LSTM")
+    losses.legend()
+    losses.grid(True, which="both", alpha=0.3)
+
+    layout = contract.output_layout(recipe["kind"])
+    columns = _columns(layout)
+    predicted, recorded = (v * normaliser.span[columns] + normaliser.minimum[columns] for v in (predicted, recorded))
+    seconds = np.arange(1, len(recorded) + 1) * contract.STEP_PERIOD_S
+    command = len(layout) - 9  # the last 9 outputs: the slave's command values
+    for axes, offset, unit in ((angles, 0, "rad"), (torques, 6, "N·m")):
+        for joint in range(3):
+            column = command + offset + joint
+            line, = axes.plot(seconds, recorded[:, column], label=f"{layout[column]} recorded")
+            axes.plot(seconds, predicted[:, column], color=line.get_color(), linestyle="--", label="predicted")
+        axes.set_ylabel(unit)
+        axes.grid(True, alpha=0.3)
+        axes.legend(ncol=3, fontsize="small")
+    angles.set_title(f"validation {checkpoint['validation_trials'][0]}, best epoch, run-time rollout")
+    torques.set_xlabel("s")
     figure.tight_layout()
     figure.savefig(path)
     pyplot.close(figure)

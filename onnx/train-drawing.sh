@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Trains the paper's five drawing models into onnx/models/ from a demonstration folder made by
+#   ./target/release/bilateral teleop --task drawing --trials 24 --seed 1 --out runs/demos/drawing
+# Usage: onnx/train-drawing.sh [DEMO_FOLDER]        (default: runs/demos/drawing)
+# Resumable: a model whose .onnx and .train.json exist is skipped, an unfinished one resumes
+# from its checkpoint in onnx/checkpoints/ (git-ignored). Paper settings: 6 LSTM layers x 50
+# units, 100 random windows of 150 steps; epochs sized for about 6 minutes per model on one
+# core (README.md, "Measured").
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+repo="$(dirname "$here")"
+demo="$(realpath "${1:-$repo/runs/demos/drawing}")"
+"$here/setup.sh"
+cd "$here"
+
+common=(--data "$demo" --layers 6 --units 50 --window 150 --batch 100 --seed 1 --threads 1 --lr 3e-3)
+model() {
+    local name="$1"
+    shift
+    if [[ -f "models/$name.onnx" && -f "models/$name.train.json" ]]; then
+        echo "$name: done already (models/$name.onnx)"
+        return
+    fi
+    ../.venv/bin/python -m bilateral_train train "${common[@]}" "$@" \
+        --out "models/$name.onnx" --checkpoint "checkpoints/$name.pt" --resume
+}
+
+model drawing-sm2sm-wo-ar --kind sm2sm --training teacher-forcing --epochs 110 --patience 30
+model drawing-sm2sm-ar --kind sm2sm --training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20
+model drawing-s2s-wo-ar --kind s2s --training teacher-forcing --epochs 110 --patience 30
+model drawing-s2s-ar --kind s2s --training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20
+model drawing-s2m-wo-ar --kind s2m --training teacher-forcing --epochs 110 --patience 30
