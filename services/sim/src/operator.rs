@@ -20,8 +20,11 @@ use shared::task::Task;
 
 /// Largest hand force a person applies to a Touch stylus, N (a clamp, rarely reached).
 const MAX_HAND_FORCE_N: f64 = 8.0;
-/// Time constant of pressing onto / releasing a surface, s.
+/// Time constant of pressing onto a surface, s.
 const PRESS_TIME_CONSTANT_S: f64 = 0.12;
+/// Time constant of letting go of a surface, s (a person stops pressing faster than they
+/// build up a force: lifting a pen is quick).
+const RELEASE_TIME_CONSTANT_S: f64 = 0.03;
 /// Crossover of the force-regulation loop, rad/s (well below 1/(4·delay) for stability).
 const FORCE_LOOP_CROSSOVER_RAD_S: f64 = 2.0;
 /// Range of the depth correction the force loop may add, m.
@@ -36,6 +39,12 @@ const VISUAL_CORRECTION_MAX_M: f64 = 0.004;
 /// How far ahead of the plan a practised writer moves the hand, s: they know the pen trails
 /// the hand under bilateral control and lead it by about that lag (writing only).
 const WRITING_LEAD_S: f64 = 0.05;
+/// How far the pen swings out per unit of planned acceleration, s² (writing only; found by
+/// writing with this device, as a person learns it: bowls of B came out wide and stroke ends
+/// overshot by about this times the acceleration).
+const WRITING_SWING_S2: f64 = 0.004;
+/// Time constant with which the visual correction fades while the pen is up, s.
+const VISUAL_FORGET_S: f64 = 0.1;
 /// Correlation time of the slow random hand force, s.
 const DRIFT_TIME_S: f64 = 0.3;
 
@@ -100,6 +109,7 @@ pub struct Operator {
     delay_s: f64,
     sample: PlanSample,
     lead_hint: usize,
+    lead_hints: [usize; 2],
     lead_s: f64,
     amplitude: AmplitudeAdaptation,
     target_m: Vector3<f64>,
@@ -170,6 +180,7 @@ impl Operator {
             visual_servo: task == Task::Writing,
             delay_s,
             lead_hint: 0,
+            lead_hints: [0; 2],
             lead_s: if task == Task::Writing {
                 WRITING_LEAD_S
             } else {
@@ -193,6 +204,11 @@ impl Operator {
         &self.sample
     }
 
+    /// Where the hand aims the master's tip this cycle, m (plan, lead, corrections, depth).
+    pub fn target_m(&self) -> Vector3<f64> {
+        self.target_m
+    }
+
     /// The drawn reaction delay, s.
     pub fn delay_s(&self) -> f64 {
         self.delay_s
@@ -209,9 +225,17 @@ impl Operator {
         let dt = CONTROL_PERIOD_S;
         self.sample = self.plan.sample(t_s, &mut self.hint);
         let s = self.sample;
-        let a = dt / PRESS_TIME_CONSTANT_S;
-        self.press_paper += a * (f64::from(u8::from(s.press_paper)) - self.press_paper);
-        self.press_ruler += a * (f64::from(u8::from(s.press_ruler)) - self.press_ruler);
+        let rate = |on: bool| {
+            dt / if on {
+                PRESS_TIME_CONSTANT_S
+            } else {
+                RELEASE_TIME_CONSTANT_S
+            }
+        };
+        self.press_paper +=
+            rate(s.press_paper) * (f64::from(u8::from(s.press_paper)) - self.press_paper);
+        self.press_ruler +=
+            rate(s.press_ruler) * (f64::from(u8::from(s.press_ruler)) - self.press_ruler);
         self.paper_press_time_s = if s.press_paper {
             self.paper_press_time_s + dt
         } else {
@@ -242,18 +266,18 @@ impl Operator {
         let ruler_depth = self.press_ruler
             * (self.intended_ruler_n / self.stiffness_n_m + self.correction_ruler_m);
         self.amplitude.observe(felt.seen_m.x);
+        if self.visual_servo && !s.press_paper {
+            // Between strokes the writer aims afresh at the next stroke's start: what they
+            // corrected along the last one fades.
+            self.visual_correction_m *= 1.0 - dt / VISUAL_FORGET_S;
+        }
         if self.visual_servo && felt.pen_down {
-            // Watching the pen: pull the hand's aim towards where the ink should be.
-            // Only the cross-track part: along the motion the pen always trails the hand (the
-            // bilateral lag), and a person does not chase that, or they would overshoot.
+            // Watching the pen: pull the hand's aim towards where the ink should be, across
+            // the stroke and along it (the lead already takes up the usual lag, so what is
+            // left along the stroke is the pen sticking or running ahead, which the writer
+            // sees as a stroke coming out short or long).
             let mut miss = felt.planned_m - felt.seen_m;
             miss.z = 0.0;
-            let v = felt.planned_velocity_m_s;
-            let speed = v.norm();
-            if speed > 0.005 {
-                let along = v / speed;
-                miss -= along * miss.dot(&along);
-            }
             self.visual_correction_m += miss * (VISUAL_GAIN_PER_S * dt);
             let n = self.visual_correction_m.norm();
             if n > VISUAL_CORRECTION_MAX_M {
@@ -267,6 +291,20 @@ impl Operator {
             s
         };
         let mut planned = aim.position_m + self.visual_correction_m;
+        if self.lead_s > 0.0 {
+            // The pen swings out by about its acceleration times WRITING_SWING_S2 (the
+            // slave's inertia on the soft bilateral coupling: outward in curves, past the end
+            // of a stroke): a practised writer aims that much against the planned acceleration.
+            const H: f64 = 0.02;
+            let before = self
+                .plan
+                .sample(t_s + self.lead_s - H, &mut self.lead_hints[0]);
+            let after = self
+                .plan
+                .sample(t_s + self.lead_s + H, &mut self.lead_hints[1]);
+            let accel = (after.position_m + before.position_m - aim.position_m * 2.0) / (H * H);
+            planned += accel * WRITING_SWING_S2;
+        }
         planned.x *= 1.0 + self.amplitude.gain();
         self.target_m = planned - Vector3::z() * paper_depth + self.ruler_normal * ruler_depth;
         self.seen_m = *slave_tip_m;

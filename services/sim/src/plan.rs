@@ -11,6 +11,7 @@ use rand::Rng;
 use shared::task::geometry::{
     self, Ruler, DRAWING_STROKE_M, ERASING_LINE_Y_M, ERASING_REVERSAL_X_M, WRITING_CENTRE_M,
 };
+use shared::task::judge::DEMONSTRATION_LETTERS;
 use shared::task::{Condition, Letter};
 
 /// How a segment moves the tip.
@@ -79,8 +80,10 @@ pub struct PlanVariation {
 pub struct Plan {
     segments: Vec<Segment>,
     points: Vec<Vector3<f64>>,
-    /// Cumulative arc length at each point of `points` (restarting at each polyline), m.
-    arc_m: Vec<f64>,
+    /// Cumulative effort at each point of `points` (restarting at each polyline): arc length
+    /// divided by the local speed factor, so a curve costs more time than a straight of the
+    /// same length, m.
+    effort_m: Vec<f64>,
     /// Unit normal into the ruler, horizontal (drawing only).
     pub ruler_normal: Option<Vector3<f64>>,
 }
@@ -110,7 +113,7 @@ impl Builder {
             plan: Plan {
                 segments: Vec::with_capacity(256),
                 points: Vec::with_capacity(512),
-                arc_m: Vec::with_capacity(512),
+                effort_m: Vec::with_capacity(512),
                 ruler_normal: None,
             },
             t_s: 0.0,
@@ -134,24 +137,75 @@ impl Builder {
         self.line(self.at, duration_s, paper, ruler);
     }
 
-    /// A pen-down polyline from the current point through `pts` (the first should be here).
-    fn polyline(&mut self, pts: &[Vector3<f64>], duration_s: f64) {
+    /// A pen-down polyline from the current point through `pts` (the first should be here),
+    /// resampled to [`RESAMPLE_M`] and timed so that the pen slows in curves (see
+    /// [`curve_speed_factor`]). It lasts its effort (arc length, curves counted longer) over
+    /// `speed_m_s`.
+    fn polyline(&mut self, pts: &[Vector3<f64>], speed_m_s: f64) {
         let first = self.plan.points.len();
-        let mut s = 0.0;
-        for (k, p) in pts.iter().enumerate() {
-            if k > 0 {
-                s += (p - pts[k - 1]).norm();
+        for w in pts.windows(2) {
+            let n = (((w[1] - w[0]).norm() / RESAMPLE_M).ceil() as usize).max(1);
+            if self.plan.points.len() == first {
+                self.plan.points.push(w[0]);
             }
-            self.plan.points.push(*p);
-            self.plan.arc_m.push(s);
+            for j in 1..=n {
+                self.plan
+                    .points
+                    .push(w[0] + (w[1] - w[0]) * (j as f64 / n as f64));
+            }
         }
+        if self.plan.points.len() == first {
+            self.plan.points.push(self.at);
+            self.plan.points.push(self.at);
+        }
+        let count = self.plan.points.len() - first;
+        // Curvature at each vertex (turning angle over the mean adjacent length), 1/m.
+        let p = &self.plan.points[first..];
+        let mut kappa = vec![0.0; count];
+        let mut arc = vec![0.0; count];
+        for k in 1..count {
+            arc[k] = arc[k - 1] + xy_of(&(p[k] - p[k - 1])).norm();
+        }
+        for k in 1..count.saturating_sub(1) {
+            let a = xy_of(&(p[k] - p[k - 1]));
+            let b = xy_of(&(p[k + 1] - p[k]));
+            let (la, lb) = (a.norm(), b.norm());
+            if la > 0.0 && lb > 0.0 {
+                let turn = (a.perp(&b)).atan2(a.dot(&b)).abs();
+                kappa[k] = turn / (0.5 * (la + lb));
+            }
+        }
+        // Smoothed along the path (a hand anticipates a curve and leaves it gradually).
+        let smooth: Vec<f64> = (0..count)
+            .map(|k| {
+                let (mut sum, mut weight) = (0.0, 0.0);
+                for j in 0..count {
+                    let d = (arc[j] - arc[k]).abs();
+                    if d < CURVE_SMOOTHING_M {
+                        let w = 1.0 - d / CURVE_SMOOTHING_M;
+                        sum += w * kappa[j];
+                        weight += w;
+                    }
+                }
+                if weight > 0.0 {
+                    sum / weight
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut effort = 0.0;
+        self.plan.effort_m.push(0.0);
+        for k in 1..count {
+            let f = curve_speed_factor(0.5 * (smooth[k - 1] + smooth[k]));
+            effort += (arc[k] - arc[k - 1]) / f;
+            self.plan.effort_m.push(effort);
+        }
+        let duration_s = effort / speed_m_s;
         self.plan.segments.push(Segment {
             start_s: self.t_s,
             duration_s,
-            path: Path::Polyline {
-                first,
-                count: pts.len(),
-            },
+            path: Path::Polyline { first, count },
             press_paper: true,
             press_ruler: false,
         });
@@ -160,6 +214,18 @@ impl Builder {
             self.at = *last;
         }
     }
+}
+
+fn xy_of(v: &Vector3<f64>) -> Vector2<f64> {
+    Vector2::new(v.x, v.y)
+}
+
+/// How much slower than on a straight the pen moves on a curve of curvature `kappa_per_m`
+/// (1 on a straight). Writers slow down in curves (the "two-thirds power law" of handwriting:
+/// speed ∝ curvature^(−1/3)); this one caps the centripetal acceleration harder, since the
+/// slave swings outward on a curve by about its acceleration over the coupling stiffness.
+fn curve_speed_factor(kappa_per_m: f64) -> f64 {
+    (1.0 + kappa_per_m * CURVE_LENGTH_M).powf(-CURVE_EXPONENT)
 }
 
 impl Plan {
@@ -289,43 +355,61 @@ impl Plan {
         rate: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let pts = &self.points[first..first + count];
-        let arc = &self.arc_m[first..first + count];
-        let total = arc[count - 1];
+        let eff = &self.effort_m[first..first + count];
+        let total = eff[count - 1];
         let target = s * total;
         let mut k = 1;
-        while k < count - 1 && arc[k] < target {
+        while k < count - 1 && eff[k] < target {
             k += 1;
         }
-        let len = arc[k] - arc[k - 1];
-        let dir = if len > 0.0 {
-            (pts[k] - pts[k - 1]) / len
+        let de = eff[k] - eff[k - 1];
+        let step = pts[k] - pts[k - 1];
+        let (frac, per_effort) = if de > 0.0 {
+            (((target - eff[k - 1]) / de).clamp(0.0, 1.0), step / de)
         } else {
-            Vector3::zeros()
+            (1.0, Vector3::zeros())
         };
-        let p = pts[k - 1] + dir * (target - arc[k - 1]).clamp(0.0, len);
-        (p, dir * total * rate)
+        (pts[k - 1] + step * frac, per_effort * total * rate)
     }
 }
 
 /// Pen lift between strokes, m.
-const LIFT_M: f64 = 0.005;
-/// Writing speed along a stroke, m/s (before the letter is scaled to its period).
-const WRITE_SPEED_M_S: f64 = 0.04;
-/// One letter's nominal period, s (4 letters in a 15 s trial with room for a slow person).
-const LETTER_PERIOD_S: f64 = 3.3;
+const LIFT_M: f64 = 0.008;
+/// Height above the paper from which the pen is lowered slowly onto it, m.
+const HOVER_M: f64 = 0.0015;
+/// Spacing of the resampled pen-down polylines, m.
+const RESAMPLE_M: f64 = 0.001;
+/// Half-width of the window over which curvature is smoothed along a stroke, m.
+const CURVE_SMOOTHING_M: f64 = 0.004;
+/// Curvature scale and exponent of the curve slow-down (see [`curve_speed_factor`]).
+const CURVE_LENGTH_M: f64 = 0.03;
+const CURVE_EXPONENT: f64 = 0.5;
+/// Letters a writing trial writes (the paper: 4 in 15 s).
+const LETTERS: usize = DEMONSTRATION_LETTERS;
+/// One letter's nominal period, s (scaled by the person's speed, but never so long that the
+/// letters do not fit the trial: the writer was told how many to write and paces them).
+const LETTER_PERIOD_S: f64 = 3.5;
+/// Pressing at the first stroke's start before writing, s.
+const LEAD_IN_S: f64 = 0.3;
+/// Kept free at the end of the trial, s.
+const TAIL_S: f64 = 0.3;
 /// Pen-up move between strokes: fixed part, s, and speed, m/s.
-const MOVE_BASE_S: f64 = 0.12;
+const MOVE_BASE_S: f64 = 0.08;
 const MOVE_SPEED_M_S: f64 = 0.15;
-/// Wait above a stroke's start for the pen to arrive (the slave trails the hand), s.
-const SETTLE_ABOVE_S: f64 = 0.06;
-/// Lowering the pen onto the paper, s.
-const TOUCH_DOWN_S: f64 = 0.15;
-/// Pressing before moving, s.
-const SETTLE_ON_PAPER_S: f64 = 0.05;
+/// Lowering the pen from the lift height to the hover height, s.
+const DESCEND_S: f64 = 0.08;
+/// Lowering it from the hover height onto the paper, slowly, s (no bounce on landing).
+const APPROACH_S: f64 = 0.1;
+/// Building up the pressing force before moving, s.
+const PRESS_S: f64 = 0.05;
+/// Holding still, pressing, at a stroke's end and at a sharp corner, so the pen arrives
+/// there before the hand lifts or turns, s.
+const DWELL_S: f64 = 0.05;
 /// Lifting the pen at a stroke's end, s.
-const LIFT_S: f64 = 0.1;
-/// Fixed part of a pen-down piece, s (before the strokes are scaled to fill the period).
-const STROKE_BASE_S: f64 = 0.1;
+const LIFT_S: f64 = 0.08;
+/// Writing speed along a straight stroke at unit effort, m/s (before the strokes are scaled
+/// to fill the letter's period).
+const WRITE_SPEED_M_S: f64 = 0.04;
 
 fn build_writing<R: Rng>(
     letter: Letter,
@@ -343,38 +427,38 @@ fn build_writing<R: Rng>(
         Vector3::new(q.x, q.y, z)
     };
     let up = Vector3::new(0.0, 0.0, LIFT_M);
+    let hover = Vector3::new(0.0, 0.0, HOVER_M);
     let first = place(&strokes[0][0], Vector2::zeros());
+    let period = (LETTER_PERIOD_S * k).min((duration_s - LEAD_IN_S - TAIL_S) / LETTERS as f64);
     let mut b = Builder::new(first);
-    b.hold(0.3, true, false);
+    b.hold(LEAD_IN_S, true, false);
     let mut pts: Vec<Vector3<f64>> = Vec::with_capacity(64);
-    while b.t_s < duration_s + 1.0 {
+    // Where each letter's segments begin (its first pen-up transition included).
+    let mut letter_segments = [0usize; LETTERS];
+    for (n, letter_first) in letter_segments.iter_mut().enumerate() {
+        *letter_first = b.plan.segments.len();
         let jitter = Vector2::new(
             rng.gen_range(-0.0005..=0.0005),
             rng.gen_range(-0.0005..=0.0005),
         );
-        // Pen-up transitions take fixed times (scaled by the person's speed); the strokes share
-        // what is left of the letter's period in proportion to their length.
-        let seg_start = b.plan.segments.len();
-        let mut transition_s = 0.0;
         for (si, stroke) in strokes.iter().enumerate() {
             let start = place(&stroke[0], jitter);
-            if si > 0 || seg_start > 1 {
+            if n > 0 || si > 0 {
+                // Move over at the lift height, lower the pen to just above the start, put it
+                // down slowly (it lands without bouncing), then build up the force.
                 let d = (start + up - b.at).norm();
-                // Move over, wait for the pen to settle above the start, put it down gently,
-                // let it settle on the paper.
-                let moves = [
-                    MOVE_BASE_S + d / MOVE_SPEED_M_S,
-                    SETTLE_ABOVE_S,
-                    TOUCH_DOWN_S,
-                    SETTLE_ON_PAPER_S,
-                ];
-                b.line(start + up, moves[0] * k, false, false);
-                b.hold(moves[1] * k, false, false);
-                b.line(start, moves[2] * k, true, false);
-                b.hold(moves[3] * k, true, false);
-                transition_s += moves.iter().sum::<f64>() * k;
+                b.line(
+                    start + up,
+                    (MOVE_BASE_S + d / MOVE_SPEED_M_S) * k,
+                    false,
+                    false,
+                );
+                b.line(start + hover, DESCEND_S * k, false, false);
+                b.line(start, APPROACH_S * k, false, false);
+                b.hold(PRESS_S * k, true, false);
             }
-            // Pen down: split the stroke at sharp corners (a hand stops there).
+            // Pen down: split the stroke at sharp corners (a hand stops there), and dwell
+            // at each stop so the pen gets there before the hand turns or lifts.
             pts.clear();
             pts.push(start);
             for (i, p) in stroke.iter().enumerate().skip(1) {
@@ -386,41 +470,37 @@ fn build_writing<R: Rng>(
                     a.dot(&c) < 0.5
                 });
                 if sharp || i + 1 == stroke.len() {
-                    let len: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-                    b.polyline(&pts, STROKE_BASE_S + len / WRITE_SPEED_M_S);
+                    b.polyline(&pts, WRITE_SPEED_M_S);
+                    b.hold(DWELL_S * k, true, false);
                     pts.clear();
                     pts.push(q);
                 }
             }
+            // Lift straight up, well clear: the pen leaves the paper a little after the hand
+            // and sags on the fast move over, and touching there would ink a stray stroke.
             b.line(b.at + up, LIFT_S * k, false, false);
-            transition_s += LIFT_S * k;
         }
-        // Back to the first stroke's start, lifted; the next letter descends from there.
-        let d = (first + up - b.at).norm();
-        b.line(
-            first + up,
-            (MOVE_BASE_S + d / MOVE_SPEED_M_S) * k,
-            false,
-            false,
-        );
-        transition_s += (MOVE_BASE_S + d / MOVE_SPEED_M_S) * k;
-        let strokes_raw: f64 = b.plan.segments[seg_start..]
-            .iter()
-            .filter(|s| matches!(s.path, Path::Polyline { .. }))
-            .map(|s| s.duration_s)
-            .sum();
-        let scale = ((LETTER_PERIOD_S * k - transition_s) / strokes_raw).max(0.1);
-        let mut t = b.plan.segments[seg_start].start_s;
-        for s in &mut b.plan.segments[seg_start..] {
-            s.start_s = t;
-            if matches!(s.path, Path::Polyline { .. }) {
-                s.duration_s *= scale;
-            }
-            t += s.duration_s;
-        }
-        b.t_s = t;
     }
-    b.hold(1.0, false, false);
+    // Pen-up transitions and dwells take fixed times (scaled by the person's speed); the
+    // strokes share what is left of a letter's period in proportion to their effort. Letter 2
+    // (the first with a full transition in front of it) sets the scale for all four.
+    let (fixed, raw) = b.plan.segments[letter_segments[1]..letter_segments[2]]
+        .iter()
+        .fold((0.0, 0.0), |(f, r), s| match s.path {
+            Path::Polyline { .. } => (f, r + s.duration_s),
+            Path::Line { .. } => (f + s.duration_s, r),
+        });
+    let scale = ((period - fixed) / raw).max(0.1);
+    let mut t = 0.0;
+    for s in &mut b.plan.segments {
+        s.start_s = t;
+        if matches!(s.path, Path::Polyline { .. }) {
+            s.duration_s *= scale;
+        }
+        t += s.duration_s;
+    }
+    b.t_s = t;
+    b.hold((duration_s - b.t_s).max(0.0) + 1.0, false, false);
     b.plan
 }
 
@@ -471,18 +551,39 @@ mod tests {
     #[test]
     fn writing_fits_four_letters_in_a_trial() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let c = Condition::Writing {
-            paper_height_m: 0.055,
-            letter: Letter::B,
-        };
-        let env = Environment::new(&c);
-        let slow = PlanVariation {
-            speed: 0.9,
-            ..nominal()
-        };
-        let plan = Plan::build(&c, &env, &slow, 15.0, &mut rng);
-        let period = LETTER_PERIOD_S / 0.9;
-        assert!(0.3 + 4.0 * period < 15.0);
-        assert!(plan.len() > 8);
+        for letter in [Letter::A, Letter::B] {
+            let c = Condition::Writing {
+                paper_height_m: 0.055,
+                letter,
+            };
+            let env = Environment::new(&c);
+            for speed in [0.9, 1.0, 1.1] {
+                let v = PlanVariation { speed, ..nominal() };
+                let plan = Plan::build(&c, &env, &v, 15.0, &mut rng);
+                let last_ink = plan
+                    .segments()
+                    .iter()
+                    .filter(|s| s.press_paper)
+                    .map(|s| s.start_s + s.duration_s)
+                    .fold(0.0, f64::max);
+                assert!(
+                    last_ink < 15.0 - TAIL_S + 1e-9,
+                    "{c} at {speed}: {last_ink} s"
+                );
+                // Pen-down pieces: A has 3 straight strokes, B a stem and two bowls.
+                let pieces = plan
+                    .segments()
+                    .iter()
+                    .filter(|s| matches!(s.path, Path::Polyline { .. }))
+                    .count();
+                assert_eq!(pieces, LETTERS * 3, "{c}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_pen_slows_in_curves() {
+        assert!((curve_speed_factor(0.0) - 1.0).abs() < 1e-12);
+        assert!(curve_speed_factor(1.0 / 0.0075) < 0.7);
     }
 }

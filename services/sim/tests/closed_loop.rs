@@ -17,6 +17,8 @@ struct Trial {
     world: Vec<WorldSample>,
     states: Vec<BilateralState>,
     marks: Vec<TraceMark>,
+    /// The hand's aim per cycle, m.
+    targets: Vec<[f64; 3]>,
     saturated_cycles: usize,
     safe_stop: bool,
 }
@@ -29,6 +31,7 @@ fn run(config: SimConfig) -> Trial {
     let mut world = Vec::with_capacity(n);
     let mut states = Vec::with_capacity(n);
     let mut saturated_cycles = 0;
+    let mut targets = Vec::with_capacity(n);
     for _ in 0..n {
         let sample = sim.sensor();
         let out = ctrl.step(&sample);
@@ -36,11 +39,14 @@ fn run(config: SimConfig) -> Trial {
         let report = sim.step(&out.command);
         saturated_cycles += usize::from(report.saturated);
         world.push(sim.world());
+        let a = sim.operator().target_m();
+        targets.push([a.x, a.y, a.z]);
     }
     Trial {
         world,
         states,
         marks: sim.marks().to_vec(),
+        targets,
         saturated_cycles,
         safe_stop: ctrl.safe_stop().is_some(),
     }
@@ -183,12 +189,21 @@ fn tip_noise_m(t: &Trial) -> (f64, f64) {
 
 const SEEDS: u64 = 20;
 
+/// Seeds per condition: [`SEEDS`], or `SIM_SEEDS` when set (for tuning sweeps).
+fn seeds() -> u64 {
+    std::env::var("SIM_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(SEEDS)
+}
+
 fn task_success(task: Task) {
+    let seeds = seeds();
     let mut all_ok = true;
     for c in task.demonstration_conditions() {
         let (mut ok, mut sync, mut force, mut lead, mut sat) = (0, 0.0, 0.0, 0.0, 0);
         let mut noise = (0.0, 0.0);
-        for seed in 0..SEEDS {
+        for seed in 0..seeds {
             let t = run(SimConfig::new(c, seed));
             let (success, why) = judge(&c, &t);
             assert!(
@@ -200,18 +215,18 @@ fn task_success(task: Task) {
             } else {
                 println!("  FAIL {c} seed {seed}: {why}");
             }
-            sync += sync_rms_m(&t) / SEEDS as f64;
-            force += mean_marking_force_n(&t) / SEEDS as f64;
-            lead += master_lead_ms(&t) as f64 / SEEDS as f64;
+            sync += sync_rms_m(&t) / seeds as f64;
+            force += mean_marking_force_n(&t) / seeds as f64;
+            lead += master_lead_ms(&t) as f64 / seeds as f64;
             let (nm, ns) = tip_noise_m(&t);
-            noise.0 += nm / SEEDS as f64;
-            noise.1 += ns / SEEDS as f64;
+            noise.0 += nm / seeds as f64;
+            noise.1 += ns / seeds as f64;
             sat += t.saturated_cycles;
             let _ = &t.states;
         }
-        let rate = ok as f64 / SEEDS as f64;
+        let rate = ok as f64 / seeds as f64;
         println!(
-            "{task} {c}: success {ok}/{SEEDS} ({:.0} %), sync RMS {:.2} mm, marking force {:.2} N, \
+            "{task} {c}: success {ok}/{seeds} ({:.0} %), sync RMS {:.2} mm, marking force {:.2} N, \
              master lead {lead:.0} ms, hf noise master {:.3} / slave {:.3} mm, saturated cycles {sat}",
             rate * 100.0,
             sync * 1e3,
@@ -234,13 +249,68 @@ fn erasing_demonstrations_succeed() {
     task_success(Task::Erasing);
 }
 
-/// Known failing (about 0–40 % per condition): the slave trails the master by ~4 mm RMS
-/// under the Table I gains and overshoots stroke ends and bowl curves by up to 4 mm, the
-/// outline's half-width. Kept runnable (`-- --ignored`) so the numbers can be tuned.
+/// Four letters in 15 s at each paper height, by the shared judge. The operator writes each
+/// stroke leading the pen by the bilateral lag, aims against the pen's outward swing in
+/// curves and at stroke ends, watches the pen and corrects across and along the stroke,
+/// lands the pen slowly and lifts it clear (see `operator` and `plan`).
 #[test]
-#[ignore = "writing demonstrations are not yet >= 90 % successful; see the doc comment"]
 fn writing_demonstrations_succeed() {
     task_success(Task::Writing);
+}
+
+/// Ablations for diagnosis, e.g. `SIM_ABLATE=drift,tremor,coulomb,mismatch`.
+fn ablate(config: &mut SimConfig) {
+    let ablate = std::env::var("SIM_ABLATE").unwrap_or_default();
+    for what in ablate.split(',').filter(|w| !w.is_empty()) {
+        match what {
+            "drift" => config.operator.drift_force_n = 0.0,
+            "tremor" => config.operator.tremor_amplitude_n = 0.0,
+            "coulomb" => config.plant.coulomb_friction_nm = [0.0, 0.0],
+            "viscous" => config.plant.extra_viscous_nms = [0.0, 0.0],
+            "mismatch" => config.plant.mismatch_fraction = 0.0,
+            "encoder" => config.plant.encoder_resolution_rad = 0.0,
+            other => panic!("unknown ablation {other}"),
+        }
+    }
+}
+
+/// Tuning aid: per writing condition, the longest run of correct letters and the first
+/// failure of each seed (`SIM_SEEDS`, `SIM_LETTERS` = A,B, `SIM_HEIGHTS` = 35,55,75).
+#[test]
+#[ignore]
+fn writing_sweep() {
+    let seeds = seeds();
+    let letters = std::env::var("SIM_LETTERS").unwrap_or_else(|_| "A,B".into());
+    let heights = std::env::var("SIM_HEIGHTS").unwrap_or_else(|_| "35,55,75".into());
+    let mut total = (0, 0);
+    for letter in letters.split(',') {
+        for h in heights.split(',') {
+            let c = Condition::parse(Task::Writing, &format!("height={h},letter={letter}"))
+                .expect("condition");
+            let Condition::Writing { letter: l, .. } = c else {
+                unreachable!()
+            };
+            let mut runs = Vec::new();
+            let mut ok = 0;
+            for seed in 0..seeds {
+                let mut config = SimConfig::new(c, seed);
+                config.duration_s = std::env::var("SIM_DURATION")
+                    .ok()
+                    .and_then(|v| v.parse().ok());
+                let t = run(config);
+                let v = judge_writing(&t.marks, l, DEMONSTRATION_LETTERS);
+                runs.push(v.longest_correct_run);
+                ok += usize::from(v.success);
+                if !v.success && std::env::var("SIM_VERBOSE").is_ok() {
+                    println!("  {c} seed {seed}: {}", v.first_failure.unwrap_or_default());
+                }
+            }
+            total.0 += ok;
+            total.1 += seeds as usize;
+            println!("{c}: {ok}/{seeds} runs {runs:?}");
+        }
+    }
+    println!("TOTAL {}/{}", total.0, total.1);
 }
 
 #[test]
@@ -308,16 +378,22 @@ fn dump_trial() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
-    let t = run(SimConfig::new(cond, seed));
+    let mut config = SimConfig::new(cond, seed);
+    config.duration_s = std::env::var("SIM_DURATION")
+        .ok()
+        .and_then(|v| v.parse().ok());
+    ablate(&mut config);
+    let t = run(config);
     println!("{:?}", judge(&cond, &t));
-    let mut f = std::fs::File::create("/tmp/sim_dump.csv").expect("dump file");
+    let path = std::env::var("SIM_DUMP_OUT").unwrap_or_else(|_| "/tmp/sim_dump.csv".into());
+    let mut f = std::fs::File::create(path).expect("dump file");
     writeln!(
         f,
         "cycle,seg,px,py,pz,mx,my,mz,sx,sy,sz,fopx,fopy,fopz,fenvx,fenvy,fenvz,fn,mark,\
-         e1,e2,e3,sum1,sum2,sum3,faults"
+         e1,e2,e3,sum1,sum2,sum3,faults,tx,ty,tz,qs1,qs2,qs3,qm1,qm2,qm3"
     )
     .expect("write");
-    for (w, st) in t.world.iter().zip(&t.states) {
+    for ((w, st), a) in t.world.iter().zip(&t.states).zip(&t.targets) {
         let p = w.planned_tip_m;
         let m = w.master_tip_m;
         let s = w.slave_tip_m;
@@ -325,7 +401,7 @@ fn dump_trial() {
         let e = w.environment_force_n;
         writeln!(
             f,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             w.cycle,
             w.plan_segment,
             p[0],
@@ -351,7 +427,16 @@ fn dump_trial() {
             st.master.tau_nm[0] + st.slave.tau_nm[0],
             st.master.tau_nm[1] + st.slave.tau_nm[1],
             st.master.tau_nm[2] + st.slave.tau_nm[2],
-            st.faults
+            st.faults,
+            a[0],
+            a[1],
+            a[2],
+            st.slave.theta_rad[0],
+            st.slave.theta_rad[1],
+            st.slave.theta_rad[2],
+            st.master.theta_rad[0],
+            st.master.theta_rad[1],
+            st.master.theta_rad[2]
         )
         .expect("write");
     }
