@@ -5,7 +5,10 @@
 # Resumable: a model whose .onnx and .train.json exist is skipped, an unfinished one resumes
 # from its checkpoint in onnx/checkpoints/ (git-ignored). Paper settings: 6 LSTM layers x 50
 # units, 100 random windows of 150 steps; epochs sized for about 6 minutes per model on one
-# core (README.md, "Measured").
+# core (README.md, "Measured"). The autoregressive models start from their teacher-forcing
+# model's best weights (--init-from): from scratch, 50 autoregressive epochs left SM2SM-AR at
+# 10x the teacher-forcing model's validation loss, its rollout not following the ruler; the
+# paper trained them for many more epochs than 6 minutes of one core allow.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(dirname "$here")"
@@ -13,7 +16,7 @@ demo="$(realpath "${1:-$repo/runs/demos/drawing}")"
 "$here/setup.sh"
 cd "$here"
 
-common=(--data "$demo" --layers 6 --units 50 --window 150 --batch 100 --seed 1 --threads 1 --lr 3e-3)
+common=(--data "$demo" --layers 6 --units 50 --window 150 --batch 100 --seed 1 --threads 1)
 model() {
     local name="$1"
     shift
@@ -25,8 +28,10 @@ model() {
         --out "models/$name.onnx" --checkpoint "checkpoints/$name.pt" --resume
 }
 
-model drawing-sm2sm-wo-ar --kind sm2sm --training teacher-forcing --epochs 110 --patience 30
-model drawing-sm2sm-ar --kind sm2sm --training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20
-model drawing-s2s-wo-ar --kind s2s --training teacher-forcing --epochs 110 --patience 30
-model drawing-s2s-ar --kind s2s --training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20
-model drawing-s2m-wo-ar --kind s2m --training teacher-forcing --epochs 110 --patience 30
+tf=(--training teacher-forcing --epochs 110 --patience 30 --lr 3e-3)
+ar=(--training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20 --lr 1e-4)
+model drawing-s2s-wo-ar --kind s2s "${tf[@]}"
+model drawing-s2m-wo-ar --kind s2m "${tf[@]}"
+model drawing-sm2sm-wo-ar --kind sm2sm "${tf[@]}"
+model drawing-s2s-ar --kind s2s "${ar[@]}" --init-from checkpoints/drawing-s2s-wo-ar.pt
+model drawing-sm2sm-ar --kind sm2sm "${ar[@]}" --init-from checkpoints/drawing-sm2sm-wo-ar.pt

@@ -40,6 +40,9 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--clip", type=float, default=1.0, help="gradient norm clip (default 1)")
     fit.add_argument("--ar-reset-steps", type=int, default=contract.DEFAULT_AR_RESET_STEPS,
                      help="autoregressive: put the recorded input back every N steps (default 10)")
+    fit.add_argument("--init-from", type=Path, metavar="CHECKPOINT",
+                     help="start from the best weights of another run on the same data and model size "
+                          "(e.g. autoregressive after teacher forcing)")
     fit.add_argument("--seed", type=int, default=0)
     fit.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     fit.add_argument("--out", type=Path, required=True, help="the ONNX model to write (…/NAME.onnx)")
@@ -62,7 +65,7 @@ def _inspect(path: Path) -> None:
     meta = contract.check_file(path)
     print(f"{path}: conforms to the model contract {meta['bilateral.contract']}")
     for key in ("kind", "training", "ar_reset_steps", "task", "layers", "units", "step_period_s",
-                "epochs", "best_epoch", "val_loss", "seed", "export_max_abs_diff", "dataset"):
+                "epochs", "best_epoch", "val_loss", "init_from", "seed", "export_max_abs_diff", "dataset"):
         if f"bilateral.{key}" in meta:
             print(f"  {key:<20} {meta[f'bilateral.{key}']}")
     for side in ("input", "output"):
@@ -99,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
                 seed=args.seed,
                 ar_reset_steps=args.ar_reset_steps,
                 batches_per_epoch=args.batches_per_epoch,
+                init_from=str(args.init_from.resolve()) if args.init_from else None,
             )
             if args.out.suffix != ".onnx":
                 raise ConfigError(f"--out {args.out}: expected a .onnx file name")

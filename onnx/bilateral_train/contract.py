@@ -50,11 +50,13 @@ REQUIRED_KEYS = (
     "bilateral.dataset",
     "bilateral.seed",
 )
-# Written by this package on top of the required keys; informative, the runtime needs none.
+# Written by this package on top of the required keys; informative, the runtime needs none
+# (bilateral.init_from only for a warm-started run).
 INFORMATIVE_KEYS = (
     "bilateral.best_epoch",
     "bilateral.val_loss",
     "bilateral.export_max_abs_diff",
+    "bilateral.init_from",
 )
 
 

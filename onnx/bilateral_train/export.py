@@ -64,7 +64,7 @@ def metadata_for(checkpoint: dict[str, Any]) -> dict[str, str]:
         "bilateral.seed": str(recipe["seed"]),
         "bilateral.best_epoch": str(checkpoint["best"]["epoch"]),
         "bilateral.val_loss": f"{checkpoint['best']['val_loss']:.6g}",
-    }
+    } | ({"bilateral.init_from": checkpoint["init_from"]} if checkpoint["init_from"] else {})
 
 
 def to_onnx(policy: Policy) -> bytes:

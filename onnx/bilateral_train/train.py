@@ -50,6 +50,7 @@ class Recipe:
     seed: int
     ar_reset_steps: int
     batches_per_epoch: int | None
+    init_from: str | None = None  # a checkpoint whose best weights start this run
 
     def check(self) -> None:
         if self.kind not in contract.KINDS:
@@ -197,6 +198,7 @@ def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, 
         "finished": None,
         "wall_time_s": 0.0,
         "command_lines": [],
+        "init_from": None,
     }
 
 
@@ -211,6 +213,24 @@ def _check_resumable(checkpoint: dict[str, Any], recipe: Recipe, dataset: Datase
         raise ConfigError(f"{path}: --resume with different options: " + "; ".join(differences))
     if checkpoint["fingerprint"] != dataset.fingerprint():
         raise ConfigError(f"{path}: --resume with different data than the checkpoint was trained on")
+
+
+def _start_from(path: Path, recipe: Recipe, dataset: Dataset, policy: Policy) -> str:
+    """Loads the best weights of another run on the same data into `policy` (a warm start, e.g.
+    autoregressive training from a teacher-forcing model); returns what it started from."""
+    source = load_checkpoint(path)
+    theirs = source["recipe"]
+    differences = [f"--{name} {theirs[name]} there, {getattr(recipe, name)} here"
+                   for name in ("kind", "layers", "units") if theirs[name] != getattr(recipe, name)]
+    if differences:
+        raise ConfigError(f"--init-from {path}: another model: " + "; ".join(differences))
+    if source["fingerprint"] != dataset.fingerprint():
+        raise ConfigError(f"--init-from {path}: trained on other data (or another split), so other ranges")
+    if source["best"]["state"] is None:
+        raise ConfigError(f"--init-from {path}: no epoch finished yet")
+    policy.load_state_dict(source["best"]["state"])
+    return (f"{path.name}: {theirs['training']}, best epoch {source['best']['epoch']} of "
+            f"{len(source['history'])}, validation {source['best']['val_loss']:.3g}")
 
 
 def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, command_line: str,
@@ -242,6 +262,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         print(f"resuming {checkpoint_path} after epoch {checkpoint['epoch']}")
     else:
         checkpoint = _fresh_checkpoint(recipe, dataset, normaliser, policy, sampler, validation)
+        if recipe.init_from is not None:
+            checkpoint["init_from"] = _start_from(Path(recipe.init_from), recipe, dataset, policy)
     checkpoint["command_lines"].append(command_line)
     wall_before = checkpoint["wall_time_s"]
     if sampler.window < recipe.window and checkpoint["epoch"] == 0:
@@ -333,6 +355,7 @@ def training_record(checkpoint: dict[str, Any], out: Path, max_abs_diff: float) 
     return {
         "model": out.name,
         "command_lines": checkpoint["command_lines"],
+        "init_from": checkpoint.get("init_from"),
         "recipe": checkpoint["recipe"],
         "task": checkpoint["task"],
         "dataset": checkpoint["dataset"],

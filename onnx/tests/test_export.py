@@ -33,7 +33,7 @@ def exported(request: pytest.FixtureRequest, dataset: Path, tmp_path_factory: py
 def test_graph_and_metadata_follow_the_contract(exported: Path, dataset: Path) -> None:
     model = onnx.load(str(exported))
     meta = {p.key: p.value for p in model.metadata_props}
-    assert set(contract.REQUIRED_KEYS) | set(contract.INFORMATIVE_KEYS) == set(meta)
+    assert set(contract.REQUIRED_KEYS) | set(contract.INFORMATIVE_KEYS) - {"bilateral.init_from"} == set(meta)
     assert all(isinstance(v, str) for v in meta.values())
     kind = meta["bilateral.kind"]
     assert meta["bilateral.contract"] == "1"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import onnx
 import pytest
 import torch
 
@@ -79,3 +80,21 @@ def test_export_again_from_the_checkpoint(dataset: Path, tmp_path: Path) -> None
     again = tmp_path / "again.onnx"
     assert main(["export", "--checkpoint", str(out.with_suffix(".ckpt.pt")), "--out", str(again)]) == 0
     assert again.read_bytes() == out.read_bytes()
+
+
+def test_autoregressive_from_a_teacher_forcing_checkpoint(dataset: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    teacher = tmp_path / "tf.onnx"
+    assert train(dataset, teacher, "s2s", "teacher-forcing", 20) == 0
+    warm, cold = tmp_path / "warm.onnx", tmp_path / "cold.onnx"
+    start = ["--init-from", str(teacher.with_suffix(".ckpt.pt"))]
+    assert train(dataset, warm, "s2s", "autoregressive", 2, *start) == 0
+    assert train(dataset, cold, "s2s", "autoregressive", 2) == 0
+    first = [json.loads(m.with_suffix(".train.json").read_text())["history"][0]["train_loss"] for m in (warm, cold)]
+    assert first[0] < 0.5 * first[1]
+    meta = {p.key: p.value for p in onnx.load(str(warm)).metadata_props}
+    assert meta["bilateral.init_from"].startswith("tf.ckpt.pt: teacher-forcing, best epoch")
+    assert meta["bilateral.epochs"] == "2"
+
+    assert train(dataset, tmp_path / "other.onnx", "sm2sm", "autoregressive", 1, *start) == 2
+    assert "--kind s2s there, sm2sm here" in capsys.readouterr().err
