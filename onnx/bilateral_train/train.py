@@ -25,6 +25,7 @@ from .model import Policy, rollout
 
 VERIFY_STEPS = 150  # steps of real data kept in the checkpoint for the export's self-check
 N_SLAVE = len(contract.SLAVE)
+VALIDATION_RESET_STEPS = 10  # s2s validation: the recorded state put back every 200 ms
 
 
 class ConfigError(ValueError):
@@ -131,13 +132,19 @@ def validation_sequences(trials: Sequence[Trial], normaliser: Normaliser, kind: 
 
 
 def runtime_rollout(policy: Policy, kind: str, inputs: torch.Tensor) -> torch.Tensor:
-    """The policy as the runtime uses it, on recorded inputs [steps, n, n_in]: the measured
-    slave comes in every step (here: the recorded one), and sm2sm gets its own predicted master
-    back as the virtual master. (Feeding s2s its own prediction instead, as if the slave tracked
-    it perfectly, was tried: with no ruler or paper to stop the drift it ranked a model that had
-    learned only the mean trajectory best.)"""
+    """The policy as the runtime uses it, on recorded inputs [steps, n, n_in]. The measured
+    slave comes in every step (the recorded one here); sm2sm gets its own predicted master back
+    as the virtual master. s2s commands the very values it takes in: the slave tracks the
+    prediction and the next measured state is mostly the model's own output, corrected where
+    the ruler and paper stop it. Offline, with no ruler, that is a rollout with the prediction
+    fed back and the recorded state put back every VALIDATION_RESET_STEPS steps. (Measured on
+    the drawing demonstrations: the recorded slave in every step ranked the teacher-forcing
+    epochs best for the autoregressive fine-tuning; a never-reset rollout stayed at or above
+    the loss of predicting the mean trajectory for every model: no signal.)"""
     if kind == "sm2sm":
         return rollout(policy, inputs, N_SLAVE, reset_steps=None)
+    if kind == "s2s":
+        return rollout(policy, inputs, 0, reset_steps=VALIDATION_RESET_STEPS)
     return policy(inputs)
 
 
@@ -181,7 +188,6 @@ def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, 
             f"validation trials give only {verify.shape[0]} steps; the export check needs 50 (1 s of data)"
         )
     return {
-        "format": 1,
         "recipe": asdict(recipe),
         "task": dataset.task,
         "dataset": dataset.describe(),
