@@ -40,6 +40,14 @@ pub enum IpcError {
         /// What iceoryx2 said.
         reason: String,
     },
+    /// The config file named by `$BILATERAL_IOX_CONFIG` could not be used.
+    #[error("iceoryx2 config {path} ({CONFIG_ENV}): {reason}")]
+    Config {
+        /// The file.
+        path: String,
+        /// What iceoryx2 said.
+        reason: String,
+    },
     /// The node could not be created.
     #[error("cannot create iceoryx2 node {name:?}: {reason}")]
     Node {
@@ -77,9 +85,26 @@ pub enum Delivery {
     NeverBlock,
 }
 
-/// The iceoryx2 configuration for runs under `prefix`.
+/// Environment variable naming an iceoryx2 config file (the deployment's
+/// `/etc/bilateral/iceoryx2.toml`: root path, …); the prefix is always set on top of it.
+pub const CONFIG_ENV: &str = "BILATERAL_IOX_CONFIG";
+
+/// The iceoryx2 configuration for runs under `prefix`: iceoryx2's defaults, or the file named
+/// by `$BILATERAL_IOX_CONFIG`, with the prefix set.
 pub fn config(prefix: &str) -> Result<Config, IpcError> {
-    let mut config = Config::default();
+    let mut config = match std::env::var_os(CONFIG_ENV) {
+        Some(path) => {
+            let file = FilePath::new(path.as_encoded_bytes()).map_err(|e| IpcError::Config {
+                path: path.to_string_lossy().into_owned(),
+                reason: format!("{e:?}"),
+            })?;
+            Config::from_file(&file).map_err(|e| IpcError::Config {
+                path: path.to_string_lossy().into_owned(),
+                reason: format!("{e:?}"),
+            })?
+        }
+        None => Config::default(),
+    };
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Prefix {
         prefix: prefix.to_string(),
         reason: format!("{e:?}"),

@@ -1,7 +1,10 @@
-//! Process plumbing every service shares: termination signals, readiness notification, logs.
+//! Process plumbing every service shares: termination signals, readiness notification, the
+//! systemd watchdog, logs.
 
-use std::io::Write;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::io::{IsTerminal, Write};
+use std::os::unix::net::UnixDatagram;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 static TERMINATE: AtomicBool = AtomicBool::new(false);
 
@@ -41,6 +44,8 @@ pub fn notify_ready() {
     let _ = writeln!(out, "{READY_LINE}");
     let _ = out.flush();
     sd_notify("READY=1");
+    init_watchdog();
+    watchdog_ping();
 }
 
 /// Sends `state` to systemd's notification socket if there is one (Type=notify, watchdog).
@@ -61,6 +66,61 @@ pub fn sd_notify(state: &str) {
     }
 }
 
+/// systemd's watchdog as set up for this process: the notification socket connected once at
+/// start-up, and the ping interval (half of `WATCHDOG_USEC`).
+struct Watchdog {
+    socket: UnixDatagram,
+    interval_ns: u64,
+    last_ns: AtomicU64,
+}
+
+static WATCHDOG: OnceLock<Option<Watchdog>> = OnceLock::new();
+
+fn connect_watchdog() -> Option<Watchdog> {
+    let usec: u64 = std::env::var("WATCHDOG_USEC").ok()?.parse().ok()?;
+    if let Ok(pid) = std::env::var("WATCHDOG_PID") {
+        if pid.parse::<u32>().ok()? != std::process::id() {
+            return None;
+        }
+    }
+    let path = std::env::var("NOTIFY_SOCKET").ok()?;
+    let socket = UnixDatagram::unbound().ok()?;
+    if let Some(abstract_name) = path.strip_prefix('@') {
+        use std::os::linux::net::SocketAddrExt;
+        let addr = std::os::unix::net::SocketAddr::from_abstract_name(abstract_name).ok()?;
+        socket.connect_addr(&addr).ok()?;
+    } else {
+        socket.connect(path).ok()?;
+    }
+    socket.set_nonblocking(true).ok()?;
+    Some(Watchdog {
+        socket,
+        interval_ns: usec * 1000 / 2,
+        last_ns: AtomicU64::new(0),
+    })
+}
+
+/// Connects to systemd's watchdog if the unit has `WatchdogSec=` (call once at start-up; it
+/// allocates). Returns whether a watchdog is active.
+pub fn init_watchdog() -> bool {
+    WATCHDOG.get_or_init(connect_watchdog).is_some()
+}
+
+/// Tells systemd this process's loop is alive, at most once per half watchdog period. Called
+/// from the loops themselves, so a hung loop stops the pings and systemd restarts the process.
+/// Allocation-free and non-blocking (one datagram every half period); a no-op without systemd.
+#[inline]
+pub fn watchdog_ping() {
+    let Some(Some(w)) = WATCHDOG.get() else {
+        return;
+    };
+    let now = crate::time::monotonic_ns();
+    if now.saturating_sub(w.last_ns.load(Ordering::Relaxed)) >= w.interval_ns {
+        w.last_ns.store(now, Ordering::Relaxed);
+        let _ = w.socket.send(b"WATCHDOG=1");
+    }
+}
+
 /// Logs to stderr with `RUST_LOG`-style filtering (default `info`), so stdout stays free for
 /// the readiness line.
 pub fn init_logging() {
@@ -69,6 +129,7 @@ pub fn init_logging() {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_target(false)
         .try_init();
 }

@@ -10,11 +10,16 @@ use shared::clock::ClockMode;
 use shared::task::{Condition, Task};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use supervisor::config::SystemConfig;
 
 /// Bilateral control-based imitation learning on (simulated) Touch robots.
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Cli {
+    /// System configuration (TOML): hardware program, priorities, CPUs, deadline-miss and
+    /// failure policies. Every key is optional; see deploy/bilateral.example.toml.
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
     #[command(subcommand)]
     command: Command,
 }
@@ -144,6 +149,7 @@ fn request(
         duration_s,
         resume,
         model: None,
+        config: SystemConfig::default(),
     })
 }
 
@@ -163,6 +169,10 @@ fn report(req: &SetRequest, (done, ok): (usize, usize)) {
 
 fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
+    let config = match &cli.config {
+        Some(path) => SystemConfig::load(path)?,
+        None => SystemConfig::default(),
+    };
     shared::process::install_termination_handler().context("installing signal handlers")?;
     match cli.command {
         Command::Teleop {
@@ -175,9 +185,10 @@ fn run() -> Result<ExitCode> {
             duration_s,
             resume,
         } => {
-            let req = request(
+            let mut req = request(
                 &task, condition, trials, seed, clock, out, duration_s, resume,
             )?;
+            req.config = config;
             report(&req, run_set(&req)?);
             Ok(ExitCode::SUCCESS)
         }
@@ -196,6 +207,7 @@ fn run() -> Result<ExitCode> {
             let mut req = request(
                 &task, condition, trials, seed, clock, out, duration_s, resume,
             )?;
+            req.config = config;
             let bins = Binaries::beside_current_exe()?;
             let model = check_model(&bins, &model, req.task, interpolate)?;
             println!("model {}: {}", model.path.display(), model.contract);

@@ -10,6 +10,7 @@ use serde::Serialize;
 use shared::clock::ClockMode;
 use shared::task::{Condition, Task};
 use std::path::{Path, PathBuf};
+use supervisor::config::SystemConfig;
 
 /// What the user asked for, validated.
 #[derive(Debug, Clone)]
@@ -32,6 +33,8 @@ pub struct SetRequest {
     pub resume: bool,
     /// `Some`: the model drives the slave alone (no operator); `None`: demonstrations.
     pub model: Option<ModelRun>,
+    /// Processes, scheduling and policies.
+    pub config: SystemConfig,
 }
 
 #[derive(Debug, Serialize)]
@@ -162,7 +165,7 @@ pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
             });
             continue;
         }
-        let Some(result) = run_trial(&bins, &req.out, plan)? else {
+        let Some(result) = run_trial(&bins, &req.config, &req.out, plan)? else {
             write_index(&req.out, req, &entries)?;
             bail!(
                 "interrupted during {name}; {} finished trials are complete in {}",

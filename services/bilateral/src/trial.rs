@@ -14,6 +14,7 @@ use shared::task::{judge, Condition};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use supervisor::config::{OnFailure, SystemConfig};
 use supervisor::{EventLog, ProcessSpec, Run, RunOutcome, RunRecord};
 
 /// What one trial runs.
@@ -77,6 +78,139 @@ fn os(v: impl Into<OsString>) -> OsString {
     v.into()
 }
 
+/// Scheduling and extra arguments from a config section.
+fn scheduling(
+    clock: ClockMode,
+    priority: Option<i32>,
+    cpu: Option<usize>,
+    extra: &[String],
+) -> Vec<OsString> {
+    let mut args = Vec::new();
+    if clock == ClockMode::Realtime {
+        if let Some(p) = priority {
+            args.extend([os("--priority"), os(p.to_string())]);
+        }
+        if let Some(c) = cpu {
+            args.extend([os("--cpu"), os(c.to_string())]);
+        }
+    }
+    args.extend(extra.iter().map(os));
+    args
+}
+
+/// The processes of one trial, in start order: recorder, inference (autonomous runs: it must
+/// be subscribed before the first state exists, and serves until the controller has
+/// finished), controller, hardware (it starts the clock).
+fn process_specs(
+    bins: &Binaries,
+    config: &SystemConfig,
+    plan: &TrialPlan,
+    partial: &Path,
+) -> Vec<ProcessSpec> {
+    let task = plan.condition.task().to_string();
+    let condition = plan.condition.to_string();
+    let clock = plan.clock.to_string();
+    let out: OsString = partial.as_os_str().to_owned();
+    let (hw, ctl, inf, rec) = (
+        &config.hardware,
+        &config.controller,
+        &config.inference,
+        &config.recorder,
+    );
+    let mut recorder = vec![
+        os("--out"),
+        out.clone(),
+        os("--cycles"),
+        os(plan.cycles().to_string()),
+        os("--task"),
+        os(&task),
+        os("--condition"),
+        os(&condition),
+    ];
+    recorder.extend(rec.args.iter().map(os));
+    let mut controller = vec![
+        os("--clock"),
+        os(&clock),
+        os("--out"),
+        out.clone(),
+        os("--miss-policy"),
+        os(&ctl.miss_policy),
+        os("--miss-run-limit"),
+        os(ctl.miss_run_limit.to_string()),
+        os("--max-command-age-cycles"),
+        os(ctl.max_command_age_cycles.to_string()),
+    ];
+    let mut hardware = vec![
+        os("--task"),
+        os(&task),
+        os("--condition"),
+        os(&condition),
+        os("--seed"),
+        os(plan.seed.to_string()),
+        os("--clock"),
+        os(&clock),
+        os("--duration-s"),
+        os(plan.duration_s.to_string()),
+        os("--watchdog-ms"),
+        os(hw.watchdog_ms.to_string()),
+        os("--out"),
+        out.clone(),
+    ];
+    let mut specs = vec![ProcessSpec {
+        role: "recorder",
+        program: bins.recorder.clone(),
+        args: recorder,
+        stop_after: None,
+        continue_on_failure: rec.on_failure == OnFailure::Continue,
+    }];
+    if let Some(model) = &plan.model {
+        let mut args = vec![
+            os("--model"),
+            model.path.clone().into(),
+            os("--task"),
+            os(&task),
+            os("--clock"),
+            os(&clock),
+            os("--intra-threads"),
+            os(inf.intra_threads.to_string()),
+            os("--range-margin"),
+            os(inf.range_margin.to_string()),
+            os("--out"),
+            out.clone(),
+        ];
+        args.extend(scheduling(plan.clock, inf.priority, inf.cpu, &inf.args));
+        specs.push(ProcessSpec {
+            role: "inference",
+            program: bins.inference.clone(),
+            args,
+            stop_after: Some("controller"),
+            continue_on_failure: inf.on_failure == OnFailure::Continue,
+        });
+        controller.push(os("--autonomous"));
+        if model.interpolate {
+            controller.push(os("--interpolate"));
+        }
+        hardware.push(os("--no-operator"));
+    }
+    controller.extend(scheduling(plan.clock, ctl.priority, ctl.cpu, &ctl.args));
+    hardware.extend(scheduling(plan.clock, hw.priority, hw.cpu, &hw.args));
+    specs.push(ProcessSpec {
+        role: "controller",
+        program: bins.controller.clone(),
+        args: controller,
+        stop_after: None,
+        continue_on_failure: ctl.on_failure == OnFailure::Continue,
+    });
+    specs.push(ProcessSpec {
+        role: "hardware",
+        program: hw.program.clone().unwrap_or_else(|| bins.sim.clone()),
+        args: hardware,
+        stop_after: None,
+        continue_on_failure: hw.on_failure == OnFailure::Continue,
+    });
+    specs
+}
+
 /// Writes the run's event log, its deadline-miss report and the jitter histogram.
 fn write_report(dir: &Path, record: &RunRecord) {
     let result = EventLog::from_record(record)
@@ -89,7 +223,12 @@ fn write_report(dir: &Path, record: &RunRecord) {
 }
 
 /// Runs one trial; `Ok(None)` if it was interrupted by a signal (the partial folder stays).
-pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option<TrialResult>> {
+pub fn run_trial(
+    bins: &Binaries,
+    config: &SystemConfig,
+    out: &Path,
+    plan: &TrialPlan,
+) -> Result<Option<TrialResult>> {
     let partial = plan.partial_dir(out);
     if partial.exists() {
         std::fs::remove_dir_all(&partial)
@@ -97,88 +236,14 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
     }
     let logs = partial.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
-    let task = plan.condition.task().to_string();
     let condition = plan.condition.to_string();
     let clock = plan.clock.to_string();
-    let mut specs = vec![
-        ProcessSpec {
-            role: "recorder",
-            program: bins.recorder.clone(),
-            args: vec![
-                os("--out"),
-                partial.clone().into(),
-                os("--cycles"),
-                os(plan.cycles().to_string()),
-                os("--task"),
-                os(&task),
-                os("--condition"),
-                os(&condition),
-            ],
-            stop_after: None,
-        },
-        ProcessSpec {
-            role: "controller",
-            program: bins.controller.clone(),
-            args: vec![
-                os("--clock"),
-                os(&clock),
-                os("--out"),
-                partial.clone().into(),
-            ],
-            stop_after: None,
-        },
-        ProcessSpec {
-            role: "sim",
-            program: bins.sim.clone(),
-            args: vec![
-                os("--task"),
-                os(&task),
-                os("--condition"),
-                os(&condition),
-                os("--seed"),
-                os(plan.seed.to_string()),
-                os("--clock"),
-                os(&clock),
-                os("--duration-s"),
-                os(plan.duration_s.to_string()),
-                os("--out"),
-                partial.clone().into(),
-            ],
-            stop_after: None,
-        },
-    ];
-    if let Some(model) = &plan.model {
-        // Inference must be subscribed before the first state exists, so it starts before the
-        // controller; it serves until the controller has finished.
-        specs.insert(
-            1,
-            ProcessSpec {
-                role: "inference",
-                program: bins.inference.clone(),
-                args: vec![
-                    os("--model"),
-                    model.path.clone().into(),
-                    os("--task"),
-                    os(&task),
-                    os("--clock"),
-                    os(&clock),
-                    os("--out"),
-                    partial.clone().into(),
-                ],
-                stop_after: Some("controller"),
-            },
-        );
-        let controller = &mut specs[2].args;
-        controller.push(os("--autonomous"));
-        if model.interpolate {
-            controller.push(os("--interpolate"));
-        }
-        specs[3].args.push(os("--no-operator"));
-    }
+    let specs = process_specs(bins, config, plan, &partial);
     let prefix = format!("bl{}t{}_", std::process::id(), plan.index);
     let limit = Duration::from_secs_f64(plan.duration_s * 3.0 + 30.0);
     let t0 = Instant::now();
-    let run = Run::start(&specs, &prefix, &logs, Duration::from_secs(10))
+    let ready = Duration::from_secs_f64(config.supervisor.ready_timeout_s);
+    let run = Run::start(&specs, &prefix, &logs, ready)
         .with_context(|| format!("starting trial {}", plan.index))?;
     let (outcome, record) = run.wait(limit);
     // The report is written whatever happened: a failed run is the one that needs it most.
@@ -187,6 +252,11 @@ pub fn run_trial(bins: &Binaries, out: &Path, plan: &TrialPlan) -> Result<Option
         .with_context(|| format!("trial {} ({condition}, seed {})", plan.index, plan.seed))?
     {
         RunOutcome::Completed => {}
+        RunOutcome::CompletedWithFailures(roles) => tracing::warn!(
+            "trial {}: {} died during the run (allowed by the config); see report.txt",
+            plan.index,
+            roles.join(", ")
+        ),
         RunOutcome::Interrupted => return Ok(None),
     }
     let wall_s = t0.elapsed().as_secs_f64();

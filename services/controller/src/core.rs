@@ -202,6 +202,20 @@ impl BilateralController {
         self.last_cycle
     }
 
+    /// Scales the 4ch gains Kp, Kd, Kf by `scale` (1 = Table I). The deadline-miss policy's
+    /// "degrade" uses a softer coupling while cycles run late: a late cycle is a longer
+    /// effective sampling delay, and lower gains keep the loop stable under it.
+    pub fn set_gain_scale(&mut self, scale: f64) {
+        let g = self.config.gains;
+        let scaled = shared::params::ControlGains {
+            kp: g.kp * scale,
+            kd: g.kd * scale,
+            kf: g.kf * scale,
+            ..g
+        };
+        self.law = FourChannelLaw::new(scaled, self.config.plant.inertia_kgm2);
+    }
+
     /// Forces a safe stop (e.g. the supervisor's policy after a run of deadline misses).
     pub fn request_safe_stop(&mut self, cause: u32) -> Option<u32> {
         self.enter_safe_stop(cause, self.last_cycle.unwrap_or(0))

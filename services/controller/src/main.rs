@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use controller::core::{AutonomousConfig, ControllerConfig};
 use controller::io::Ports;
-use controller::rt::{self, LoopEnd, LoopOptions};
+use controller::rt::{self, LoopEnd, LoopOptions, MissAction, MissPolicy};
 use shared::clock::ClockMode;
 use shared::realtime::{self, RealtimeRequest};
 use std::path::PathBuf;
@@ -39,6 +39,12 @@ struct Args {
     /// Autonomous mode: a model command older than this many cycles latches safe stop.
     #[arg(long, default_value_t = AutonomousConfig::default().max_command_age_cycles)]
     max_command_age_cycles: u64,
+    /// Realtime: what a run of consecutive deadline misses does.
+    #[arg(long, value_enum, default_value_t = MissAction::SafeStop)]
+    miss_policy: MissAction,
+    /// Realtime: consecutive deadline misses that trigger the policy.
+    #[arg(long, default_value_t = 50)]
+    miss_run_limit: u32,
     /// Seconds to wait for the hardware's first sample.
     #[arg(long, default_value_t = 10.0)]
     first_sample_timeout_s: f64,
@@ -94,6 +100,10 @@ fn run() -> Result<std::process::ExitCode> {
         inject_delay: Duration::from_micros(args.inject_delay_us),
         inject_every: args.inject_every,
         lockstep_inference_timeout: Duration::from_secs(5),
+        miss_policy: MissPolicy {
+            action: args.miss_policy,
+            run_limit: args.miss_run_limit.max(1),
+        },
     };
     let report = rt::run(&ports, config, opts);
     let summary = report

@@ -8,10 +8,38 @@ use shared::clock::ClockMode;
 use shared::ipc;
 use shared::msg::{ControlEvent, EventKind, FaultFlags, MotorCommand, ProcessKind, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
-use shared::process::termination_requested;
+use shared::process::{termination_requested, watchdog_ping};
 use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
 use shared::timing::CycleStats;
 use std::time::Duration;
+
+/// What a run of consecutive deadline misses does (realtime).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissAction {
+    /// Count and report only (the hardware watchdog and the torque limits keep it safe).
+    Count,
+    /// Halve the 4ch gains until 1000 cycles in a row are on time again.
+    Degrade,
+    /// Latch the safe stop.
+    SafeStop,
+}
+
+/// The deadline-miss policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissPolicy {
+    /// What to do.
+    pub action: MissAction,
+    /// After this many consecutive misses.
+    pub run_limit: u32,
+}
+
+/// Gain scale of the degraded mode.
+pub const DEGRADED_GAIN_SCALE: f64 = 0.5;
+/// On-time cycles in a row before the degraded mode returns to full gains.
+pub const RECOVERY_CYCLES: u32 = 1000;
 
 /// How the loop runs.
 #[derive(Debug, Clone, Copy)]
@@ -32,6 +60,8 @@ pub struct LoopOptions {
     /// Lockstep, autonomous: how long to wait for the model command of a model cycle before
     /// counting inference as lost (safe stop, and no more waiting).
     pub lockstep_inference_timeout: Duration,
+    /// Realtime: what a run of deadline misses does.
+    pub miss_policy: MissPolicy,
 }
 
 /// How the loop ended.
@@ -62,6 +92,8 @@ pub struct LoopReport {
     pub safe_stop: Option<(u64, u32)>,
     /// Model commands taken (autonomous mode).
     pub model_commands: u64,
+    /// Times the deadline-miss policy acted (degraded or stopped).
+    pub policy_actions: u64,
 }
 
 fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
@@ -105,8 +137,10 @@ pub fn run(ports: &Ports, config: ControllerConfig, opts: LoopOptions) -> LoopRe
         stale: 0,
         safe_stop: None,
         model_commands: 0,
+        policy_actions: 0,
     };
     let Some(first) = Backoff::wait_for(opts.first_sample_timeout, || {
+        watchdog_ping();
         if termination_requested() {
             return Some(None);
         }
@@ -159,6 +193,7 @@ fn lockstep(
             }
         }
         match Backoff::wait_for(opts.lockstep_hardware_timeout, || {
+            watchdog_ping();
             if termination_requested() {
                 return Some(None);
             }
@@ -187,6 +222,7 @@ fn wait_model_command(
     report: &mut LoopReport,
 ) -> bool {
     let got = Backoff::wait_for(opts.lockstep_inference_timeout, || {
+        watchdog_ping();
         if termination_requested() {
             return Some(None);
         }
@@ -227,8 +263,12 @@ fn realtime(
     let mut pending = Some(first);
     let mut tick = 0u64;
     let mut without_sample: u32 = 0;
+    let mut late_run = 0u32;
+    let mut on_time_run = 0u32;
+    let mut degraded = false;
     loop {
         let woke = monotonic_ns();
+        watchdog_ping();
         if termination_requested() {
             report.end = LoopEnd::Terminated;
             return;
@@ -267,6 +307,47 @@ fn realtime(
                 tick,
                 0,
                 (done - deadline) as f64,
+            );
+            late_run += 1;
+            on_time_run = 0;
+        } else {
+            late_run = 0;
+            on_time_run = on_time_run.saturating_add(1);
+        }
+        let policy = opts.miss_policy;
+        if late_run >= policy.run_limit {
+            match policy.action {
+                MissAction::Count => {}
+                MissAction::Degrade if !degraded => {
+                    degraded = true;
+                    ctrl.set_gain_scale(DEGRADED_GAIN_SCALE);
+                    report.policy_actions += 1;
+                    event(
+                        ports,
+                        EventKind::Fault,
+                        tick,
+                        FaultFlags::DEADLINE_POLICY,
+                        DEGRADED_GAIN_SCALE,
+                    );
+                }
+                MissAction::Degrade => {}
+                MissAction::SafeStop => {
+                    if let Some(cause) = ctrl.request_safe_stop(FaultFlags::DEADLINE_POLICY) {
+                        report.policy_actions += 1;
+                        event(ports, EventKind::SafeStop, tick, cause, late_run as f64);
+                    }
+                }
+            }
+        }
+        if degraded && on_time_run >= RECOVERY_CYCLES {
+            degraded = false;
+            ctrl.set_gain_scale(1.0);
+            event(
+                ports,
+                EventKind::Fault,
+                tick,
+                FaultFlags::DEADLINE_POLICY,
+                1.0,
             );
         }
         tick += 1;

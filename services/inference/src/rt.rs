@@ -14,7 +14,7 @@ use crate::session::StepError;
 use shared::clock::ClockMode;
 use shared::ipc;
 use shared::msg::{BilateralState, ControlEvent, EventKind, ModelCommand, ModelFault, ProcessKind};
-use shared::process::termination_requested;
+use shared::process::{termination_requested, watchdog_ping};
 use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
 use shared::timing::CycleStats;
 use std::time::Duration;
@@ -112,6 +112,7 @@ pub fn run<M: StepModel>(ports: &Ports, policy: &mut Policy<M>, opts: LoopOption
         fault: None,
     };
     let first = Backoff::wait_for(opts.first_state_timeout, || {
+        watchdog_ping();
         if termination_requested() {
             return Some(None);
         }
@@ -147,6 +148,7 @@ fn lockstep<M: StepModel>(
             report.stats.record_compute(monotonic_ns() - t0);
         }
         match Backoff::wait_for(opts.state_timeout, || {
+            watchdog_ping();
             if termination_requested() {
                 return Some(None);
             }
@@ -181,6 +183,7 @@ fn realtime<M: StepModel>(
     let mut tick = 0u64;
     loop {
         let woke = monotonic_ns();
+        watchdog_ping();
         if termination_requested() {
             report.end = LoopEnd::Terminated;
             return;

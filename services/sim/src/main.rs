@@ -52,6 +52,12 @@ struct Args {
     /// Realtime: zero torque if no command arrives for this long, ms.
     #[arg(long, default_value_t = 5.0)]
     watchdog_ms: f64,
+    /// Realtime: SCHED_FIFO priority (below the controller's).
+    #[arg(long)]
+    priority: Option<i32>,
+    /// Realtime: CPU core to pin to.
+    #[arg(long)]
+    cpu: Option<usize>,
     /// Lockstep: give up if no command arrives for this long, s.
     #[arg(long, default_value_t = 2.0)]
     lockstep_timeout_s: f64,
@@ -89,11 +95,9 @@ fn run() -> Result<ExitCode> {
     };
     let prefix = args.prefix.unwrap_or_else(ipc::prefix_from_env);
     if args.clock == ClockMode::Realtime {
-        // Locked memory only: the sim is driven by the controller's commands, and systemd (or
-        // the supervisor's config) sets its scheduling.
         let report = shared::realtime::apply(&shared::realtime::RealtimeRequest {
-            fifo_priority: None,
-            cpu: None,
+            fifo_priority: args.priority,
+            cpu: args.cpu,
             lock_memory: true,
         });
         for missing in report.missing() {
@@ -109,6 +113,7 @@ fn run() -> Result<ExitCode> {
     let mut next_own_tick = 0u64;
     let mut watchdog_trips = 0u64;
     loop {
+        shared::process::watchdog_ping();
         let mut sample = sim.sensor();
         if tripped {
             sample.flags |= SensorSample::FLAG_WATCHDOG_TRIPPED;
@@ -140,6 +145,7 @@ fn run() -> Result<ExitCode> {
                 };
                 let mut got = ports.newest_command().filter(|c| c.cycle >= expected);
                 while got.is_none() && !termination_requested() {
+                    shared::process::watchdog_ping();
                     let now = monotonic_ns();
                     if now >= deadline {
                         break;

@@ -4,8 +4,10 @@
 //!
 //! - [`spawn`]: one child process with its log and readiness handshake.
 //! - [`run`]: a set of children started, watched and stopped as one run, its events collected.
+//! - [`config`]: the system's TOML configuration with its defaults.
 //! - [`report`]: the deadline-miss report built from what a run left in its folder.
 
+pub mod config;
 pub mod report;
 pub mod run;
 pub mod spawn;

@@ -50,6 +50,8 @@ pub enum RunOutcome {
     Completed,
     /// SIGINT/SIGTERM reached the supervisor; children were stopped in order.
     Interrupted,
+    /// The run went to its end, but these children (allowed to fail) died on the way.
+    CompletedWithFailures(Vec<&'static str>),
 }
 
 /// Why a run failed.
@@ -85,6 +87,7 @@ pub enum RunError {
 pub struct Run {
     children: Vec<Child>,
     stop_after: Vec<Option<&'static str>>,
+    may_fail: Vec<bool>,
     prefix: String,
     events: Option<(Sub<ControlEvent>, Node<Ipc>)>,
     record: RunRecord,
@@ -117,6 +120,7 @@ impl Run {
         let mut run = Self {
             children: Vec::with_capacity(specs.len()),
             stop_after: specs.iter().map(|s| s.stop_after).collect(),
+            may_fail: specs.iter().map(|s| s.continue_on_failure).collect(),
             prefix: prefix.to_string(),
             events,
             record: RunRecord {
@@ -177,6 +181,7 @@ impl Run {
         let started = Instant::now();
         let mut done = vec![false; self.children.len()];
         let mut told_to_stop = vec![false; self.children.len()];
+        let mut failed: Vec<&'static str> = Vec::new();
         loop {
             if termination_requested() {
                 self.stop();
@@ -190,7 +195,11 @@ impl Run {
                 if let Ok(Some(status)) = self.children[i].process.try_wait() {
                     done[i] = true;
                     self.note_exit(i, &status, told_to_stop[i]);
-                    if !status.success() {
+                    if !status.success() && self.may_fail[i] {
+                        let role = self.children[i].role;
+                        tracing::warn!("{role} died ({status}); the run goes on without it");
+                        failed.push(role);
+                    } else if !status.success() {
                         let c = &self.children[i];
                         let err = RunError::ChildFailed {
                             role: c.role,
@@ -222,7 +231,11 @@ impl Run {
             }
             if done.iter().all(|d| *d) {
                 self.cleanup();
-                return Ok(RunOutcome::Completed);
+                return Ok(if failed.is_empty() {
+                    RunOutcome::Completed
+                } else {
+                    RunOutcome::CompletedWithFailures(failed)
+                });
             }
             if started.elapsed() > limit {
                 let still: Vec<&str> = self

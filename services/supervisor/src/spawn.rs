@@ -21,6 +21,8 @@ pub struct ProcessSpec {
     /// A serving child (inference) that runs until the child of this role has exited; it is
     /// then stopped with SIGTERM and must exit 0.
     pub stop_after: Option<&'static str>,
+    /// Whether the run goes on when this child dies (its death is recorded in the report).
+    pub continue_on_failure: bool,
 }
 
 /// Why a child could not be started.

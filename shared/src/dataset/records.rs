@@ -244,6 +244,10 @@ impl SampleRecord {
     pub fn tau_m(&self) -> [f64; 3] {
         [self.tau_m1, self.tau_m2, self.tau_m3]
     }
+    /// Slave motor torque sent, N·m.
+    pub fn motor_s(&self) -> [f64; 3] {
+        [self.motor_s1, self.motor_s2, self.motor_s3]
+    }
     /// Slave tool tip (simulator ground truth; NaN on hardware), m.
     pub fn tip_s(&self) -> [f64; 3] {
         [self.tip_s_x, self.tip_s_y, self.tip_s_z]

@@ -1,0 +1,329 @@
+//! The system configuration: one TOML file, every key optional, defaults that run the demo.
+//! Unknown keys are errors (a typo must not silently fall back to a default).
+//!
+//! ```toml
+//! [hardware]               # the hardware process: the sim, or a real driver
+//! program = "/opt/lab/bin/touch-driver"   # default: bilateral-sim beside `bilateral`
+//! priority = 70            # SCHED_FIFO (realtime clock only)
+//! cpu = 1
+//! watchdog_ms = 5.0        # zero torque after this long without a command
+//! on_failure = "stop-run"  # or "continue": record the death, keep the others running
+//!
+//! [controller]
+//! priority = 80
+//! cpu = 1
+//! miss_policy = "safe-stop"   # count | degrade | safe-stop
+//! miss_run_limit = 50         # consecutive misses that trigger it
+//! max_command_age_cycles = 60 # autonomous: a model command older than this → safe stop
+//!
+//! [inference]
+//! priority = 60
+//! cpu = 0
+//! intra_threads = 1
+//! range_margin = 0.5
+//!
+//! [supervisor]
+//! ready_timeout_s = 10.0
+//! stop_grace_s = 2.0
+//! ```
+//!
+//! The periods are not configurable: 1 ms control and 20 ms model steps are the paper's, and a
+//! model's own step period is checked against its contract.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// What the supervisor does when a child dies during a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnFailure {
+    /// Stop every process in order and fail the run (the default: a trial with a dead
+    /// process is not a valid recording).
+    #[default]
+    StopRun,
+    /// Record the death in the report and let the others run to their end (the controller
+    /// holds the slave on its own when inference or hardware is gone).
+    Continue,
+}
+
+/// `[hardware]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HardwareConfig {
+    /// The hardware executable; `None`: the sim beside `bilateral`.
+    pub program: Option<PathBuf>,
+    /// Hardware-side watchdog, ms.
+    pub watchdog_ms: f64,
+    /// SCHED_FIFO priority in realtime runs.
+    pub priority: Option<i32>,
+    /// CPU core to pin to.
+    pub cpu: Option<usize>,
+    /// What a death of this process does to the run.
+    pub on_failure: OnFailure,
+    /// Extra command-line arguments (test-only fault injection, driver options).
+    pub args: Vec<String>,
+}
+
+impl Default for HardwareConfig {
+    fn default() -> Self {
+        Self {
+            program: None,
+            watchdog_ms: 5.0,
+            priority: Some(70),
+            cpu: None,
+            on_failure: OnFailure::StopRun,
+            args: Vec::new(),
+        }
+    }
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    /// `count`, `degrade` or `safe-stop`.
+    pub miss_policy: String,
+    /// Consecutive misses that trigger the policy.
+    pub miss_run_limit: u32,
+    /// Autonomous: model command age that latches safe stop, cycles.
+    pub max_command_age_cycles: u64,
+    /// SCHED_FIFO priority in realtime runs.
+    pub priority: Option<i32>,
+    /// CPU core to pin to.
+    pub cpu: Option<usize>,
+    /// What a death of this process does to the run.
+    pub on_failure: OnFailure,
+    /// Extra command-line arguments (test-only fault injection, driver options).
+    pub args: Vec<String>,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            miss_policy: "safe-stop".into(),
+            miss_run_limit: 50,
+            max_command_age_cycles: 60,
+            priority: Some(80),
+            cpu: None,
+            on_failure: OnFailure::StopRun,
+            args: Vec::new(),
+        }
+    }
+}
+
+/// `[inference]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InferenceSection {
+    /// ONNX Runtime intra-op threads.
+    pub intra_threads: usize,
+    /// Allowed excursion beyond the trained range, fraction of the range.
+    pub range_margin: f64,
+    /// SCHED_FIFO priority in realtime runs.
+    pub priority: Option<i32>,
+    /// CPU core to pin to.
+    pub cpu: Option<usize>,
+    /// What a death of this process does to the run.
+    pub on_failure: OnFailure,
+    /// Extra command-line arguments (test-only fault injection, driver options).
+    pub args: Vec<String>,
+}
+
+impl Default for InferenceSection {
+    fn default() -> Self {
+        Self {
+            intra_threads: 1,
+            range_margin: 0.5,
+            priority: Some(60),
+            cpu: None,
+            on_failure: OnFailure::StopRun,
+            args: Vec::new(),
+        }
+    }
+}
+
+/// `[recorder]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecorderSection {
+    /// What a death of the recorder does to the run.
+    pub on_failure: OnFailure,
+    /// Extra command-line arguments.
+    pub args: Vec<String>,
+}
+
+/// `[supervisor]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorSection {
+    /// Seconds a process may take to say READY.
+    pub ready_timeout_s: f64,
+    /// Seconds between SIGTERM and SIGKILL when stopping.
+    pub stop_grace_s: f64,
+}
+
+impl Default for SupervisorSection {
+    fn default() -> Self {
+        Self {
+            ready_timeout_s: 10.0,
+            stop_grace_s: 2.0,
+        }
+    }
+}
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct SystemConfig {
+    /// The hardware process.
+    pub hardware: HardwareConfig,
+    /// The controller.
+    pub controller: ControllerSection,
+    /// The inference process.
+    pub inference: InferenceSection,
+    /// The recorder.
+    pub recorder: RecorderSection,
+    /// The supervisor itself.
+    pub supervisor: SupervisorSection,
+}
+
+/// Why a config file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read the config {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// OS error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed or has an unknown key or a wrong type.
+    #[error("config {}: {reason}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said (line, key).
+        reason: String,
+    },
+    /// A value is out of its range.
+    #[error("config {}: {key} = {value}: {reason}", path.display())]
+    Value {
+        /// The file.
+        path: PathBuf,
+        /// The key.
+        key: &'static str,
+        /// The value.
+        value: String,
+        /// Why.
+        reason: &'static str,
+    },
+}
+
+impl SystemConfig {
+    /// Reads and checks `path`.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses and checks TOML text (`path` names it in errors).
+    pub fn parse(path: &Path, text: &str) -> Result<Self, ConfigError> {
+        let c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        let bad = |key, value: String, reason| ConfigError::Value {
+            path: path.to_path_buf(),
+            key,
+            value,
+            reason,
+        };
+        if !matches!(
+            c.controller.miss_policy.as_str(),
+            "count" | "degrade" | "safe-stop"
+        ) {
+            return Err(bad(
+                "controller.miss_policy",
+                c.controller.miss_policy.clone(),
+                "expected count, degrade or safe-stop",
+            ));
+        }
+        if c.controller.miss_run_limit == 0 {
+            return Err(bad(
+                "controller.miss_run_limit",
+                "0".into(),
+                "must be at least 1",
+            ));
+        }
+        for (key, p) in [
+            ("hardware.priority", c.hardware.priority),
+            ("controller.priority", c.controller.priority),
+            ("inference.priority", c.inference.priority),
+        ] {
+            if let Some(p) = p {
+                if !(1..=99).contains(&p) {
+                    return Err(bad(key, p.to_string(), "SCHED_FIFO priorities are 1 … 99"));
+                }
+            }
+        }
+        if !(c.hardware.watchdog_ms > 0.0 && c.hardware.watchdog_ms <= 1000.0) {
+            return Err(bad(
+                "hardware.watchdog_ms",
+                c.hardware.watchdog_ms.to_string(),
+                "must be in (0, 1000] ms",
+            ));
+        }
+        if c.supervisor.ready_timeout_s <= 0.0 || c.supervisor.stop_grace_s <= 0.0 {
+            return Err(bad(
+                "supervisor.ready_timeout_s",
+                c.supervisor.ready_timeout_s.to_string(),
+                "timeouts must be positive",
+            ));
+        }
+        Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_gives_the_defaults() {
+        let c = SystemConfig::parse(Path::new("c.toml"), "").unwrap();
+        assert_eq!(c, SystemConfig::default());
+        assert_eq!(c.controller.priority, Some(80));
+        assert_eq!(c.controller.miss_policy, "safe-stop");
+    }
+
+    #[test]
+    fn sections_override_and_typos_are_errors() {
+        let c = SystemConfig::parse(
+            Path::new("c.toml"),
+            "[controller]\npriority = 90\ncpu = 1\nmiss_policy = \"count\"\n[inference]\non_failure = \"continue\"\n",
+        )
+        .unwrap();
+        assert_eq!(c.controller.priority, Some(90));
+        assert_eq!(c.controller.cpu, Some(1));
+        assert_eq!(c.inference.on_failure, OnFailure::Continue);
+        let e = SystemConfig::parse(Path::new("c.toml"), "[controller]\npriorty = 90\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("c.toml") && e.contains("priorty"), "{e}");
+        let e = SystemConfig::parse(Path::new("c.toml"), "[controller]\npriority = 120\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("controller.priority = 120"), "{e}");
+        let e = SystemConfig::parse(
+            Path::new("c.toml"),
+            "[controller]\nmiss_policy = \"panic\"\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("expected count, degrade or safe-stop"), "{e}");
+    }
+}

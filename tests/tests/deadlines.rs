@@ -1,0 +1,122 @@
+//! Deadline misses through the real processes in realtime: a controller slowed by the
+//! test-only injection flag shows exactly those misses, with their lateness, in the report; and
+//! the safe-stop policy stops a controller that keeps missing.
+
+use bilateral_tests::{bilateral, text};
+use shared::dataset::{read_npy, SampleRecord};
+use shared::msg::{ControlMode, FaultFlags};
+
+fn teleop(dir: &std::path::Path, config: &str) -> (std::process::Output, std::path::PathBuf) {
+    let cfg = dir.join("config.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let out = dir.join("run");
+    let o = bilateral(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "teleop",
+        "--task",
+        "drawing",
+        "--clock",
+        "realtime",
+        "--duration-s",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    (o, out.join("trial-000"))
+}
+
+#[test]
+fn injected_overruns_appear_in_the_report_with_their_lateness() {
+    let dir = tempfile::tempdir().unwrap();
+    // Every 250th cycle busy-waits 3 ms: it finishes ≥ 2 ms after its 1 ms deadline.
+    let (o, trial) = teleop(
+        dir.path(),
+        "[controller]\nmiss_policy = \"count\"\nargs = [\"--inject-delay-us\", \"3000\", \"--inject-every\", \"250\"]\n",
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(trial.join("report.json")).unwrap()).unwrap();
+    let controller = &r["processes"][0];
+    assert_eq!(controller["process"], "controller");
+    let cycles = controller["cycles"].as_u64().unwrap();
+    let injected: Vec<u64> = (1..cycles).filter(|t| t % 250 == 0).collect();
+    assert!(injected.len() >= 7, "{cycles} cycles");
+    let misses = r["misses"].as_array().unwrap();
+    for tick in &injected {
+        let m = misses
+            .iter()
+            .find(|m| m["process"] == "controller" && m["cycle"] == *tick)
+            .unwrap_or_else(|| panic!("the injected overrun at cycle {tick} is not reported"));
+        let late = m["lateness_us"].as_f64().unwrap();
+        assert!(
+            (1900.0..20_000.0).contains(&late),
+            "cycle {tick}: {late} µs late, expected ≥ 2000 µs"
+        );
+    }
+    // The counts agree between the process's own histogram and the supervisor's events, and
+    // include every injected overrun (this VM adds its own misses on top).
+    let counted = controller["deadline_misses"].as_u64().unwrap();
+    let events = misses
+        .iter()
+        .filter(|m| m["process"] == "controller")
+        .count() as u64
+        + r["misses_not_listed"].as_u64().unwrap();
+    assert_eq!(counted, events, "histogram and events disagree");
+    assert!(counted >= injected.len() as u64);
+    let verdict = r["verdict"].as_str().unwrap();
+    assert!(
+        verdict.starts_with("NOT CLEAN") && verdict.contains("controller missed"),
+        "{verdict}"
+    );
+    // `bilateral report` prints it again, and the PNG exists.
+    let o = bilateral(&["report", trial.to_str().unwrap()]);
+    assert!(o.status.success());
+    assert!(
+        text(&o).contains("worst controller cycles:"),
+        "{}",
+        text(&o)
+    );
+    assert!(std::fs::metadata(trial.join("jitter.png")).unwrap().len() > 10_000);
+}
+
+#[test]
+fn the_safe_stop_policy_stops_a_controller_that_keeps_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    // Every cycle takes 1.2 ms: 20 misses in a row latch the safe stop. A controller that late
+    // also skips sensor samples, so the recording has gaps; the recorder may fail on them and
+    // the run goes on (on_failure = "continue") to show what the policy did.
+    let (_, trial) = teleop(
+        dir.path(),
+        "[controller]\nmiss_policy = \"safe-stop\"\nmiss_run_limit = 20\nargs = [\"--inject-delay-us\", \"1200\", \"--inject-every\", \"1\"]\n[recorder]\non_failure = \"continue\"\n",
+    );
+    let trial = if trial.exists() {
+        trial
+    } else {
+        trial.with_file_name(".trial-000.partial")
+    };
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(trial.join("report.json")).unwrap()).unwrap();
+    let stop = r["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["kind"] == "safe stop")
+        .unwrap_or_else(|| panic!("no safe stop in {r}"));
+    assert!(
+        stop["what"]
+            .as_str()
+            .unwrap()
+            .contains("deadline-miss policy"),
+        "{stop}"
+    );
+    // 20 late cycles in a row, from the first: the stop comes at about cycle 20, not later.
+    assert!(stop["cycle"].as_u64().unwrap() < 100, "{stop}");
+    let samples: Vec<SampleRecord> = read_npy(trial.join("samples.npy")).unwrap_or_default();
+    if let Some(first) = samples
+        .iter()
+        .position(|s| s.mode == ControlMode::SafeStop as u32)
+    {
+        assert!(samples[first].faults & FaultFlags::DEADLINE_POLICY != 0);
+    }
+}

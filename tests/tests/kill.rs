@@ -1,0 +1,271 @@
+//! kill -9 of each process in turn during a realtime autonomous run, through the real
+//! processes: the fault is detected within its stated bound, the slave stays safe, the report
+//! says what happened and when, and no shared memory is left for the next run.
+//!
+//! Bounds (README, "Faults"): inference lost → the controller's model command goes stale after
+//! 60 cycles (at most 80 ms after the last command); controller lost → the hardware watchdog
+//! applies zero torque after 5 ms without a command; hardware lost → the controller holds the
+//! slave after 5 missing samples and exits after 200.
+
+use bilateral_tests::{bin, repo_file, text};
+use shared::dataset::{read_npy, SampleRecord};
+use shared::msg::{ControlMode, FaultFlags};
+use shared::params::SafetyLimits;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn pid_of(binary: &str, marker: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.starts_with(&bin(binary).to_string_lossy().to_string()) && cmd.contains(marker) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+struct Killed {
+    output: Output,
+    trial: PathBuf,
+    bilateral_pid: u32,
+}
+
+/// Runs a 3 s realtime autonomous trial with `config`, kills `binary` 1 s in.
+fn run_and_kill(dir: &Path, binary: &str, config: &str) -> Killed {
+    let out = dir.join("run");
+    let cfg = dir.join("config.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let model = repo_file("services/inference/tests/fixtures/hold.onnx");
+    let child = Command::new(bin("bilateral"))
+        .args(["--config", cfg.to_str().unwrap(), "run", "--model"])
+        .arg(&model)
+        .args([
+            "--task",
+            "drawing",
+            "--clock",
+            "realtime",
+            "--duration-s",
+            "3",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bilateral_pid = child.id();
+    let marker = out.to_string_lossy().to_string();
+    let t0 = Instant::now();
+    // The hardware starts last: once it runs, every process is up.
+    while pid_of("bilateral-sim", &marker).is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    let pid = pid_of(binary, &marker).unwrap_or_else(|| panic!("{binary} is not running"));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    let output = child.wait_with_output().unwrap();
+    let trial = if out.join("trial-000").exists() {
+        out.join("trial-000")
+    } else {
+        out.join(".trial-000.partial")
+    };
+    Killed {
+        output,
+        trial,
+        bilateral_pid,
+    }
+}
+
+fn report(trial: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(trial.join("report.json")).expect("report.json written");
+    serde_json::from_str(&text).unwrap()
+}
+
+fn exit_time(report: &serde_json::Value, role: &str) -> f64 {
+    report["exits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["role"] == role)
+        .unwrap_or_else(|| panic!("no exit of {role} in {report}"))["t_s"]
+        .as_f64()
+        .unwrap()
+}
+
+fn first_fault(report: &serde_json::Value, process: &str, kind: &str) -> Option<(f64, String)> {
+    report["faults"].as_array()?.iter().find_map(|f| {
+        (f["process"] == process && f["kind"] == kind).then(|| {
+            (
+                f["t_s"].as_f64().unwrap(),
+                f["what"].as_str().unwrap().to_string(),
+            )
+        })
+    })
+}
+
+fn assert_no_shared_memory_left(bilateral_pid: u32) {
+    let prefix = format!("bl{bilateral_pid}t");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "stale shared memory left: {left:?}");
+}
+
+#[test]
+fn inference_killed_the_controller_holds_the_slave_within_the_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = run_and_kill(
+        dir.path(),
+        "bilateral-inference",
+        "[inference]\non_failure = \"continue\"\n",
+    );
+    assert!(k.output.status.success(), "{}", text(&k.output));
+    let r = report(&k.trial);
+    let died = exit_time(&r, "inference");
+    let (stop, what) = first_fault(&r, "controller", "safe stop").expect("safe stop reported");
+    assert!(what.contains("inference stale"), "{what}");
+    // ≤ 60 cycles after the last command, which was ≤ 20 cycles before the death; plus the
+    // supervisor's 2 ms polling of exits and this VM's wake-up tails.
+    let detected = stop - died;
+    assert!(
+        (-0.025..=0.1).contains(&detected),
+        "safe stop {detected:.3} s after the death"
+    );
+    assert!(
+        r["verdict"].as_str().unwrap().contains("inference died"),
+        "{r}"
+    );
+    // The run went on to its end: every sample recorded, the slave held from the stop on.
+    let samples: Vec<SampleRecord> = read_npy(k.trial.join("samples.npy")).unwrap();
+    assert_eq!(samples.len(), 3001);
+    let from = samples
+        .iter()
+        .position(|s| s.mode == ControlMode::SafeStop as u32)
+        .expect("safe stop recorded");
+    assert!(samples[from].faults & FaultFlags::INFERENCE_STALE != 0);
+    let hold = samples[from].theta_s();
+    let max = SafetyLimits::DEFAULT.max_torque_nm;
+    for s in &samples[from..] {
+        assert_eq!(s.mode, ControlMode::SafeStop as u32, "safe stop is latched");
+        for j in 0..3 {
+            assert!(
+                (s.theta_s()[j] - hold[j]).abs() < 0.005,
+                "slave moved in safe stop"
+            );
+            assert!(
+                s.motor_s()[j].abs() <= max[j] + 1e-12,
+                "torque beyond the limit"
+            );
+        }
+    }
+    assert_no_shared_memory_left(k.bilateral_pid);
+}
+
+#[test]
+fn controller_killed_the_hardware_applies_zero_torque_within_its_watchdog() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = run_and_kill(
+        dir.path(),
+        "bilateral-controller",
+        "[controller]\non_failure = \"continue\"\n[recorder]\non_failure = \"continue\"\n",
+    );
+    // The processes ran to their end, but without a controller there is no state to record:
+    // the trial fails loudly on its incomplete recording and stays partial.
+    let msg = text(&k.output);
+    assert!(!k.output.status.success(), "{msg}");
+    assert!(msg.contains("expected 3001"), "{msg}");
+    assert!(k.trial.ends_with(".trial-000.partial"));
+    let r = report(&k.trial);
+    let died = exit_time(&r, "controller");
+    let (tripped, what) = first_fault(&r, "hardware", "fault").expect("watchdog reported");
+    assert!(what.contains("hardware watchdog"), "{what}");
+    let detected = tripped - died;
+    assert!(
+        (-0.01..=0.05).contains(&detected),
+        "zero torque {detected:.3} s after the death (watchdog 5 ms)"
+    );
+    let verdict = r["verdict"].as_str().unwrap();
+    assert!(verdict.contains("controller died"), "{verdict}");
+    // The hardware ran its trial to the end on its own clock and finished cleanly.
+    let hw = r["exits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["role"] == "hardware")
+        .unwrap()
+        .clone();
+    assert_eq!(hw["success"], true, "{hw}");
+    let log = std::fs::read_to_string(k.trial.join("logs/hardware.log")).unwrap();
+    assert!(log.contains("applying zero torque"), "{log}");
+    assert_no_shared_memory_left(k.bilateral_pid);
+}
+
+#[test]
+fn hardware_killed_the_controller_holds_then_stops() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = run_and_kill(dir.path(), "bilateral-sim", "");
+    let msg = text(&k.output);
+    assert!(
+        !k.output.status.success(),
+        "a lost hardware fails the run: {msg}"
+    );
+    assert!(msg.contains("hardware failed"), "{msg}");
+    let r = report(&k.trial);
+    let died = exit_time(&r, "hardware");
+    let (stop, what) = first_fault(&r, "controller", "safe stop").expect("safe stop reported");
+    assert!(what.contains("stale sensor"), "{what}");
+    let detected = stop - died;
+    assert!(
+        (-0.01..=0.05).contains(&detected),
+        "safe stop {detected:.3} s after the hardware died (bound: 5 cycles)"
+    );
+    assert!(
+        r["verdict"].as_str().unwrap().contains("hardware died"),
+        "{r}"
+    );
+    // The recording up to the fault is complete and readable.
+    let samples: Vec<SampleRecord> = read_npy(k.trial.join("samples.npy")).unwrap();
+    assert!(samples.len() > 900, "{} samples kept", samples.len());
+    assert_no_shared_memory_left(k.bilateral_pid);
+}
+
+#[test]
+fn recorder_killed_the_run_stops_in_order_with_a_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = run_and_kill(dir.path(), "bilateral-recorder", "");
+    let msg = text(&k.output);
+    assert!(!k.output.status.success());
+    assert!(msg.contains("recorder failed"), "{msg}");
+    let r = report(&k.trial);
+    let exits = r["exits"].as_array().unwrap();
+    assert_eq!(exits.len(), 4, "{r}");
+    for role in ["inference", "controller", "hardware"] {
+        let x = exits.iter().find(|x| x["role"] == role).unwrap();
+        assert_eq!(x["stopped_by_supervisor"], true, "{x}");
+    }
+    // Stopped in the safe order: inference, controller, then the hardware.
+    let t = |role| exit_time(&r, role);
+    assert!(t("inference") <= t("controller") && t("controller") <= t("hardware"));
+    assert!(
+        !k.trial.ends_with("trial-000"),
+        "a broken trial never looks complete"
+    );
+    assert_no_shared_memory_left(k.bilateral_pid);
+}
