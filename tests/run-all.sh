@@ -4,12 +4,25 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+as_root() { if [[ $(id -u) -eq 0 ]]; then "$@"; else sudo "$@"; fi; }
+
 # Python side: the dataset must load with numpy/pandas in one call (tested from Rust).
 if ! python3 -c "import numpy, pandas" 2>/dev/null; then
     python3 -m pip install --quiet --disable-pip-version-check "numpy>=1.26" "pandas>=2.1"
 fi
+# The training package and ONNX Runtime live in .venv (PyTorch, onnxruntime 1.31.1).
+if ! python3 -m venv --help >/dev/null 2>&1 || ! python3 -c "import ensurepip" 2>/dev/null; then
+    as_root apt-get update -qq && as_root apt-get install -y -qq python3-venv
+fi
+bash onnx/setup.sh
+ORT_DYLIB_PATH="$(bash onnx/ort-dylib.sh)"
+export ORT_DYLIB_PATH
 
 cargo fmt --all -- --check
 cargo build --release --workspace --bins
 cargo clippy --release --workspace --all-targets -- -D warnings
 cargo test --release --workspace
+# The trainer's own tests (tiny synthetic dataset; both training modes, export agreement).
+bash onnx/run-tests.sh
+# The systemd units (installs systemd-analyze if missing).
+bash deploy/verify.sh

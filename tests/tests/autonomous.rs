@@ -160,3 +160,50 @@ fn a_broken_or_wrong_model_is_refused_before_any_process_starts() {
         "{msg}"
     );
 }
+
+/// The shipped SM2SM-AR model draws along the ruler on its own, at every learned inclination.
+#[test]
+fn the_shipped_sm2sm_ar_model_draws_along_the_ruler() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = repo_file("onnx/models/drawing-sm2sm-ar.onnx");
+    let out = dir.path().join("sm2sm");
+    let o = bilateral(&[
+        "run",
+        "--model",
+        model.to_str().unwrap(),
+        "--task",
+        "drawing",
+        "--trials",
+        "3",
+        "--seed",
+        "900",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    for t in 0..3 {
+        let s = bilateral_tests::summary(&out.join(format!("trial-{t:03}")));
+        assert_eq!(s["success"], true, "trial {t}: {s}");
+        assert!(s["line_along_edge_m"].as_f64().unwrap() >= 0.05, "{s}");
+    }
+    // And in realtime, through the same processes on the wall clock.
+    let rt = dir.path().join("rt");
+    let o = bilateral(&[
+        "run",
+        "--model",
+        model.to_str().unwrap(),
+        "--task",
+        "drawing",
+        "--condition",
+        "inclination=20",
+        "--clock",
+        "realtime",
+        "--seed",
+        "901",
+        "--out",
+        rt.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = bilateral_tests::summary(&rt.join("trial-000"));
+    assert_eq!(s["success"], true, "realtime: {s}");
+}

@@ -302,6 +302,8 @@ pub fn run_trial(
     let dir = plan.final_dir(out);
     std::fs::rename(&partial, &dir)
         .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;
+    // Rewritten under the final name (the report names its folder).
+    crate::reporting::report(&dir)?;
     Ok(Some(TrialResult {
         summary,
         dir,
