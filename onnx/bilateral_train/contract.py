@@ -13,7 +13,6 @@ import onnx
 
 CONTRACT_VERSION = "1"
 STEP_PERIOD_S = 0.02
-RECORD_PERIOD_S = 0.001
 RECORDS_PER_STEP = 20  # 1 ms records per 20 ms model step
 DEFAULT_AR_RESET_STEPS = 10
 

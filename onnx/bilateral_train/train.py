@@ -82,11 +82,6 @@ class Recipe:
         if self.clip <= 0:
             raise ConfigError(f"--clip must be positive, got {self.clip}")
 
-    @property
-    def reset_steps(self) -> int:
-        """bilateral.ar_reset_steps: 0 for teacher forcing."""
-        return self.ar_reset_steps if self.training == "autoregressive" else 0
-
 
 def _columns(layout: Sequence[str]) -> list[int]:
     return [contract.VALUES.index(name) for name in layout]
