@@ -39,7 +39,10 @@ fn main() {
     models.sort();
     let baseline = root.join("services/inference/tests/fixtures/hold.onnx");
     println!("ONNX Runtime step latency, {STEPS} steps each, 1 intra-op thread, no spinning [µs]");
-    println!("{:<44} {:>8} {:>8} {:>8} {:>8} {:>8}", "model", "p50", "p99", "p99.9", "max", "× base");
+    println!(
+        "{:<44} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "model", "p50", "p99", "p99.9", "max", "× base"
+    );
     let base = measure(&env, &baseline, SessionOptions::default()).expect("baseline");
     let row = |name: &str, r: [f64; 4]| {
         println!(
@@ -59,9 +62,15 @@ fn main() {
             None => println!("{name:<44} (refused by its contract)"),
         }
     }
-    if let Some(m) = models.iter().find(|m| m.to_string_lossy().contains("sm2sm-ar")) {
+    if let Some(m) = models
+        .iter()
+        .find(|m| m.to_string_lossy().contains("sm2sm-ar"))
+    {
         println!();
-        println!("thread settings, {}:", m.file_name().unwrap().to_string_lossy());
+        println!(
+            "thread settings, {}:",
+            m.file_name().unwrap().to_string_lossy()
+        );
         for (threads, spin) in [(1, false), (2, false), (2, true)] {
             let o = SessionOptions {
                 intra_threads: threads,
