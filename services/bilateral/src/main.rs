@@ -92,6 +92,30 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Run the paper's validation sweep of a task for one or more models (lockstep, through
+    /// the real processes, several trials at a time) and write the success table in the
+    /// paper's layout (results.md, results.json) and the picture of what each model did.
+    /// Finished trials are kept: rerunning the same command resumes.
+    Eval {
+        /// drawing, erasing or writing.
+        #[arg(long)]
+        task: String,
+        /// The models (ONNX); default: every onnx/models/<task>-*.onnx beside the checkout.
+        #[arg(long = "model")]
+        models: Vec<PathBuf>,
+        /// Trials per validation condition (the paper: 3).
+        #[arg(long, default_value_t = 3)]
+        trials: usize,
+        /// Seed of each model's first trial (every model meets the same plants).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Trials run at once (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print the deadline-miss report of a run (a trial folder, or every trial of a set):
     /// per process the cycles, misses and latency percentiles, the worst cycles, faults and
     /// exits. Rewrites report.json, report.txt and jitter.png in the folder.
@@ -116,6 +140,31 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// The shipped models of `task`: onnx/models/<task>-*.onnx found from the executable up.
+fn default_models(task: Task) -> Result<Vec<PathBuf>> {
+    let exe = std::env::current_exe()?;
+    for dir in exe.ancestors().skip(1) {
+        let models = dir.join("onnx/models");
+        if let Ok(entries) = std::fs::read_dir(&models) {
+            let prefix = format!("{task}-");
+            let mut found: Vec<PathBuf> = entries
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.extension().is_some_and(|e| e == "onnx")
+                        && p.file_name()
+                            .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
+                })
+                .collect();
+            found.sort();
+            if !found.is_empty() {
+                return Ok(found);
+            }
+        }
+    }
+    anyhow::bail!("no onnx/models/{task}-*.onnx found: pass --model")
 }
 
 /// Validates the arguments every set of trials shares.
@@ -213,6 +262,50 @@ fn run() -> Result<ExitCode> {
             println!("model {}: {}", model.path.display(), model.contract);
             req.model = Some(model);
             report(&req, run_set(&req)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Eval {
+            task,
+            models,
+            trials,
+            seed,
+            jobs,
+            out,
+        } => {
+            let task: Task = task.parse()?;
+            if trials == 0 {
+                anyhow::bail!("--trials must be at least 1");
+            }
+            let bins = Binaries::beside_current_exe()?;
+            let models = if models.is_empty() {
+                default_models(task)?
+            } else {
+                models
+            };
+            let models = models
+                .iter()
+                .map(|m| check_model(&bins, m, task, false))
+                .collect::<Result<Vec<_>>>()?;
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let req = bilateral::eval::EvalRequest {
+                task,
+                models,
+                trials_per_condition: trials,
+                seed,
+                jobs,
+                out,
+                config,
+            };
+            bilateral::eval::eval(&req)?;
+            print!(
+                "{}",
+                std::fs::read_to_string(req.out.join("results.md")).unwrap_or_default()
+            );
+            println!(
+                "\nwritten: {0}/results.md, {0}/results.json, {0}/lines.png",
+                req.out.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { run_dir } => {

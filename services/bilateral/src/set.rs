@@ -69,6 +69,7 @@ pub fn plans(req: &SetRequest) -> Vec<TrialPlan> {
             clock: req.clock,
             duration_s: req.duration_s,
             model: req.model.clone(),
+            tag: 0,
         })
         .collect()
 }

@@ -32,6 +32,9 @@ pub struct TrialPlan {
     pub duration_s: f64,
     /// `Some`: the model drives the slave alone; `None`: the operator demonstrates.
     pub model: Option<ModelRun>,
+    /// Distinguishes trials of the same index run at the same time (an eval sweep runs
+    /// several models side by side); part of the iceoryx2 prefix.
+    pub tag: u64,
 }
 
 /// An autonomous run's model and how the controller uses it.
@@ -239,7 +242,7 @@ pub fn run_trial(
     let condition = plan.condition.to_string();
     let clock = plan.clock.to_string();
     let specs = process_specs(bins, config, plan, &partial);
-    let prefix = format!("bl{}t{}_", std::process::id(), plan.index);
+    let prefix = format!("bl{}t{}g{}_", std::process::id(), plan.index, plan.tag);
     let limit = Duration::from_secs_f64(plan.duration_s * 3.0 + 30.0);
     let t0 = Instant::now();
     let ready = Duration::from_secs_f64(config.supervisor.ready_timeout_s);

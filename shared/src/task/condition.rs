@@ -135,6 +135,54 @@ impl Task {
         }
     }
 
+    /// Length of one validation trial, s (PAPER-NOTES: drawing as demonstrated, erasing 8 s,
+    /// writing long enough for five letters in a row).
+    pub fn validation_duration_s(self) -> f64 {
+        match self {
+            Task::Drawing => 3.0,
+            Task::Erasing => 8.0,
+            Task::Writing => 20.0,
+        }
+    }
+
+    /// The paper's validation protocol in one sentence.
+    pub fn validation_protocol(self) -> &'static str {
+        match self {
+            Task::Drawing => "ruler at −30° … 80° every 10°, on reference lines A, B (learned) and C (∓0.8 cm); success = a line of ≥ 5 cm along the ruler edge",
+            Task::Erasing => "paper at 35, 45, 55, 65, 75 mm (45 and 65 unseen), 8 s; success = every reversal inside the success band and no stop",
+            Task::Writing => "paper at 55 and 65 mm, letters A and B; success = the letter five times in a row inside its outline in stroke order",
+        }
+    }
+
+    /// The paper's validation conditions, in sweep order.
+    pub fn validation_conditions(self) -> Vec<Condition> {
+        match self {
+            Task::Drawing => (-3..=8)
+                .flat_map(|k| {
+                    [ReferenceLine::A, ReferenceLine::B, ReferenceLine::C].map(|line| {
+                        Condition::Drawing {
+                            inclination_deg: f64::from(k * 10),
+                            line,
+                        }
+                    })
+                })
+                .collect(),
+            Task::Erasing => [0.035, 0.045, 0.055, 0.065, 0.075]
+                .iter()
+                .map(|&h| Condition::Erasing { paper_height_m: h })
+                .collect(),
+            Task::Writing => [0.055, 0.065]
+                .iter()
+                .flat_map(|&h| {
+                    [Letter::A, Letter::B].map(|letter| Condition::Writing {
+                        paper_height_m: h,
+                        letter,
+                    })
+                })
+                .collect(),
+        }
+    }
+
     /// The paper's demonstration conditions; trials cycle through them in this order.
     pub fn demonstration_conditions(self) -> Vec<Condition> {
         match self {
@@ -347,6 +395,24 @@ impl Condition {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_validation_condition_is_reachable_and_round_trips() {
+        for task in [Task::Drawing, Task::Erasing, Task::Writing] {
+            let all = task.validation_conditions();
+            let expected = match task {
+                Task::Drawing => 36,
+                Task::Erasing => 5,
+                Task::Writing => 4,
+            };
+            assert_eq!(all.len(), expected, "{task}");
+            for c in all {
+                let back = Condition::parse(task, &c.to_string())
+                    .unwrap_or_else(|e| panic!("{task} {c}: {e}"));
+                assert_eq!(back, c);
+            }
+        }
+    }
 
     #[test]
     fn parses_each_task() {
