@@ -52,6 +52,8 @@ pub struct EvalTrial {
     pub run_error: Option<String>,
     /// The trial folder.
     pub dir: PathBuf,
+    /// Taken from an earlier, interrupted or finished run of the same sweep.
+    pub reused: bool,
 }
 
 /// The real-robot success rates of PAPER-NOTES.md (drawing: total over 108 trials).
@@ -192,19 +194,43 @@ fn trial_outcome(
         success,
         run_error,
         dir: final_dir.clone(),
+        reused: false,
     };
     if final_dir.join("summary.json").is_file() {
         let text = std::fs::read_to_string(final_dir.join("summary.json"))?;
         let v: serde_json::Value = serde_json::from_str(&text)?;
-        return Ok(done(v["success"].as_bool().unwrap_or(false), None));
+        let mut t = done(v["success"].as_bool().unwrap_or(false), None);
+        t.reused = true;
+        return Ok(t);
     }
     match run_trial(bins, &req.config, dir, plan) {
         Ok(Some(r)) => Ok(done(r.summary.success, None)),
         Ok(None) => bail!("interrupted"),
-        Err(e) => Ok(done(
-            false,
-            Some(format!("{e:#}").lines().next().unwrap_or("").to_string()),
-        )),
+        Err(e) => Ok(done(false, Some(run_error_reason(&format!("{e:#}"))))),
+    }
+}
+
+/// The failed process's own last words (the end of its log) if the error carries them, else
+/// the error's first line.
+fn run_error_reason(text: &str) -> String {
+    let first = text.lines().next().unwrap_or("").trim();
+    let last = text
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("")
+        .trim();
+    let last = last.split_once("ERROR ").map_or(last, |(_, rest)| rest);
+    if last == first {
+        first.to_string()
+    } else {
+        let role = first
+            .split_once("): ")
+            .map_or(first, |(_, rest)| rest)
+            .split(';')
+            .next()
+            .unwrap_or(first);
+        format!("{role}: {last}")
     }
 }
 
@@ -283,6 +309,7 @@ fn write_results(req: &EvalRequest, results: &[EvalTrial], wall_s: f64) -> Resul
         "seed": req.seed,
         "jobs": req.jobs,
         "wall_s": wall_s,
+        "trials_reused": results.iter().filter(|t| t.reused).count(),
         "models": rows,
         "trials": results,
     });
@@ -290,14 +317,22 @@ fn write_results(req: &EvalRequest, results: &[EvalTrial], wall_s: f64) -> Resul
     std::fs::write(&path, serde_json::to_string_pretty(&json)?)
         .with_context(|| format!("writing {}", path.display()))?;
     let mut md = String::new();
+    let reused = results.iter().filter(|t| t.reused).count();
+    let timing = if reused == 0 {
+        format!("{wall_s:.0} s wall with {} jobs", req.jobs)
+    } else {
+        format!(
+            "{} trials run in {wall_s:.0} s wall with {} jobs, {reused} reused from an earlier run",
+            results.len() - reused,
+            req.jobs
+        )
+    };
     md.push_str(&format!(
-        "# {} — validation success\n\n{} ({} trials per condition, lockstep, seeds {}…; {:.0} s wall with {} jobs).\n\n",
+        "# {} — validation success\n\n{} ({} trials per condition, lockstep, seeds {}…; {timing}).\n\n",
         req.task,
         req.task.validation_protocol(),
         req.trials_per_condition,
         req.seed,
-        wall_s,
-        req.jobs
     ));
     md.push_str("| model | line A | line B (learned) | line C | total | paper (real robot) |\n|---|---|---|---|---|---|\n");
     for r in &rows {
