@@ -28,7 +28,14 @@
 //! ```
 //!
 //! The periods are not configurable: 1 ms control and 20 ms model steps are the paper's, and a
-//! model's own step period is checked against its contract.
+//! model's own step period is checked against its contract; the deadlines are the periods.
+//!
+//! Restarts: within a trial the supervisor never restarts a process. The controller's safe
+//! stop is latched — after a lost peer the slave stays held until a person looks — and a
+//! restarted recorder could not continue a gap-free recording; the failure policy decides
+//! whether the others run on (`continue`) or stop in order (`stop-run`), and the next trial
+//! starts every process afresh. In a deployment systemd restarts units (`Restart=` in deploy/).
+//! Paths: every command takes its output folder (`--out`) and model (`--model`) explicitly.
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
