@@ -175,14 +175,22 @@ pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
             );
         };
         let s = &result.summary;
+        // Master–slave figures mean something only when a person holds the master.
+        let bilateral = if req.model.is_none() {
+            format!(
+                "  sync {:.4} rad  |τm+τs| {:.4} N·m",
+                s.sync_rms_rad.iter().cloned().fold(0.0, f64::max),
+                s.force_sum_rms_nm.iter().cloned().fold(0.0, f64::max)
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "{name}  {:<24} seed {:<6} {}  {}  sync {:.4} rad  |τm+τs| {:.4} N·m  ({:.2} s wall, {:.0}× real time)",
+            "{name}  {:<24} seed {:<6} {}  {}{bilateral}  ({:.2} s wall, {:.0}× real time)",
             plan.condition.to_string(),
             plan.seed,
             if s.success { "success" } else { "FAILED " },
             headline(&s.measure, s.master_lead_s),
-            s.sync_rms_rad.iter().cloned().fold(0.0, f64::max),
-            s.force_sum_rms_nm.iter().cloned().fold(0.0, f64::max),
             result.wall_s,
             plan.duration_s / result.wall_s
         );
