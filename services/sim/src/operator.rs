@@ -42,9 +42,21 @@ const WRITING_LEAD_S: f64 = 0.05;
 /// How far the pen swings out per unit of planned acceleration, s² (writing only; found by
 /// writing with this device, as a person learns it: bowls of B came out wide and stroke ends
 /// overshot by about this times the acceleration).
-const WRITING_SWING_S2: f64 = 0.004;
+const WRITING_SWING_S2: f64 = 0.0032;
 /// Time constant with which the visual correction fades while the pen is up, s.
 const VISUAL_FORGET_S: f64 = 0.1;
+/// Time bins of what a writer remembers of the last letter, s.
+const LETTER_MEMORY_BIN_S: f64 = 0.01;
+/// Bins per pen-down segment of a letter (longer segments share the last one).
+const LETTER_MEMORY_BINS: usize = 250;
+/// Fraction of the last letter's cross-track miss a writer corrects at the same moment of
+/// the next letter (they see where the bowl came out low or wide and aim that much the other
+/// way next time).
+const LETTER_LEARNING: f64 = 0.4;
+/// Largest such remembered correction, m.
+const LETTER_CORRECTION_MAX_M: f64 = 0.003;
+/// Time constant with which the hand blends the remembered corrections, s.
+const LETTER_CORRECTION_TIME_S: f64 = 0.02;
 /// Correlation time of the slow random hand force, s.
 const DRIFT_TIME_S: f64 = 0.3;
 
@@ -63,6 +75,8 @@ struct Percept {
     planned_velocity_m_s: Vector3<f64>,
     /// The pen was down (pressing and felt).
     pen_down: bool,
+    /// Where in the letter the plan was (see [`Operator::memory_index`]).
+    slot: Option<usize>,
 }
 
 impl Percept {
@@ -74,6 +88,7 @@ impl Percept {
             planned_m: *p,
             planned_velocity_m_s: Vector3::zeros(),
             pen_down: false,
+            slot: None,
         }
     }
 }
@@ -115,6 +130,11 @@ pub struct Operator {
     target_m: Vector3<f64>,
     target_velocity_m_s: Vector3<f64>,
     feedforward_n: Vector3<f64>,
+    /// Where the pen missed the plan in the letters written so far, per moment of a letter,
+    /// as the correction the hand now makes there, m (writing only).
+    letter_memory: Vec<Vector3<f64>>,
+    letter_correction_m: Vector3<f64>,
+    t_s: f64,
 }
 
 impl Operator {
@@ -153,6 +173,7 @@ impl Operator {
             );
         }
         let sample = plan.sample(0.0, &mut 0);
+        let plan_letter_segments = plan.letter_segments();
         Self {
             mode: params.mode,
             ruler_normal: plan.ruler_normal.unwrap_or_else(Vector3::zeros),
@@ -190,6 +211,12 @@ impl Operator {
             target_m: sample.position_m,
             target_velocity_m_s: Vector3::zeros(),
             feedforward_n: Vector3::zeros(),
+            letter_memory: match (task, plan_letter_segments) {
+                (Task::Writing, Some(n)) => vec![Vector3::zeros(); n * LETTER_MEMORY_BINS],
+                _ => Vec::new(),
+            },
+            letter_correction_m: Vector3::zeros(),
+            t_s: 0.0,
             sample,
         }
     }
@@ -219,10 +246,25 @@ impl Operator {
         self.stiffness_n_m
     }
 
+    /// Which moment of the letter `sample` (the plan at `t_s`) is, as an index into the
+    /// letter memory: pen-down segments only.
+    fn memory_index(&self, sample: &PlanSample, t_s: f64) -> Option<usize> {
+        if self.letter_memory.is_empty() || !sample.press_paper {
+            return None;
+        }
+        let segment = sample.segment as usize;
+        let slot = self.plan.letter_slot(segment)?;
+        let seg = self.plan.segments().get(segment)?;
+        let bin = (((t_s - seg.start_s) / LETTER_MEMORY_BIN_S).max(0.0) as usize)
+            .min(LETTER_MEMORY_BINS - 1);
+        Some(slot * LETTER_MEMORY_BINS + bin)
+    }
+
     /// Updates what the person aims at for the period starting at `t_s` (once per cycle).
     /// `slave_tip_m` is where the slave's tool is now (the person sees it, a delay later).
     pub fn begin_cycle(&mut self, t_s: f64, slave_tip_m: &Vector3<f64>) {
         let dt = CONTROL_PERIOD_S;
+        self.t_s = t_s;
         self.sample = self.plan.sample(t_s, &mut self.hint);
         let s = self.sample;
         let rate = |on: bool| {
@@ -283,14 +325,37 @@ impl Operator {
             if n > VISUAL_CORRECTION_MAX_M {
                 self.visual_correction_m *= VISUAL_CORRECTION_MAX_M / n;
             }
+            if let Some(i) = felt.slot {
+                // What is remembered is the shape (the ink running wide or low), not the
+                // timing: the miss along the motion is the usual lag, left out.
+                let v = felt.planned_velocity_m_s;
+                let speed = v.norm();
+                let mut shape = miss;
+                if speed > 0.005 {
+                    let along = v / speed;
+                    shape -= along * shape.dot(&along);
+                }
+                let m = &mut self.letter_memory[i];
+                *m += shape * (LETTER_LEARNING * dt / LETTER_MEMORY_BIN_S);
+                let n = m.norm();
+                if n > LETTER_CORRECTION_MAX_M {
+                    *m *= LETTER_CORRECTION_MAX_M / n;
+                }
+            }
         }
+        // What went wrong here in the last letter, the hand now puts right in advance.
+        let remembered = self
+            .memory_index(&s, t_s)
+            .map_or(Vector3::zeros(), |i| self.letter_memory[i]);
+        self.letter_correction_m +=
+            (remembered - self.letter_correction_m) * (dt / LETTER_CORRECTION_TIME_S);
         // The hand aims where the plan will be one lag ahead (the pen then follows the plan).
         let aim = if self.lead_s > 0.0 {
             self.plan.sample(t_s + self.lead_s, &mut self.lead_hint)
         } else {
             s
         };
-        let mut planned = aim.position_m + self.visual_correction_m;
+        let mut planned = aim.position_m + self.visual_correction_m + self.letter_correction_m;
         if self.lead_s > 0.0 {
             // The pen swings out by about its acceleration times WRITING_SWING_S2 (the
             // slave's inertia on the soft bilateral coupling: outward in curves, past the end
@@ -351,7 +416,9 @@ impl Operator {
     pub fn end_cycle(&mut self, mean_hand_force_n: &Vector3<f64>) {
         let paper = -mean_hand_force_n.z;
         let ruler = mean_hand_force_n.dot(&self.ruler_normal);
+        let slot = self.memory_index(&self.sample, self.t_s);
         self.felt[self.felt_head] = Percept {
+            slot,
             paper_n: paper,
             ruler_n: ruler,
             seen_m: self.seen_m,

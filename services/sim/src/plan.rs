@@ -86,6 +86,10 @@ pub struct Plan {
     effort_m: Vec<f64>,
     /// Unit normal into the ruler, horizontal (drawing only).
     pub ruler_normal: Option<Vector3<f64>>,
+    /// Segments per letter, when the plan repeats a letter (writing): the letters' segments
+    /// line up from segment 1 on (the first letter starts without a pen-up move, which the
+    /// lead-in hold stands in for).
+    letter_segments: Option<usize>,
 }
 
 /// Minimum-jerk position and rate profile: s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and ds/dτ.
@@ -115,6 +119,7 @@ impl Builder {
                 points: Vec::with_capacity(512),
                 effort_m: Vec::with_capacity(512),
                 ruler_normal: None,
+                letter_segments: None,
             },
             t_s: 0.0,
             at: start,
@@ -144,7 +149,14 @@ impl Builder {
     fn polyline(&mut self, pts: &[Vector3<f64>], speed_m_s: f64) {
         let first = self.plan.points.len();
         for w in pts.windows(2) {
-            let n = (((w[1] - w[0]).norm() / RESAMPLE_M).ceil() as usize).max(1);
+            let len = (w[1] - w[0]).norm();
+            if len < MIN_STEP_M {
+                // A repeated point (the letter templates join a straight to an arc at the
+                // same point, up to rounding) is no corner: its direction is rounding noise,
+                // and counted as a turn it would slow the whole curve by a random amount.
+                continue;
+            }
+            let n = ((len / RESAMPLE_M).ceil() as usize).max(1);
             if self.plan.points.len() == first {
                 self.plan.points.push(w[0]);
             }
@@ -305,6 +317,18 @@ impl Plan {
         &self.segments
     }
 
+    /// Where in its letter segment `segment` is (the same index in every letter), when the
+    /// plan repeats a letter.
+    pub fn letter_slot(&self, segment: usize) -> Option<usize> {
+        let period = self.letter_segments?;
+        (segment >= 1).then(|| (segment - 1) % period)
+    }
+
+    /// Segments per letter, when the plan repeats a letter.
+    pub fn letter_segments(&self) -> Option<usize> {
+        self.letter_segments
+    }
+
     /// Where the plan starts.
     pub fn start_m(&self) -> Vector3<f64> {
         self.sample(0.0, &mut 0).position_m
@@ -377,6 +401,8 @@ impl Plan {
 const LIFT_M: f64 = 0.008;
 /// Height above the paper from which the pen is lowered slowly onto it, m.
 const HOVER_M: f64 = 0.0015;
+/// Polyline steps shorter than this are dropped (repeated points), m.
+const MIN_STEP_M: f64 = 1e-6;
 /// Spacing of the resampled pen-down polylines, m.
 const RESAMPLE_M: f64 = 0.001;
 /// Half-width of the window over which curvature is smoothed along a stroke, m.
@@ -501,6 +527,7 @@ fn build_writing<R: Rng>(
     }
     b.t_s = t;
     b.hold((duration_s - b.t_s).max(0.0) + 1.0, false, false);
+    b.plan.letter_segments = Some(letter_segments[2] - letter_segments[1]);
     b.plan
 }
 

@@ -252,7 +252,8 @@ fn erasing_demonstrations_succeed() {
 /// Four letters in 15 s at each paper height, by the shared judge. The operator writes each
 /// stroke leading the pen by the bilateral lag, aims against the pen's outward swing in
 /// curves and at stroke ends, watches the pen and corrects across and along the stroke,
-/// lands the pen slowly and lifts it clear (see `operator` and `plan`).
+/// lands the pen slowly and lifts it clear, and from one letter to the next aims against
+/// where the last one ran wide or low (see `operator` and `plan`).
 #[test]
 fn writing_demonstrations_succeed() {
     task_success(Task::Writing);
@@ -269,17 +270,77 @@ fn ablate(config: &mut SimConfig) {
             "viscous" => config.plant.extra_viscous_nms = [0.0, 0.0],
             "mismatch" => config.plant.mismatch_fraction = 0.0,
             "encoder" => config.plant.encoder_resolution_rad = 0.0,
+            "offset" => config.operator.start_offset_m = 0.0,
+            "direction" => config.operator.direction_error_deg = 0.0,
+            "speed" => config.operator.speed_spread = 0.0,
             other => panic!("unknown ablation {other}"),
         }
     }
 }
 
+/// First seed of a tuning sweep: `SIM_SEED0`, else 0 (sweep seeds you did not tune on).
+fn seed0() -> u64 {
+    std::env::var("SIM_SEED0")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0)
+}
+
+/// The inked strokes of a trial, one line each: first cycle, cycles, ink length, start and
+/// end (mm) (`SIM_VERBOSE=2`).
+fn describe_strokes(t: &Trial) -> String {
+    use shared::task::judge::strokes;
+    strokes(&t.marks)
+        .iter()
+        .map(|s| {
+            let (a, b) = (s[0], s[s.len() - 1]);
+            let len: f64 = s
+                .windows(2)
+                .map(|w| ((w[1].x_m - w[0].x_m).powi(2) + (w[1].y_m - w[0].y_m).powi(2)).sqrt())
+                .sum();
+            format!(
+                "    c{} n{} {:.1} mm ({:+.1},{:+.1})->({:+.1},{:+.1})\n",
+                a.cycle,
+                s.len(),
+                len * 1e3,
+                a.x_m * 1e3,
+                a.y_m * 1e3,
+                b.x_m * 1e3,
+                b.y_m * 1e3
+            )
+        })
+        .collect()
+}
+
+/// The farthest any ink lies from the letter's template strokes, m (the outline allows 4 mm).
+fn worst_ink_m(t: &Trial, letter: shared::task::Letter) -> (f64, f64, f64) {
+    let template = shared::task::geometry::letter_strokes(letter);
+    t.marks
+        .iter()
+        .map(|m| {
+            let p = nalgebra::Vector2::new(m.x_m, m.y_m);
+            let d = template
+                .iter()
+                .flat_map(|s| s.windows(2))
+                .map(|w| {
+                    let ab = w[1] - w[0];
+                    let u = ((p - w[0]).dot(&ab) / ab.norm_squared().max(1e-18)).clamp(0.0, 1.0);
+                    (w[0] + ab * u - p).norm()
+                })
+                .fold(f64::INFINITY, f64::min);
+            (d, m.x_m, m.y_m)
+        })
+        .fold((0.0, 0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+}
+
 /// Tuning aid: per writing condition, the longest run of correct letters and the first
-/// failure of each seed (`SIM_SEEDS`, `SIM_LETTERS` = A,B, `SIM_HEIGHTS` = 35,55,75).
+/// failure of each seed (`SIM_SEEDS`, `SIM_SEED0`, `SIM_LETTERS` = A,B, `SIM_HEIGHTS` =
+/// 35,55,75).
 #[test]
 #[ignore]
 fn writing_sweep() {
     let seeds = seeds();
+    let seed0 = seed0();
     let letters = std::env::var("SIM_LETTERS").unwrap_or_else(|_| "A,B".into());
     let heights = std::env::var("SIM_HEIGHTS").unwrap_or_else(|_| "35,55,75".into());
     let mut total = (0, 0);
@@ -292,22 +353,45 @@ fn writing_sweep() {
             };
             let mut runs = Vec::new();
             let mut ok = 0;
-            for seed in 0..seeds {
+            let mut worst = Vec::new();
+            for seed in seed0..seed0 + seeds {
                 let mut config = SimConfig::new(c, seed);
                 config.duration_s = std::env::var("SIM_DURATION")
                     .ok()
                     .and_then(|v| v.parse().ok());
+                ablate(&mut config);
                 let t = run(config);
                 let v = judge_writing(&t.marks, l, DEMONSTRATION_LETTERS);
                 runs.push(v.longest_correct_run);
+                let w = worst_ink_m(&t, l);
+                worst.push(w.0);
+                if std::env::var("SIM_VERBOSE").is_ok_and(|v| v == "3") {
+                    println!(
+                        "  seed {seed}: worst ink {:.2} mm at ({:+.1}, {:+.1})",
+                        w.0 * 1e3,
+                        w.1 * 1e3,
+                        w.2 * 1e3
+                    );
+                }
                 ok += usize::from(v.success);
-                if !v.success && std::env::var("SIM_VERBOSE").is_ok() {
+                let verbose = std::env::var("SIM_VERBOSE").unwrap_or_default();
+                if !v.success && !verbose.is_empty() {
                     println!("  {c} seed {seed}: {}", v.first_failure.unwrap_or_default());
+                    if verbose == "2" {
+                        print!("{}", describe_strokes(&t));
+                    }
                 }
             }
             total.0 += ok;
             total.1 += seeds as usize;
-            println!("{c}: {ok}/{seeds} runs {runs:?}");
+            worst.sort_by(f64::total_cmp);
+            let q = |f: f64| worst[((worst.len() - 1) as f64 * f) as usize] * 1e3;
+            println!(
+                "{c}: {ok}/{seeds} worst ink median {:.2} / 90 % {:.2} / max {:.2} mm, runs {runs:?}",
+                q(0.5),
+                q(0.9),
+                q(1.0)
+            );
         }
     }
     println!("TOTAL {}/{}", total.0, total.1);
