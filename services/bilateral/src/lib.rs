@@ -3,6 +3,7 @@
 //! the at-a-glance PNG (`plot`), both reading the dataset records of `shared::dataset`.
 
 pub mod binaries;
+pub mod conformance;
 pub mod eval;
 pub mod eval_plot;
 pub mod jitter;

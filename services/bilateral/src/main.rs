@@ -129,6 +129,34 @@ enum Command {
         #[arg(long, default_value = shared::ipc::DEFAULT_PREFIX)]
         prefix: String,
     },
+    /// Check a hardware driver against the hardware contract: timing, cycle counters, units
+    /// and signs, watchdog, torque limits, clean shut-down (README "Running on real
+    /// hardware"). Starts `--driver` with `--clock realtime --watchdog-ms W --max-torque-nm L`
+    /// and the arguments after `--`, plays the controller's side, prints PASS/FAIL per check;
+    /// exit status 0 only if the driver conforms.
+    Conformance {
+        /// The driver executable (e.g. target/release/bilateral-sim).
+        #[arg(long)]
+        driver: PathBuf,
+        /// The watchdog time the driver is started with, ms.
+        #[arg(long, default_value_t = 5.0)]
+        watchdog_ms: f64,
+        /// The torque limit the driver is started with, N·m (use a low one at first power-on).
+        #[arg(long, default_value_t = 0.45)]
+        max_torque_nm: f64,
+        /// The sign probe's torque, N·m.
+        #[arg(long, default_value_t = 0.03)]
+        probe_torque_nm: f64,
+        /// The driver plays recorded data: skip the motion checks, check limits by the flag.
+        #[arg(long)]
+        open_loop: bool,
+        /// Folder for the driver's log (default: under the temp dir).
+        #[arg(long)]
+        log_dir: Option<PathBuf>,
+        /// The driver's own arguments.
+        #[arg(last = true)]
+        driver_args: Vec<std::ffi::OsString>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -323,6 +351,30 @@ fn run() -> Result<ExitCode> {
             let files = shared::ipc::remove_run_files(&prefix)?;
             println!("removed {ok} dead nodes ({failed} could not be removed) and {files} files under {prefix}");
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Conformance {
+            driver,
+            watchdog_ms,
+            max_torque_nm,
+            probe_torque_nm,
+            open_loop,
+            log_dir,
+            driver_args,
+        } => {
+            let mut opts = bilateral::conformance::ConformanceOptions::new(driver);
+            opts.watchdog_ms = watchdog_ms;
+            opts.limit_nm = max_torque_nm;
+            opts.probe_nm = probe_torque_nm;
+            opts.open_loop = open_loop;
+            opts.log_dir = log_dir;
+            opts.driver_args = driver_args;
+            let report = bilateral::conformance::run(&opts)?;
+            print!("{report}");
+            Ok(if report.passed() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
     }
 }

@@ -1,54 +1,77 @@
-//! The simulator's iceoryx2 ports: exactly the hardware contract (sensor out, command in),
-//! plus the simulator-only world topic. The only file of this crate that knows the transport.
+//! The simulator as a [`driver_kit::Device`]: the kit owns the hardware contract (ports,
+//! cycles, timestamps, watchdog, limits, start-up and shut-down); this adds the simulated
+//! arms behind it and the simulator-only world topic. The only file of this crate that knows
+//! the transport.
 
-use iceoryx2::port::listener::Listener;
+use crate::Simulator;
+use driver_kit::{Applied, Device, DeviceError, Encoders, Torques};
 use iceoryx2::prelude::Node;
 use shared::clock::ClockMode;
-use shared::ipc::{self, Delivery, Ipc, IpcError, Pub, Sub, Topic};
-use shared::msg::{ControlEvent, MotorCommand, SensorSample, WorldSample};
-use shared::topics;
+use shared::ipc::{self, Delivery, Ipc, IpcError, Pub, Topic};
+use shared::msg::{MotorCommand, SensorSample, WorldSample};
 
-/// Every port of the hardware side.
-pub struct Ports {
-    /// Keeps the node alive.
-    pub node: Node<Ipc>,
-    /// Encoder samples to the controller.
-    pub sensor: Pub<SensorSample>,
-    /// Ground truth to the recorder.
-    pub world: Pub<WorldSample>,
-    /// Torques from the controller.
-    pub command: Sub<MotorCommand>,
-    /// Wakes this process when a command was published (realtime mode).
-    pub command_ready: Listener<Ipc>,
-    /// Watchdog trips for the supervisor.
-    pub events: Pub<ControlEvent>,
+/// The simulated arms as a device, publishing the world's ground truth after each sample.
+pub struct SimDevice {
+    /// The simulated world.
+    pub sim: Simulator,
+    world: Option<Pub<WorldSample>>,
 }
 
-impl Ports {
-    /// Opens every port under `prefix`.
-    pub fn open(prefix: &str, clock: ClockMode) -> Result<Self, IpcError> {
-        let node = ipc::node("hardware", prefix)?;
+impl SimDevice {
+    /// `sim` at its first instant; the world publisher is opened by the kit's start-up.
+    pub fn new(sim: Simulator) -> Self {
+        Self { sim, world: None }
+    }
+}
+
+impl Device for SimDevice {
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+
+    fn open_ports(&mut self, node: &Node<Ipc>, clock: ClockMode) -> Result<(), IpcError> {
+        // Recorded topic: lockstep waits for a slow recorder, realtime never does.
         let delivery = match clock {
             ClockMode::Lockstep => Delivery::Lossless,
             ClockMode::Realtime => Delivery::NeverBlock,
         };
-        Ok(Self {
-            sensor: SensorSample::publisher(&node, Delivery::NeverBlock)?,
-            world: WorldSample::publisher(&node, delivery)?,
-            command: MotorCommand::subscriber(&node)?,
-            command_ready: ipc::listener(&node, topics::COMMAND_READY)?,
-            events: ControlEvent::publisher(&node, Delivery::NeverBlock)?,
-            node,
+        self.world = Some(WorldSample::publisher(node, delivery)?);
+        Ok(())
+    }
+
+    #[inline]
+    fn read_encoders(&mut self) -> Result<Encoders, DeviceError> {
+        let s = self.sim.sensor();
+        Ok(Encoders {
+            master_rad: s.master_theta_rad,
+            slave_rad: s.slave_theta_rad,
         })
     }
 
-    /// The newest command waiting, if any.
     #[inline]
-    pub fn newest_command(&self) -> Option<MotorCommand> {
-        let mut newest = None;
-        while let Some(c) = ipc::receive(&self.command) {
-            newest = Some(c);
+    fn is_finished(&self) -> bool {
+        self.sim.cycle() >= self.sim.duration_cycles()
+    }
+
+    #[inline]
+    fn published(&mut self, _sample: &SensorSample) {
+        if let Some(world) = &self.world {
+            ipc::send(world, self.sim.world());
         }
-        newest
+    }
+
+    /// Integrates one control period under `torques` (the simulated amplifiers hold them).
+    #[inline]
+    fn write_torques(&mut self, torques: &Torques) -> Result<Applied, DeviceError> {
+        let command = MotorCommand {
+            cycle: self.sim.cycle(),
+            master_torque_nm: torques.master_nm,
+            slave_torque_nm: torques.slave_nm,
+            ..MotorCommand::default()
+        };
+        let report = self.sim.step(&command);
+        Ok(Applied {
+            saturated: report.saturated,
+        })
     }
 }

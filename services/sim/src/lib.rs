@@ -2,10 +2,11 @@
 //! objects on the slave's table (paper, ruler) and the tool it holds, and the person at the
 //! master — as a pure library with an explicit [`Simulator::step`], no I/O and no clock.
 //!
-//! A thin process wrapper drives it over the same topics a real Touch driver speaks: it
-//! publishes [`Simulator::sensor`] (quantised encoder angles), receives a
-//! [`MotorCommand`](shared::msg::MotorCommand), calls [`Simulator::step`], and publishes
-//! [`Simulator::world`] (ground truth only a simulator knows).
+//! A thin process wrapper hands it to the driver kit as one [`driver_kit::Device`]
+//! ([`io::SimDevice`]), so it speaks exactly the topics a real Touch driver speaks: the kit
+//! publishes the quantised encoder angles of [`Simulator::sensor`], receives a
+//! [`MotorCommand`](shared::msg::MotorCommand) and the device calls [`Simulator::step`]; the
+//! device also publishes [`Simulator::world`] (ground truth only a simulator knows).
 //!
 //! Modules: [`plant`] (arm dynamics, friction, saturation, encoders), [`contact`] (penalty
 //! contact with stiction), [`tool`] and [`world`] (what is on the table, ink marks),

@@ -1,0 +1,300 @@
+//! The hardware loop: `read → stamp → publish → wait for the command → clamp → write`, in
+//! either clock mode, with the watchdog, the limits and the start-up and shut-down handshake.
+//!
+//! After start-up nothing here allocates (beyond iceoryx2's one handle per published sample,
+//! see `tests/no_alloc.rs`) except the log lines of a watchdog trip and of its recovery,
+//! which are state changes, not the steady path.
+
+use crate::device::{Device, DeviceError, Torques};
+use crate::options::DriverOptions;
+use crate::ports::Ports;
+use shared::clock::ClockMode;
+use shared::ipc::{self, IpcError};
+use shared::msg::{EventKind, FaultFlags, MotorCommand, SensorSample};
+use shared::params::CONTROL_PERIOD_NS;
+use shared::process::{termination_requested, watchdog_ping};
+use shared::time::{monotonic_ns, Backoff};
+use std::time::Duration;
+
+/// How a run ended without error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// The last sample of a bounded run (`FLAG_LAST`) was answered.
+    Finished,
+    /// SIGINT/SIGTERM: zero torque was written and the device disabled.
+    Terminated,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunSummary {
+    /// Why it ended.
+    pub end: RunEnd,
+    /// Samples published (cycles 0..cycles).
+    pub cycles: u64,
+    /// Times the watchdog tripped (commands stopped for the watchdog time).
+    pub watchdog_trips: u64,
+    /// Cycles zero torque was applied by the watchdog.
+    pub watchdog_cycles: u64,
+    /// Commands the limits clamped (or zeroed for a non-finite torque).
+    pub clamped: u64,
+}
+
+/// Why a run failed. The device was sent zero torque and disabled (best effort) first.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The ports could not be created.
+    #[error("opening the hardware ports: {0}")]
+    Ports(#[from] IpcError),
+    /// A device call failed.
+    #[error("{op} failed at cycle {cycle}: {source}")]
+    Device {
+        /// "enable", "read_encoders", "write_torques" or "disable".
+        op: &'static str,
+        /// Cycle of the failure.
+        cycle: u64,
+        /// What the device said.
+        source: DeviceError,
+    },
+    /// Lockstep: no command answered a sample within the timeout.
+    #[error("no command answered cycle {cycle} for {timeout_s:.1} s: controller lost")]
+    ControllerLost {
+        /// The unanswered cycle.
+        cycle: u64,
+        /// The timeout, s.
+        timeout_s: f64,
+    },
+}
+
+/// What the wait for a command produced.
+enum Answer {
+    Command(MotorCommand),
+    /// Realtime: the watchdog time passed without a command.
+    Silent,
+    Terminated,
+    /// Lockstep: the timeout passed.
+    Lost,
+}
+
+/// Runs `device` under `opts` until the last sample of a bounded run was answered, a
+/// signal, or an error. Sets up realtime scheduling (realtime clock), opens the ports,
+/// enables the device, prints READY, then loops; disables the device on every way out.
+pub fn run<D: Device>(device: &mut D, opts: &DriverOptions) -> Result<RunSummary, RunError> {
+    let name = device.name();
+    if let Err(e) = shared::process::install_termination_handler() {
+        tracing::warn!("{name}: cannot install the signal handlers: {e}");
+    }
+    if opts.clock == ClockMode::Realtime {
+        let report = shared::realtime::apply(&opts.realtime);
+        for missing in report.missing() {
+            tracing::warn!("realtime guarantee missing: {missing}");
+        }
+    }
+    let ports = Ports::open(&opts.prefix)?;
+    device.open_ports(&ports.node, opts.clock)?;
+    device.enable().map_err(|source| RunError::Device {
+        op: "enable",
+        cycle: 0,
+        source,
+    })?;
+    shared::process::notify_ready();
+    let mut summary = RunSummary {
+        end: RunEnd::Finished,
+        cycles: 0,
+        watchdog_trips: 0,
+        watchdog_cycles: 0,
+        clamped: 0,
+    };
+    let result = cycles(device, opts, &ports, &mut summary);
+    if !matches!(result, Ok(RunEnd::Finished)) {
+        // SIGTERM or a failure: zero torque first, then disable.
+        let _ = device.write_torques(&Torques::ZERO);
+    }
+    let disabled = device.disable();
+    let end = result?;
+    disabled.map_err(|source| RunError::Device {
+        op: "disable",
+        cycle: summary.cycles,
+        source,
+    })?;
+    summary.end = end;
+    tracing::info!(
+        "{name}: {} cycles, {} watchdog trips ({} cycles at zero torque), {} commands clamped",
+        summary.cycles,
+        summary.watchdog_trips,
+        summary.watchdog_cycles,
+        summary.clamped
+    );
+    Ok(summary)
+}
+
+/// The loop proper.
+fn cycles<D: Device>(
+    device: &mut D,
+    opts: &DriverOptions,
+    ports: &Ports,
+    summary: &mut RunSummary,
+) -> Result<RunEnd, RunError> {
+    let name = device.name();
+    let watchdog_ms = opts.watchdog_ns as f64 / 1e6;
+    let mut tripped = false;
+    let mut saturated = false;
+    let mut next_own_tick = 0u64;
+    let mut cycle = 0u64;
+    loop {
+        watchdog_ping();
+        let encoders = device.read_encoders().map_err(|source| RunError::Device {
+            op: "read_encoders",
+            cycle,
+            source,
+        })?;
+        // A real driver stamps the moment the encoders were read; every latency downstream
+        // (controller, inference deadline) is measured from it. Lockstep keeps the simulated
+        // time so runs stay bit-for-bit reproducible.
+        let timestamp_ns = match opts.clock {
+            ClockMode::Realtime => monotonic_ns(),
+            ClockMode::Lockstep => cycle * CONTROL_PERIOD_NS,
+        };
+        if !encoders
+            .master_rad
+            .iter()
+            .chain(encoders.slave_rad.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(RunError::Device {
+                op: "read_encoders",
+                cycle,
+                source: DeviceError::NonFinite,
+            });
+        }
+        let last = device.is_finished() || opts.last_cycle.is_some_and(|l| cycle >= l);
+        let mut flags = 0;
+        if tripped {
+            flags |= SensorSample::FLAG_WATCHDOG_TRIPPED;
+        }
+        if saturated {
+            flags |= SensorSample::FLAG_TORQUE_SATURATED;
+        }
+        if last {
+            flags |= SensorSample::FLAG_LAST;
+        }
+        let sample = SensorSample {
+            cycle,
+            timestamp_ns,
+            master_theta_rad: encoders.master_rad,
+            slave_theta_rad: encoders.slave_rad,
+            flags,
+            reserved: 0,
+        };
+        ipc::send(&ports.sensor, sample);
+        device.published(&sample);
+        summary.cycles = cycle + 1;
+        let published = monotonic_ns();
+        let answer = match opts.clock {
+            ClockMode::Lockstep => wait_lockstep(ports, cycle, opts.lockstep_timeout),
+            ClockMode::Realtime => {
+                let deadline = if tripped {
+                    next_own_tick
+                } else {
+                    published + opts.watchdog_ns
+                };
+                wait_realtime(ports, cycle, deadline)
+            }
+        };
+        let torques = match answer {
+            Answer::Command(c) => {
+                if tripped {
+                    tracing::info!("{name}: commands resumed at cycle {cycle}");
+                }
+                tripped = false;
+                let (t, clamped) = opts.limits.apply(&c.master_torque_nm, &c.slave_torque_nm);
+                summary.clamped += u64::from(clamped);
+                saturated = clamped;
+                t
+            }
+            Answer::Terminated => {
+                tracing::info!("{name}: terminated at cycle {cycle}");
+                return Ok(RunEnd::Terminated);
+            }
+            Answer::Lost => {
+                return Err(RunError::ControllerLost {
+                    cycle,
+                    timeout_s: opts.lockstep_timeout.as_secs_f64(),
+                })
+            }
+            Answer::Silent => {
+                // The controller is silent: zero torque now, then on our own 1 ms clock.
+                let now = monotonic_ns();
+                if !tripped {
+                    summary.watchdog_trips += 1;
+                    tracing::warn!(
+                        "{name}: no command for {watchdog_ms:.1} ms at cycle {cycle}: applying zero torque"
+                    );
+                    ports.event(EventKind::Fault, cycle, FaultFlags::HARDWARE_WATCHDOG);
+                    next_own_tick = now;
+                }
+                tripped = true;
+                summary.watchdog_cycles += 1;
+                next_own_tick = if now > next_own_tick + CONTROL_PERIOD_NS {
+                    now + CONTROL_PERIOD_NS // descheduled: no burst of catch-up cycles
+                } else {
+                    next_own_tick + CONTROL_PERIOD_NS
+                };
+                saturated = false;
+                Torques::ZERO
+            }
+        };
+        let applied = device
+            .write_torques(&torques)
+            .map_err(|source| RunError::Device {
+                op: "write_torques",
+                cycle,
+                source,
+            })?;
+        saturated |= applied.saturated;
+        cycle += 1;
+        if last {
+            return Ok(RunEnd::Finished);
+        }
+    }
+}
+
+/// Lockstep: the command answering `expected`, polled with the bounded busy-wait.
+#[inline]
+fn wait_lockstep(ports: &Ports, expected: u64, timeout: Duration) -> Answer {
+    let got = Backoff::wait_for(timeout, || {
+        if termination_requested() {
+            return Some(None);
+        }
+        ports
+            .next_command()
+            .filter(|c| c.cycle >= expected)
+            .map(Some)
+    });
+    match got {
+        Some(Some(c)) => Answer::Command(c),
+        Some(None) => Answer::Terminated,
+        None => Answer::Lost,
+    }
+}
+
+/// Realtime: the newest command answering `expected`, woken by the command event, until
+/// `deadline_ns` (CLOCK_MONOTONIC).
+#[inline]
+fn wait_realtime(ports: &Ports, expected: u64, deadline_ns: u64) -> Answer {
+    let mut got = ports.newest_command().filter(|c| c.cycle >= expected);
+    while got.is_none() && !termination_requested() {
+        watchdog_ping();
+        let now = monotonic_ns();
+        if now >= deadline_ns {
+            break;
+        }
+        ports.wait_command_ready(Duration::from_nanos(deadline_ns - now));
+        got = ports.newest_command().filter(|c| c.cycle >= expected);
+    }
+    match got {
+        _ if termination_requested() => Answer::Terminated,
+        Some(c) => Answer::Command(c),
+        None => Answer::Silent,
+    }
+}
