@@ -129,7 +129,9 @@ fn main() -> std::process::ExitCode {
             if now >= deadline && !faults.watchdog {
                 break None;
             }
-            let _ = ready.timed_wait(|_| {}, Duration::from_micros(500));
+            // Polled: the listener's timed_wait is jiffy-rounded (see the driver kit's ports).
+            let _ = ready.try_wait(|_| {});
+            std::thread::sleep(Duration::from_micros(100));
         };
         let (tau_m, tau_s) = match got {
             Some(c) => {
