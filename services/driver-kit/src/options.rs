@@ -214,7 +214,8 @@ mod tests {
         assert_eq!(o.limits.slave_nm, [0.1, 0.2, 0.3]);
         assert_eq!(cli.trial.last_cycle().unwrap(), Some(2000));
         for bad in ["0", "x", "0.1,0.2", "-1", "inf"] {
-            let cli = Cli::parse_from(["x", "--max-torque-nm", bad]);
+            let flag = format!("--max-torque-nm={bad}");
+            let cli = Cli::parse_from(["x", flag.as_str()]);
             assert!(cli.driver.options().is_err(), "{bad}");
         }
         let cli = Cli::parse_from(["x", "--watchdog-ms", "0"]);

@@ -1,0 +1,148 @@
+//! The kit's 1 ms path allocates nothing after start-up: the kit runs a fake device on its own
+//! thread, a counting global allocator counts that thread's allocations once the loop is warm,
+//! and the test thread plays the controller over real iceoryx2 ports, in both clock modes.
+
+use driver_kit::{Applied, Device, DeviceError, DriverOptions, Encoders, Torques};
+use shared::clock::ClockMode;
+use shared::ipc::{self, Delivery, Topic};
+use shared::msg::{MotorCommand, SensorSample};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+fn counting() -> bool {
+    COUNTING.try_with(|c| c.get()).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const WARM_UP: u64 = 200;
+const CYCLES: u64 = 3000;
+
+/// Counts its kit thread's allocations from cycle `WARM_UP` to the end of the loop.
+struct Fake {
+    cycle: u64,
+    publishes_counted: u64,
+}
+
+impl Device for Fake {
+    fn name(&self) -> &'static str {
+        "fake"
+    }
+    fn read_encoders(&mut self) -> Result<Encoders, DeviceError> {
+        if self.cycle == WARM_UP {
+            ALLOCATIONS.store(0, Ordering::SeqCst);
+            COUNTING.with(|c| c.set(true));
+        }
+        self.cycle += 1;
+        let q = [0.001 * self.cycle as f64, 0.3, 0.2];
+        Ok(Encoders {
+            master_rad: q,
+            slave_rad: q,
+        })
+    }
+    fn is_finished(&self) -> bool {
+        self.cycle >= CYCLES
+    }
+    fn published(&mut self, _: &SensorSample) {
+        if counting() {
+            self.publishes_counted += 1;
+        }
+    }
+    fn write_torques(&mut self, _: &Torques) -> Result<Applied, DeviceError> {
+        Ok(Applied::default())
+    }
+    fn disable(&mut self) -> Result<(), DeviceError> {
+        COUNTING.with(|c| c.set(false));
+        Ok(())
+    }
+}
+
+fn run_once(clock: ClockMode) -> (u64, u64) {
+    let prefix = format!("bl_kit_noalloc_{}_{clock}_", std::process::id());
+    let node = ipc::node("controller", &prefix).unwrap();
+    let sensor = SensorSample::subscriber(&node).unwrap();
+    let command = MotorCommand::publisher(&node, Delivery::NeverBlock).unwrap();
+    let ready = ipc::notifier(&node, shared::topics::COMMAND_READY).unwrap();
+    let mut opts = DriverOptions::new(clock, prefix.clone());
+    opts.realtime.lock_memory = false;
+    // A loaded CI machine may deschedule the test thread for milliseconds: the watchdog
+    // (and its log line) is not what this test is about.
+    opts.watchdog_ns = 1_000_000_000;
+    let kit = std::thread::spawn(move || {
+        let mut fake = Fake {
+            cycle: 0,
+            publishes_counted: 0,
+        };
+        let summary = driver_kit::run(&mut fake, &opts).expect("the kit runs");
+        assert_eq!(summary.cycles, CYCLES);
+        assert_eq!(summary.watchdog_trips, 0, "the test answered every sample");
+        fake.publishes_counted
+    });
+    let mut answered = 0;
+    // Every command is over the limit on one joint: the clamp path runs too.
+    loop {
+        let Some(s) = ipc::receive(&sensor) else {
+            std::hint::spin_loop();
+            continue;
+        };
+        let c = MotorCommand {
+            cycle: s.cycle,
+            master_torque_nm: [1.0, 0.0, 0.0],
+            ..MotorCommand::default()
+        };
+        assert!(ipc::send(&command, c));
+        let _ = ready.notify();
+        answered += 1;
+        if s.flags & SensorSample::FLAG_LAST != 0 {
+            break;
+        }
+    }
+    assert_eq!(answered, CYCLES);
+    let publishes = kit.join().unwrap();
+    (ALLOCATIONS.load(Ordering::SeqCst), publishes)
+}
+
+// One test function: the counter is global.
+#[test]
+fn the_hardware_loop_allocates_nothing() {
+    for clock in [ClockMode::Lockstep, ClockMode::Realtime] {
+        let (n, publishes) = run_once(clock);
+        assert!(publishes >= CYCLES - WARM_UP - 1, "{clock}: {publishes}");
+        // iceoryx2 0.10 heap-allocates one handle per loaned sample (see the controller's
+        // no_alloc test): exactly one per published sensor sample, none of the kit's.
+        assert_eq!(
+            n, publishes,
+            "{clock}: the loop allocated beyond iceoryx2's per-loan handle"
+        );
+    }
+}
