@@ -21,6 +21,8 @@ export ORT_DYLIB_PATH
 cargo fmt --all -- --check
 cargo build --release --workspace --bins
 cargo clippy --release --workspace --all-targets -- -D warnings
+# The Touch driver's real path, linked against its own no-op HD symbols (no OpenHaptics here).
+cargo clippy --release -p bilateral-touch --all-targets --features stub -- -D warnings
 cargo test --release --workspace
 # The trainer's own tests (tiny synthetic dataset; both training modes, export agreement).
 bash onnx/run-tests.sh

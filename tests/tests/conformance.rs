@@ -157,7 +157,8 @@ fn the_controller_over_the_replay_driver_reproduces_the_recorded_state() {
     assert!(worst <= 1e-9, "replayed state differs by {worst:e}");
     let log = std::fs::read_to_string(replayed.join("trial-000/logs/hardware.log")).unwrap();
     assert!(
-        log.contains("3001 of 3001 rows played") && log.contains("recorded motor torque| 0.000e0 N·m"),
+        log.contains("3001 of 3001 rows played")
+            && log.contains("recorded motor torque| 0.000e0 N·m"),
         "{log}"
     );
 

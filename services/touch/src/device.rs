@@ -85,9 +85,9 @@ unsafe extern "C" fn servo(user: *mut c_void) -> HDCallbackCode {
         let hhd = slot.handles[robot].load(Ordering::Relaxed);
         let mut q = [0.0f64; 3];
         let mut tau = [0.0f64; 3];
-        for j in 0..3 {
-            if fresh {
-                tau[j] = f64::from_bits(slot.torques[3 * robot + j].load(Ordering::Relaxed));
+        if fresh {
+            for (j, t) in tau.iter_mut().enumerate() {
+                *t = f64::from_bits(slot.torques[3 * robot + j].load(Ordering::Relaxed));
             }
         }
         // SAFETY: HD calls from its own servo thread, inside a frame, with 3-double buffers
@@ -99,8 +99,8 @@ unsafe extern "C" fn servo(user: *mut c_void) -> HDCallbackCode {
             hdSetDoublev(HD_CURRENT_JOINT_TORQUE, tau.as_ptr());
             hdEndFrame(hhd);
         }
-        for j in 0..3 {
-            slot.angles[3 * robot + j].store(q[j].to_bits(), Ordering::Relaxed);
+        for (j, v) in q.iter().enumerate() {
+            slot.angles[3 * robot + j].store(v.to_bits(), Ordering::Relaxed);
         }
         // SAFETY: plain query of the HD error stack.
         let e = unsafe { hdGetError() };
@@ -199,7 +199,7 @@ impl Device for TouchPair {
             let v: [f64; 6] = std::array::from_fn(|i| {
                 f64::from_bits(self.slot.angles[i].load(Ordering::Relaxed))
             });
-            if s0 % 2 == 0 && self.slot.seq.load(Ordering::Acquire) == s0 {
+            if s0.is_multiple_of(2) && self.slot.seq.load(Ordering::Acquire) == s0 {
                 break v;
             }
             std::hint::spin_loop();

@@ -4,7 +4,13 @@
 //! links [`crate::stub`]. Check every value against your installed headers before the first
 //! power-on (the checklist in README "Running on real hardware").
 
-#![allow(non_camel_case_types, non_snake_case, dead_code)]
+// The C names, as in the vendor's headers.
+#![allow(
+    non_camel_case_types,
+    non_snake_case,
+    dead_code,
+    clippy::upper_case_acronyms
+)]
 
 use std::ffi::{c_char, c_int, c_uint, c_ulong, c_ushort, c_void};
 

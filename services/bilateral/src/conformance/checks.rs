@@ -124,7 +124,7 @@ pub fn timing(rec: &Recording, b: &Bounds) -> Check {
                 latencies.push(l);
             }
             Some(_) => {}
-            None if c.cycle + 1 <= rec.last_cycle() => missing += 1,
+            None if c.cycle < rec.last_cycle() => missing += 1,
             None => {}
         }
     }
@@ -424,7 +424,7 @@ pub fn limits(rec: &Recording, b: &Bounds, open_loop: bool) -> Check {
     let samples = by_cycle(rec);
     let mut fails = Vec::new();
     let mut notes = Vec::new();
-    for robot in 0..ROBOTS {
+    for (robot, robot_name) in ROBOT.iter().enumerate().take(ROBOTS) {
         let find = |over: bool| {
             rec.script
                 .iter()
@@ -433,7 +433,7 @@ pub fn limits(rec: &Recording, b: &Bounds, open_loop: bool) -> Check {
         let (Some(at), Some(beyond)) = (find(false), find(true)) else {
             continue;
         };
-        let what = format!("{} joint 1", ROBOT[robot]);
+        let what = format!("{robot_name} joint 1");
         let flagged = beyond.start_cycle.is_some_and(|c0| {
             (c0 + 1..=c0 + beyond.cycles).any(|c| {
                 samples
