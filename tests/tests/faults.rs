@@ -92,7 +92,14 @@ fn a_crash_mid_set_leaves_every_finished_trial_readable() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("set");
     let out_s = out.to_str().unwrap().to_string();
-    let child = Command::new(bin("bilateral"))
+    // This test is about a crash, not about this VM's scheduling: a hardware watchdog of
+    // 200 ms keeps a preempted controller (a few ms on a loaded 2-core machine) from making
+    // the hardware free-run, which would fail the recording on the gap before the crash.
+    let cfg = dir.path().join("config.toml");
+    std::fs::write(&cfg, "[hardware]\nwatchdog_ms = 200.0\n").unwrap();
+    let mut child = Command::new(bin("bilateral"))
+        .arg("--config")
+        .arg(&cfg)
         .args([
             "teleop", "--task", "drawing", "--trials", "3", "--clock", "realtime",
         ])
@@ -104,6 +111,10 @@ fn a_crash_mid_set_leaves_every_finished_trial_readable() {
     // Wait until trial 2 runs, then kill its hardware process without warning.
     let t0 = Instant::now();
     loop {
+        if let Ok(Some(status)) = child.try_wait() {
+            let o = child.wait_with_output().unwrap();
+            panic!("the set ended ({status}) before trial 2: {}", text(&o));
+        }
         assert!(
             t0.elapsed() < Duration::from_secs(60),
             "trial 2 never started"

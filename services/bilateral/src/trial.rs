@@ -265,7 +265,18 @@ pub fn run_trial(
     let wall_s = t0.elapsed().as_secs_f64();
 
     let samples: Vec<SampleRecord> = read_npy(partial.join("samples.npy"))?;
-    let marks: Vec<TraceRecord> = read_npy(partial.join("trace.npy"))?;
+    // Only a simulator sees the marks on the paper; a real driver leaves no trace.npy, and
+    // then the judges see no ink (the recording itself is complete).
+    let trace = partial.join("trace.npy");
+    let marks: Vec<TraceRecord> = if trace.is_file() {
+        read_npy(&trace)?
+    } else {
+        tracing::warn!(
+            "trial {}: no trace.npy (a hardware driver); the task is judged without ink",
+            plan.index
+        );
+        Vec::new()
+    };
     if samples.len() as u64 != plan.cycles() {
         bail!(
             "trial {}: recorded {} samples, expected {}",
