@@ -1,0 +1,121 @@
+//! Section 4: end to end in realtime mode, from a short `bilateral run --clock realtime` with the
+//! contract fixture model, watched by a probe under the run's iceoryx2 prefix: sensor timestamp
+//! → motor command seen (woken by the command-ready event the hardware waits on), and the
+//! model's state timestamp → its published command (both stamped by the processes themselves).
+
+use crate::stats::{Lat, Pct};
+use anyhow::{bail, Context};
+use shared::ipc::{self, Topic};
+use shared::msg::{ModelCommand, MotorCommand};
+use shared::time::monotonic_ns;
+use shared::topics;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// What the probe saw.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EndToEnd {
+    /// Sensor timestamp → the command answering it, seen by the probe, µs.
+    pub sensor_to_command: Pct,
+    /// State timestamp → model command published, µs.
+    pub state_to_model_command: Pct,
+    /// The controller's own compute time (wake-up → command sent), µs, from its timing file.
+    pub controller_compute: Option<Pct>,
+}
+
+fn find_prefix(pid: u32) -> Option<String> {
+    let start = format!("bl{pid}t");
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(rest) = name.strip_prefix(&start) {
+                let end = rest.find('_')?;
+                return Some(format!("{start}{}", &rest[..=end]));
+            }
+        }
+    }
+    None
+}
+
+/// Runs `bilateral` (in `bin_dir`) for `seconds` with `model` and probes it.
+pub fn measure(bin_dir: &Path, model: &Path, ort: &Path, seconds: f64) -> anyhow::Result<EndToEnd> {
+    let out = tempfile::tempdir()?;
+    let mut child = Command::new(bin_dir.join("bilateral"))
+        .args([
+            "run", "--task", "drawing", "--clock", "realtime", "--trials", "1",
+        ])
+        .args(["--seed", "1", "--duration-s", &seconds.to_string()])
+        .arg("--model")
+        .arg(model)
+        .arg("--out")
+        .arg(out.path().join("run"))
+        .env("ORT_DYLIB_PATH", ort)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .context("starting bilateral run")?;
+    let t0 = Instant::now();
+    let prefix = loop {
+        if let Some(p) = find_prefix(child.id()) {
+            break p;
+        }
+        if t0.elapsed() > Duration::from_secs(20) || child.try_wait()?.is_some() {
+            let _ = child.kill();
+            let o = child.wait_with_output()?;
+            bail!(
+                "the run's iceoryx2 prefix never appeared: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    };
+    let (mut cmd_lat, mut model_lat) = (Lat::new(), Lat::new());
+    {
+        let node = ipc::node("bench-probe", &prefix)?;
+        let commands = MotorCommand::subscriber(&node)?;
+        let models = ModelCommand::subscriber(&node)?;
+        let ready = ipc::listener(&node, topics::COMMAND_READY)?;
+        while child.try_wait()?.is_none() {
+            let _ = ready.timed_wait(|_| {}, Duration::from_millis(5));
+            let now = monotonic_ns();
+            while let Some(c) = ipc::receive(&commands) {
+                if c.sensor_timestamp_ns > 0 && c.sensor_timestamp_ns <= now {
+                    cmd_lat.record(now - c.sensor_timestamp_ns);
+                }
+            }
+            while let Some(m) = ipc::receive(&models) {
+                if m.published_ns >= m.state_timestamp_ns && m.state_timestamp_ns > 0 {
+                    model_lat.record(m.published_ns - m.state_timestamp_ns);
+                }
+            }
+        }
+    }
+    let _ = ipc::remove_run_files(&prefix);
+    let o = child.wait_with_output()?;
+    let compute = std::fs::read_to_string(out.path().join("run/trial-000/timing-controller.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<shared::timing::TimingSummary>(&t).ok())
+        .map(|t| Pct {
+            count: t.compute.count,
+            p50: t.compute.p50_us,
+            p99: t.compute.p99_us,
+            p999: t.compute.p999_us,
+            max: t.compute.max_us,
+        });
+    if cmd_lat.pct().count == 0 {
+        bail!(
+            "the probe saw no command (run: {}): {}",
+            o.status,
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    Ok(EndToEnd {
+        sensor_to_command: cmd_lat.pct(),
+        state_to_model_command: model_lat.pct(),
+        controller_compute: compute,
+    })
+}
