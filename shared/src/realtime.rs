@@ -109,3 +109,28 @@ pub fn apply(req: &RealtimeRequest) -> RealtimeReport {
         timer_slack,
     }
 }
+
+/// Holds `/dev/cpu_dma_latency` at `max_us` for the rest of the process (the kernel keeps the
+/// request while the file stays open). With 0, idle cores poll instead of entering deep C-states
+/// — on a VM, instead of halting into the hypervisor — which is what makes `cyclictest`'s
+/// wake-ups fast; the controller asks for the same. Costs power on idle cores.
+pub fn hold_cpu_latency(max_us: i32) -> Result<(), String> {
+    use std::io::Write;
+    static HELD: std::sync::OnceLock<std::fs::File> = std::sync::OnceLock::new();
+    if HELD.get().is_some() {
+        return Ok(());
+    }
+    let path = "/dev/cpu_dma_latency";
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| {
+            format!(
+                "CPU wake-up latency not held at {max_us} µs ({path}: {e}): idle cores may sleep deeply and wake-ups take longer; run as root or give the group write access (a udev rule: KERNEL==\"cpu_dma_latency\", GROUP=\"bilateral\", MODE=\"0660\")"
+            )
+        })?;
+    f.write_all(&max_us.to_ne_bytes())
+        .map_err(|e| format!("writing {path}: {e}"))?;
+    let _ = HELD.set(f);
+    Ok(())
+}

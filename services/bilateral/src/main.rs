@@ -116,6 +116,14 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The latency benchmarks (IPC against sockets and pipes, wake-up against cyclictest,
+    /// inference against tract and nalgebra, end to end, throughput): runs `bilateral-bench`
+    /// with these arguments (`bilateral bench -- --help`).
+    Bench {
+        /// Arguments for bilateral-bench (e.g. --quick, --out DIR, --only ipc,wake).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Print the deadline-miss report of a run (a trial folder, or every trial of a set):
     /// per process the cycles, misses and latency percentiles, the worst cycles, faults and
     /// exits. Rewrites report.json, report.txt and jitter.png in the folder.
@@ -335,6 +343,21 @@ fn run() -> Result<ExitCode> {
                 req.out.display()
             );
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench { args } => {
+            let exe = std::env::current_exe()?;
+            let bench = exe.with_file_name("bilateral-bench");
+            let status = std::process::Command::new(&bench)
+                .args(&args)
+                .status()
+                .with_context(|| {
+                    format!("running {} (cargo build --release --bins)", bench.display())
+                })?;
+            Ok(if status.success() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         Command::Report { run_dir } => {
             let dirs = bilateral::reporting::run_dirs(&run_dir)?;

@@ -80,6 +80,9 @@ fn run() -> Result<std::process::ExitCode> {
         for missing in report.missing() {
             tracing::warn!("realtime guarantee missing: {missing}");
         }
+        if let Err(missing) = realtime::hold_cpu_latency(0) {
+            tracing::warn!("realtime guarantee missing: {missing}");
+        }
     }
     let ports = Ports::open(&prefix, args.clock, args.autonomous)
         .context("opening the controller's ports")?;
