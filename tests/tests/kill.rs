@@ -194,7 +194,9 @@ fn controller_killed_the_hardware_applies_zero_torque_within_its_watchdog() {
     assert!(k.trial.ends_with(".trial-000.partial"));
     let r = report(&k.trial);
     let died = exit_time(&r, "controller");
-    let (tripped, what) = first_fault(&r, "hardware", "fault").expect("watchdog reported");
+    // The supervisor notes an exit within its 2 ms poll, so the trip may precede it a little.
+    let (tripped, what) =
+        first_fault_after(&r, "hardware", "fault", died - 0.01).expect("watchdog reported");
     assert!(what.contains("hardware watchdog"), "{what}");
     let detected = tripped - died;
     assert!(
