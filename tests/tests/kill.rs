@@ -107,13 +107,21 @@ fn exit_time(report: &serde_json::Value, role: &str) -> f64 {
 }
 
 fn first_fault(report: &serde_json::Value, process: &str, kind: &str) -> Option<(f64, String)> {
+    first_fault_after(report, process, kind, f64::NEG_INFINITY)
+}
+
+/// The first fault of `process` and `kind` at or after `t_s` (this VM preempts processes for
+/// milliseconds at times, so a watchdog may also trip, and recover, before the kill).
+fn first_fault_after(
+    report: &serde_json::Value,
+    process: &str,
+    kind: &str,
+    t_s: f64,
+) -> Option<(f64, String)> {
     report["faults"].as_array()?.iter().find_map(|f| {
-        (f["process"] == process && f["kind"] == kind).then(|| {
-            (
-                f["t_s"].as_f64().unwrap(),
-                f["what"].as_str().unwrap().to_string(),
-            )
-        })
+        let t = f["t_s"].as_f64().unwrap();
+        (f["process"] == process && f["kind"] == kind && t >= t_s)
+            .then(|| (t, f["what"].as_str().unwrap().to_string()))
     })
 }
 
