@@ -186,9 +186,16 @@ fn the_shipped_sm2sm_ar_model_draws_along_the_ruler() {
         assert_eq!(s["success"], true, "trial {t}: {s}");
         assert!(s["line_along_edge_m"].as_f64().unwrap() >= 0.05, "{s}");
     }
-    // And in realtime, through the same processes on the wall clock.
+    // And in realtime, through the same processes on the wall clock. A 200 ms hardware
+    // watchdog: this VM preempts processes for several ms at times, and a tripped 5 ms watchdog
+    // lets the hardware free-run, which loses a sample and fails the recording — a property of
+    // the machine tested elsewhere (tests/tests/kill.rs), not of the model.
     let rt = dir.path().join("rt");
+    let cfg = dir.path().join("config.toml");
+    std::fs::write(&cfg, "[hardware]\nwatchdog_ms = 200.0\n").unwrap();
     let o = bilateral(&[
+        "--config",
+        cfg.to_str().unwrap(),
         "run",
         "--model",
         model.to_str().unwrap(),

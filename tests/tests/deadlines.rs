@@ -29,10 +29,12 @@ fn teleop(dir: &std::path::Path, config: &str) -> (std::process::Output, std::pa
 #[test]
 fn injected_overruns_appear_in_the_report_with_their_lateness() {
     let dir = tempfile::tempdir().unwrap();
-    // Every 250th cycle busy-waits 3 ms: it finishes ≥ 2 ms after its 1 ms deadline.
+    // Every 250th cycle busy-waits 3 ms: it finishes ≥ 2 ms after its 1 ms deadline. The
+    // hardware watchdog is raised to 200 ms so neither that nor this VM's own preemption makes
+    // the hardware free-run and lose a sample (the recording must stay complete).
     let (o, trial) = teleop(
         dir.path(),
-        "[controller]\nmiss_policy = \"count\"\nargs = [\"--inject-delay-us\", \"3000\", \"--inject-every\", \"250\"]\n",
+        "[controller]\nmiss_policy = \"count\"\nargs = [\"--inject-delay-us\", \"3000\", \"--inject-every\", \"250\"]\n[hardware]\nwatchdog_ms = 200.0\n",
     );
     assert!(o.status.success(), "{}", text(&o));
     let r: serde_json::Value =

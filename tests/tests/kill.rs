@@ -142,7 +142,9 @@ fn inference_killed_the_controller_holds_the_slave_within_the_bound() {
     let k = run_and_kill(
         dir.path(),
         "bilateral-inference",
-        "[inference]\non_failure = \"continue\"\n",
+        // A 200 ms hardware watchdog keeps a preempted controller from making the hardware
+        // free-run (which would cost a sample): this test needs the whole recording.
+        "[inference]\non_failure = \"continue\"\n[hardware]\nwatchdog_ms = 200.0\n",
     );
     assert!(k.output.status.success(), "{}", text(&k.output));
     let r = report(&k.trial);
