@@ -85,12 +85,13 @@ fn injected_overruns_appear_in_the_report_with_their_lateness() {
 #[test]
 fn the_safe_stop_policy_stops_a_controller_that_keeps_missing() {
     let dir = tempfile::tempdir().unwrap();
-    // Every cycle takes 1.2 ms: 20 misses in a row latch the safe stop. A controller that late
+    // Every cycle takes 1.2 ms: 3 misses in a row latch the safe stop (before a late
+    // controller can also run out of fresh samples, which would stop it for another reason). A controller that late
     // also skips sensor samples, so the recording has gaps; the recorder may fail on them and
     // the run goes on (on_failure = "continue") to show what the policy did.
     let (_, trial) = teleop(
         dir.path(),
-        "[controller]\nmiss_policy = \"safe-stop\"\nmiss_run_limit = 20\nargs = [\"--inject-delay-us\", \"1200\", \"--inject-every\", \"1\"]\n[recorder]\non_failure = \"continue\"\n",
+        "[controller]\nmiss_policy = \"safe-stop\"\nmiss_run_limit = 3\nargs = [\"--inject-delay-us\", \"1200\", \"--inject-every\", \"1\"]\n[recorder]\non_failure = \"continue\"\n[hardware]\nwatchdog_ms = 200.0\n",
     );
     let trial = if trial.exists() {
         trial
@@ -112,7 +113,7 @@ fn the_safe_stop_policy_stops_a_controller_that_keeps_missing() {
             .contains("deadline-miss policy"),
         "{stop}"
     );
-    // 20 late cycles in a row, from the first: the stop comes at about cycle 20, not later.
+    // 3 late cycles in a row, from the first: the stop comes within the first cycles.
     assert!(stop["cycle"].as_u64().unwrap() < 100, "{stop}");
     let samples: Vec<SampleRecord> = read_npy(trial.join("samples.npy")).unwrap_or_default();
     if let Some(first) = samples
