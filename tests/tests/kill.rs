@@ -232,7 +232,13 @@ fn controller_killed_the_hardware_applies_zero_torque_within_its_watchdog() {
 #[test]
 fn hardware_killed_the_controller_holds_then_stops() {
     let dir = tempfile::tempdir().unwrap();
-    let k = run_and_kill(dir.path(), "bilateral-sim", "");
+    // 200 ms hardware watchdog: the run must not end on its own (a VM preemption tripping a
+    // 5 ms watchdog loses a sample and fails the recording) before the kill.
+    let k = run_and_kill(
+        dir.path(),
+        "bilateral-sim",
+        "[hardware]\nwatchdog_ms = 200.0\n",
+    );
     let msg = text(&k.output);
     assert!(
         !k.output.status.success(),
@@ -261,7 +267,11 @@ fn hardware_killed_the_controller_holds_then_stops() {
 #[test]
 fn recorder_killed_the_run_stops_in_order_with_a_report() {
     let dir = tempfile::tempdir().unwrap();
-    let k = run_and_kill(dir.path(), "bilateral-recorder", "");
+    let k = run_and_kill(
+        dir.path(),
+        "bilateral-recorder",
+        "[hardware]\nwatchdog_ms = 200.0\n",
+    );
     let msg = text(&k.output);
     assert!(!k.output.status.success());
     assert!(msg.contains("recorder failed"), "{msg}");
