@@ -24,37 +24,44 @@ struct Cli {
     command: Command,
 }
 
+/// The flags every set of trials shares (`teleop`, `run`).
+#[derive(Debug, clap::Args)]
+struct SetArgs {
+    /// drawing, erasing or writing (for `run`: the model's task).
+    #[arg(long)]
+    task: String,
+    /// key=value[,key=value]: inclination=DEG,line=A|B|C (drawing); height=MM (erasing);
+    /// height=MM,letter=A|B (writing). Without it, trials cycle through the paper's
+    /// demonstration conditions.
+    #[arg(long)]
+    condition: Option<String>,
+    /// Number of trials.
+    #[arg(long, default_value_t = 1)]
+    trials: usize,
+    /// Seed of trial 0 (plant variation and operator; trial i uses seed + i).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// lockstep (as fast as possible, reproducible) or realtime (1 ms wall clock).
+    #[arg(long, default_value = "lockstep")]
+    clock: ClockMode,
+    /// Output folder (one trial-NNN/ per trial).
+    #[arg(long)]
+    out: PathBuf,
+    /// Trial length, s (default: the paper's, 3 / 10 / 15 s).
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Keep the finished trials already in --out and run the missing ones.
+    #[arg(long)]
+    resume: bool,
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Record demonstrations: the simulated operator teleoperates the master under 4ch
     /// bilateral control while the slave does the task.
     Teleop {
-        /// drawing, erasing or writing.
-        #[arg(long)]
-        task: String,
-        /// key=value[,key=value]: inclination=DEG,line=A|B|C (drawing); height=MM (erasing);
-        /// height=MM,letter=A|B (writing). Without it, trials cycle through the paper's
-        /// demonstration conditions.
-        #[arg(long)]
-        condition: Option<String>,
-        /// Number of trials.
-        #[arg(long, default_value_t = 1)]
-        trials: usize,
-        /// Seed of trial 0 (trial i uses seed + i).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// lockstep (as fast as possible, reproducible) or realtime (1 ms wall clock).
-        #[arg(long, default_value = "lockstep")]
-        clock: ClockMode,
-        /// Output folder (one trial-NNN/ per trial).
-        #[arg(long)]
-        out: PathBuf,
-        /// Trial length, s (default: the paper's, 3 / 10 / 15 s).
-        #[arg(long)]
-        duration_s: Option<f64>,
-        /// Keep the finished trials already in --out and run the missing ones.
-        #[arg(long)]
-        resume: bool,
+        #[command(flatten)]
+        set: SetArgs,
     },
     /// Let a trained model drive the slave alone (no operator at the master): the inference
     /// process steps the ONNX policy every 20 ms and the controller runs the slave half of the
@@ -63,34 +70,11 @@ enum Command {
         /// The ONNX model (see onnx/CONTRACT.md), e.g. onnx/models/drawing-sm2sm-ar.onnx.
         #[arg(long)]
         model: PathBuf,
-        /// drawing, erasing or writing (must match the model's task).
-        #[arg(long)]
-        task: String,
-        /// key=value[,key=value], as for `teleop`. Without it, trials cycle through the
-        /// paper's demonstration conditions.
-        #[arg(long)]
-        condition: Option<String>,
-        /// Number of trials.
-        #[arg(long, default_value_t = 1)]
-        trials: usize,
-        /// Seed of trial 0 (plant variation; trial i uses seed + i).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// lockstep (as fast as possible, reproducible) or realtime (1 ms wall clock).
-        #[arg(long, default_value = "lockstep")]
-        clock: ClockMode,
-        /// Output folder (one trial-NNN/ per trial).
-        #[arg(long)]
-        out: PathBuf,
-        /// Trial length, s (default: the paper's demonstration length).
-        #[arg(long)]
-        duration_s: Option<f64>,
+        #[command(flatten)]
+        set: SetArgs,
         /// Ramp the slave's command between 20 ms predictions instead of holding each.
         #[arg(long)]
         interpolate: bool,
-        /// Keep the finished trials already in --out and run the missing ones.
-        #[arg(long)]
-        resume: bool,
     },
     /// Run the paper's validation sweep of a task for one or more models (lockstep, through
     /// the real processes, several trials at a time) and write the success table in the
@@ -203,39 +187,36 @@ fn default_models(task: Task) -> Result<Vec<PathBuf>> {
     anyhow::bail!("no onnx/models/{task}-*.onnx found: pass --model")
 }
 
-/// Validates the arguments every set of trials shares.
-#[allow(clippy::too_many_arguments)] // one per command-line flag
-fn request(
-    task: &str,
-    condition: Option<String>,
-    trials: usize,
-    seed: u64,
-    clock: ClockMode,
-    out: PathBuf,
-    duration_s: Option<f64>,
-    resume: bool,
-) -> Result<SetRequest> {
-    let task: Task = task.parse()?;
-    let condition = condition.map(|c| Condition::parse(task, &c)).transpose()?;
-    let duration_s = duration_s.unwrap_or_else(|| task.demonstration_duration_s());
-    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
-        anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
+impl SetArgs {
+    /// Validates the flags into a request (no process starts before this succeeds).
+    fn request(self, config: SystemConfig) -> Result<SetRequest> {
+        let task: Task = self.task.parse()?;
+        let condition = self
+            .condition
+            .map(|c| Condition::parse(task, &c))
+            .transpose()?;
+        let duration_s = self
+            .duration_s
+            .unwrap_or_else(|| task.demonstration_duration_s());
+        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
+            anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
+        }
+        if self.trials == 0 {
+            anyhow::bail!("--trials must be at least 1");
+        }
+        Ok(SetRequest {
+            task,
+            condition,
+            trials: self.trials,
+            seed: self.seed,
+            clock: self.clock,
+            out: self.out,
+            duration_s,
+            resume: self.resume,
+            model: None,
+            config,
+        })
     }
-    if trials == 0 {
-        anyhow::bail!("--trials must be at least 1");
-    }
-    Ok(SetRequest {
-        task,
-        condition,
-        trials,
-        seed,
-        clock,
-        out,
-        duration_s,
-        resume,
-        model: None,
-        config: SystemConfig::default(),
-    })
 }
 
 fn report(req: &SetRequest, (done, ok): (usize, usize)) {
@@ -260,39 +241,17 @@ fn run() -> Result<ExitCode> {
     };
     shared::process::install_termination_handler().context("installing signal handlers")?;
     match cli.command {
-        Command::Teleop {
-            task,
-            condition,
-            trials,
-            seed,
-            clock,
-            out,
-            duration_s,
-            resume,
-        } => {
-            let mut req = request(
-                &task, condition, trials, seed, clock, out, duration_s, resume,
-            )?;
-            req.config = config;
+        Command::Teleop { set } => {
+            let req = set.request(config)?;
             report(&req, run_set(&req)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Run {
             model,
-            task,
-            condition,
-            trials,
-            seed,
-            clock,
-            out,
-            duration_s,
+            set,
             interpolate,
-            resume,
         } => {
-            let mut req = request(
-                &task, condition, trials, seed, clock, out, duration_s, resume,
-            )?;
-            req.config = config;
+            let mut req = set.request(config)?;
             let bins = Binaries::beside_current_exe()?;
             let model = check_model(&bins, &model, req.task, interpolate)?;
             println!("model {}: {}", model.path.display(), model.contract);
