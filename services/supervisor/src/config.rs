@@ -300,6 +300,13 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_shipped_example_is_the_defaults() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/bilateral.example.toml");
+        assert_eq!(SystemConfig::load(&path).unwrap(), SystemConfig::default());
+    }
+
+    #[test]
     fn an_empty_file_gives_the_defaults() {
         let c = SystemConfig::parse(Path::new("c.toml"), "").unwrap();
         assert_eq!(c, SystemConfig::default());
