@@ -41,6 +41,13 @@ impl RealtimeReport {
         .filter_map(|r| r.as_ref().err().cloned())
         .collect()
     }
+
+    /// Logs each missing guarantee once, as a warning (set-up only; it allocates).
+    pub fn warn_missing(&self) {
+        for missing in self.missing() {
+            tracing::warn!("realtime guarantee missing: {missing}");
+        }
+    }
 }
 
 /// Applies `req` to the calling process (all threads created afterwards inherit it).

@@ -77,9 +77,7 @@ fn run() -> Result<std::process::ExitCode> {
             cpu: args.cpu,
             lock_memory: true,
         });
-        for missing in report.missing() {
-            tracing::warn!("realtime guarantee missing: {missing}");
-        }
+        report.warn_missing();
         if let Err(missing) = realtime::hold_cpu_latency(0) {
             tracing::warn!("realtime guarantee missing: {missing}");
         }

@@ -86,9 +86,7 @@ pub fn run<D: Device>(device: &mut D, opts: &DriverOptions) -> Result<RunSummary
     }
     if opts.clock == ClockMode::Realtime {
         let report = shared::realtime::apply(&opts.realtime);
-        for missing in report.missing() {
-            tracing::warn!("realtime guarantee missing: {missing}");
-        }
+        report.warn_missing();
     }
     let ports = Ports::open(&opts.prefix)?;
     device.open_ports(&ports.node, opts.clock)?;

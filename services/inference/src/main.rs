@@ -122,9 +122,7 @@ fn run() -> Result<ExitCode> {
             cpu: args.cpu,
             lock_memory: true,
         });
-        for missing in report.missing() {
-            tracing::warn!("realtime guarantee missing: {missing}");
-        }
+        report.warn_missing();
     }
     let prefix = args.prefix.unwrap_or_else(shared::ipc::prefix_from_env);
     let ports = Ports::open(&prefix, args.clock).context("opening the inference ports")?;
