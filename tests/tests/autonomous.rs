@@ -190,27 +190,44 @@ fn the_shipped_sm2sm_ar_model_draws_along_the_ruler() {
     // watchdog: this VM preempts processes for several ms at times, and a tripped 5 ms watchdog
     // lets the hardware free-run, which loses a sample and fails the recording — a property of
     // the machine tested elsewhere (tests/tests/kill.rs), not of the model.
-    let rt = dir.path().join("rt");
+    //
+    // A preemption of more than 5 ms can still make the controller miss 5 samples in a row, and
+    // then it latches its safe stop, as it must: such an attempt is retried (up to 3), but only
+    // if its report shows that safe stop; any other failure fails the test at once.
     let cfg = dir.path().join("config.toml");
     std::fs::write(&cfg, "[hardware]\nwatchdog_ms = 200.0\n").unwrap();
-    let o = bilateral(&[
-        "--config",
-        cfg.to_str().unwrap(),
-        "run",
-        "--model",
-        model.to_str().unwrap(),
-        "--task",
-        "drawing",
-        "--condition",
-        "inclination=20",
-        "--clock",
-        "realtime",
-        "--seed",
-        "901",
-        "--out",
-        rt.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
-    let s = bilateral_tests::summary(&rt.join("trial-000"));
-    assert_eq!(s["success"], true, "realtime: {s}");
+    let mut last = String::new();
+    for attempt in 0..3 {
+        let rt = dir.path().join(format!("rt{attempt}"));
+        let o = bilateral(&[
+            "--config",
+            cfg.to_str().unwrap(),
+            "run",
+            "--model",
+            model.to_str().unwrap(),
+            "--task",
+            "drawing",
+            "--condition",
+            "inclination=20",
+            "--clock",
+            "realtime",
+            "--seed",
+            "901",
+            "--out",
+            rt.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let trial = rt.join("trial-000");
+        let s = bilateral_tests::summary(&trial);
+        if s["success"] == true {
+            return;
+        }
+        let report = std::fs::read_to_string(trial.join("report.txt")).unwrap();
+        assert!(
+            report.contains("safe stop at"),
+            "realtime failed without a timing fault: {s}\n{report}"
+        );
+        last = report;
+    }
+    panic!("three realtime attempts ended in a safe stop; the last report:\n{last}");
 }
