@@ -1,5 +1,6 @@
-//! `bilateral eval` through the real processes: the drawing protocol's 36 conditions, the table
-//! in the paper's layout, and resuming a finished sweep without rerunning it.
+//! `bilateral eval` through the real processes: each task's protocol (drawing's 36 conditions,
+//! erasing's five heights, writing's two heights × two letters), the tables in the paper's
+//! layout, the pictures, and resuming a finished sweep without rerunning it.
 
 use bilateral_tests::{bilateral, repo_file, text};
 
@@ -52,4 +53,81 @@ fn a_drawing_sweep_writes_the_table_and_resumes() {
     assert!(std::fs::read_to_string(out.join("results.md"))
         .unwrap()
         .contains("(0/36)"));
+}
+
+fn sweep(task: &str, fixture: &str, out: &std::path::Path) -> (String, serde_json::Value) {
+    let model = repo_file(&format!("services/inference/tests/fixtures/{fixture}"));
+    let o = bilateral(&[
+        "eval",
+        "--task",
+        task,
+        "--model",
+        model.to_str().unwrap(),
+        "--trials",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    let json =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    (md, json)
+}
+
+#[test]
+fn an_erasing_sweep_counts_the_band_and_the_stops_per_height() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("eval");
+    let (md, json) = sweep("erasing", "hold-erasing.onnx", &out);
+    // The paper's Table: learned heights starred, the band and the kept-running columns.
+    assert!(
+        md.contains("| model | LSTM layers | 35 mm* | 45 mm | 55 mm* | 65 mm | 75 mm* | in the band | paper (real robot) | kept running | paper (real robot) |"),
+        "{md}"
+    );
+    // An eraser held where it starts never reverses: it stopped, so it neither kept running
+    // nor stayed in the band.
+    assert!(
+        md.contains("| hold-erasing | – | 0/1 | 0/1 | 0/1 | 0/1 | 0/1 | **0.0 %** (0/5) | – | 0.0 % (0/5) | – |"),
+        "{md}"
+    );
+    let trials = json["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 5, "five heights");
+    assert!(trials.iter().all(|t| t["kept_running"] == false));
+    assert_eq!(json["models"][0]["kept_running"], 0);
+    assert!(out.join("reversals.png").is_file());
+}
+
+#[test]
+fn a_writing_sweep_reports_both_letters_at_both_heights() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("eval");
+    let (md, json) = sweep("writing", "hold-writing.onnx", &out);
+    assert!(
+        md.contains("| model | letter A | letter B | total | paper A | paper B | paper total |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| hold-writing | 0/2 | 0/2 | **0.0 %** (0/4) | – | – | – |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| model | training letters | A 55 mm* | B 55 mm* | A 65 mm | B 65 mm | total |"),
+        "{md}"
+    );
+    let conditions: Vec<&str> = json["trials"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["condition"].as_str().unwrap())
+        .collect();
+    for c in [
+        "height=55,letter=A",
+        "height=55,letter=B",
+        "height=65,letter=A",
+        "height=65,letter=B",
+    ] {
+        assert!(conditions.contains(&c), "{c} missing from {conditions:?}");
+    }
+    assert!(out.join("letters.png").is_file());
 }

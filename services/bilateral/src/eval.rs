@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use shared::clock::ClockMode;
-use shared::task::{Condition, ReferenceLine, Task};
+use shared::task::Task;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -54,35 +54,14 @@ pub struct EvalTrial {
     pub dir: PathBuf,
     /// Taken from an earlier, interrupted or finished run of the same sweep.
     pub reused: bool,
+    /// Erasing: the eraser never stopped (the paper's "kept running"; false when the run
+    /// itself failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kept_running: Option<bool>,
 }
 
-/// The real-robot success rates of PAPER-NOTES.md (drawing: total over 108 trials).
-fn paper_rate(task: Task, model: &str) -> Option<&'static str> {
-    let variant = model.split_once('-').map(|(_, v)| v).unwrap_or(model);
-    match (task, variant) {
-        (Task::Drawing, "s2s-wo-ar") => Some("88.0 %"),
-        (Task::Drawing, "s2s-ar") => Some("93.5 %"),
-        (Task::Drawing, "s2m-wo-ar") => Some("66.7 %"),
-        (Task::Drawing, "sm2sm-wo-ar") => Some("81.0 %"),
-        (Task::Drawing, "sm2sm-ar") => Some("100 %"),
-        _ => None,
-    }
-}
-
-/// The paper's name of a variant.
-fn paper_name(model: &str) -> String {
-    let variant = model.split_once('-').map(|(_, v)| v).unwrap_or(model);
-    match variant {
-        "s2s-wo-ar" => "S2S-w/o-AR".into(),
-        "s2s-ar" => "S2S-AR".into(),
-        "s2m-wo-ar" => "S2M-w/o-AR".into(),
-        "sm2sm-wo-ar" => "SM2SM-w/o-AR".into(),
-        "sm2sm-ar" => "SM2SM-AR (proposed)".into(),
-        other => other.to_string(),
-    }
-}
-
-fn model_name(m: &ModelRun) -> String {
+/// A model's name in the sweep: its file stem (e.g. `erasing-2layers-sm2sm-ar`).
+pub(crate) fn model_name(m: &ModelRun) -> String {
     m.path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -172,8 +151,8 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     }
     results.sort_by(|a, b| (&a.model, &a.dir).cmp(&(&b.model, &b.dir)));
     let wall_s = t0.elapsed().as_secs_f64();
-    write_results(req, &results, wall_s)?;
-    crate::eval_plot::plot_drawing_lines(&req.out.join("lines.png"), req, &results)?;
+    crate::eval_table::write_results(req, &results, wall_s)?;
+    crate::eval_plot::plot(req, &results)?;
     Ok(results)
 }
 
@@ -187,6 +166,7 @@ fn trial_outcome(
     plan: &TrialPlan,
 ) -> Result<EvalTrial> {
     let final_dir = plan.final_dir(dir);
+    let erasing = req.task == Task::Erasing;
     let done = |success: bool, run_error: Option<String>| EvalTrial {
         model: name.to_string(),
         condition: plan.condition.to_string(),
@@ -195,16 +175,28 @@ fn trial_outcome(
         run_error,
         dir: final_dir.clone(),
         reused: false,
+        kept_running: erasing.then_some(false),
+    };
+    // The verdict as the finished trial wrote it (a resumed sweep and a fresh one read the
+    // same file).
+    let judged = |reused: bool| -> Result<EvalTrial> {
+        let path = final_dir.join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not JSON", path.display()))?;
+        let mut t = done(v["success"].as_bool().unwrap_or(false), None);
+        t.reused = reused;
+        if erasing {
+            t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
+        }
+        Ok(t)
     };
     if final_dir.join("summary.json").is_file() {
-        let text = std::fs::read_to_string(final_dir.join("summary.json"))?;
-        let v: serde_json::Value = serde_json::from_str(&text)?;
-        let mut t = done(v["success"].as_bool().unwrap_or(false), None);
-        t.reused = true;
-        return Ok(t);
+        return judged(true);
     }
     match run_trial(bins, &req.config, dir, plan) {
-        Ok(Some(r)) => Ok(done(r.summary.success, None)),
+        Ok(Some(_)) => judged(false),
         Ok(None) => bail!("interrupted"),
         Err(e) => Ok(done(false, Some(run_error_reason(&format!("{e:#}"))))),
     }
@@ -232,156 +224,4 @@ fn run_error_reason(text: &str) -> String {
             .unwrap_or(first);
         format!("{role}: {last}")
     }
-}
-
-#[derive(Serialize)]
-struct ModelRow {
-    model: String,
-    paper_name: String,
-    contract: String,
-    trials: usize,
-    successes: usize,
-    rate: f64,
-    by_line: Vec<(String, usize, usize)>,
-    by_inclination: Vec<(f64, usize, usize)>,
-    run_errors: usize,
-    paper_rate: Option<&'static str>,
-}
-
-fn rows(req: &EvalRequest, results: &[EvalTrial]) -> Vec<ModelRow> {
-    req.models
-        .iter()
-        .map(|m| {
-            let name = model_name(m);
-            let mine: Vec<&EvalTrial> = results.iter().filter(|t| t.model == name).collect();
-            let count = |f: &dyn Fn(&EvalTrial) -> bool| {
-                let sel: Vec<&&EvalTrial> = mine.iter().filter(|t| f(t)).collect();
-                (sel.iter().filter(|t| t.success).count(), sel.len())
-            };
-            let by_line = ["A", "B", "C"]
-                .iter()
-                .map(|l| {
-                    let (ok, n) = count(&|t| t.condition.ends_with(&format!("line={l}")));
-                    (l.to_string(), ok, n)
-                })
-                .filter(|(_, _, n)| *n > 0)
-                .collect();
-            let by_inclination = req
-                .task
-                .validation_conditions()
-                .iter()
-                .filter_map(|c| match c {
-                    Condition::Drawing {
-                        inclination_deg,
-                        line: ReferenceLine::B,
-                    } => Some(*inclination_deg),
-                    _ => None,
-                })
-                .map(|a| {
-                    let key = format!("inclination={a},");
-                    let (ok, n) = count(&|t| t.condition.starts_with(&key));
-                    (a, ok, n)
-                })
-                .collect();
-            let successes = mine.iter().filter(|t| t.success).count();
-            ModelRow {
-                paper_name: paper_name(&name),
-                paper_rate: paper_rate(req.task, &name),
-                contract: m.contract.clone(),
-                trials: mine.len(),
-                successes,
-                rate: successes as f64 / mine.len().max(1) as f64,
-                by_line,
-                by_inclination,
-                run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
-                model: name,
-            }
-        })
-        .collect()
-}
-
-fn write_results(req: &EvalRequest, results: &[EvalTrial], wall_s: f64) -> Result<()> {
-    let rows = rows(req, results);
-    let json = serde_json::json!({
-        "task": req.task,
-        "protocol": req.task.validation_protocol(),
-        "trials_per_condition": req.trials_per_condition,
-        "seed": req.seed,
-        "jobs": req.jobs,
-        "wall_s": wall_s,
-        "trials_reused": results.iter().filter(|t| t.reused).count(),
-        "models": rows,
-        "trials": results,
-    });
-    let path = req.out.join("results.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&json)?)
-        .with_context(|| format!("writing {}", path.display()))?;
-    let mut md = String::new();
-    let reused = results.iter().filter(|t| t.reused).count();
-    let timing = if reused == 0 {
-        format!("{wall_s:.0} s wall with {} jobs", req.jobs)
-    } else {
-        format!(
-            "{} trials run in {wall_s:.0} s wall with {} jobs, {reused} reused from an earlier run",
-            results.len() - reused,
-            req.jobs
-        )
-    };
-    md.push_str(&format!(
-        "# {} — validation success\n\n{} ({} trials per condition, lockstep, seeds {}…; {timing}).\n\n",
-        req.task,
-        req.task.validation_protocol(),
-        req.trials_per_condition,
-        req.seed,
-    ));
-    md.push_str("| model | line A | line B (learned) | line C | total | paper (real robot) |\n|---|---|---|---|---|---|\n");
-    for r in &rows {
-        let cell = |l: &str| {
-            r.by_line
-                .iter()
-                .find(|(x, _, _)| x == l)
-                .map(|(_, ok, n)| format!("{ok}/{n}"))
-                .unwrap_or_else(|| "–".into())
-        };
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | **{:.1} %** ({}/{}) | {} |\n",
-            r.paper_name,
-            cell("A"),
-            cell("B"),
-            cell("C"),
-            100.0 * r.rate,
-            r.successes,
-            r.trials,
-            r.paper_rate.unwrap_or("–")
-        ));
-    }
-    if rows.iter().any(|r| !r.by_inclination.is_empty()) {
-        md.push_str(
-            "\nSuccesses per ruler inclination (all lines; out of lines × trials):\n\n| model |",
-        );
-        let incs: Vec<f64> = rows[0].by_inclination.iter().map(|(a, _, _)| *a).collect();
-        for a in &incs {
-            md.push_str(&format!(" {a:.0}° |"));
-        }
-        md.push_str("\n|---|");
-        md.push_str(&"---|".repeat(incs.len()));
-        md.push('\n');
-        for r in &rows {
-            md.push_str(&format!("| {} |", r.paper_name));
-            for (_, ok, n) in &r.by_inclination {
-                md.push_str(&format!(" {ok}/{n} |"));
-            }
-            md.push('\n');
-        }
-        md.push_str("\nLearned inclinations: 0°, 20°, 40° on line B.\n");
-    }
-    let errors: usize = rows.iter().map(|r| r.run_errors).sum();
-    if errors > 0 {
-        md.push_str(&format!(
-            "\n{errors} trials ended with a refused prediction or a lost process (counted as failures; reasons in results.json).\n"
-        ));
-    }
-    let path = req.out.join("results.md");
-    std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }

@@ -1,15 +1,22 @@
-//! `lines.png` of a drawing sweep: one row per model, one column per reference line, every
-//! trial's ink over the paper seen from above — green where the judge passed it, red where
-//! not — with every validation ruler edge drawn thin, so a person sees at a glance which
-//! inclinations a model follows and where it loses the ruler.
+//! The pictures of a sweep, one per task, green where the judge passed a trial, red where not:
+//! - drawing, `lines.png`: one row per model, one column per reference line, every trial's ink
+//!   over the paper seen from above, with every validation ruler edge drawn thin, so a person
+//!   sees at a glance which inclinations a model follows and where it loses the ruler;
+//! - erasing, `reversals.png`: one panel per model (rows: variants, columns: LSTM layers),
+//!   every trial's reversals (time, tip x) against the success band, joined in time order so a
+//!   stop shows as a flat end;
+//! - writing, `letters.png`: one row per model, one column per letter, every trial's ink over
+//!   the letter's outline (the template strokes ± the outline half-width).
 
 use crate::eval::{EvalRequest, EvalTrial};
 use crate::plot::{register_font, FONT};
 use plotters::prelude::*;
 use shared::dataset::{read_npy, TraceRecord};
+use crate::eval_table::ModelId;
 use shared::task::geometry::{self, Ruler};
 use shared::task::judge::RULER_BEFORE_PIVOT_M;
-use shared::task::{Condition, ReferenceLine, Task};
+use shared::task::judge::Reversal;
+use shared::task::{Condition, Letter, ReferenceLine, Task};
 use std::path::Path;
 
 const GOOD: RGBColor = RGBColor(20, 140, 40);
@@ -21,16 +28,45 @@ fn err(path: &Path, e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("cannot draw {}: {e}", path.display())
 }
 
-/// Draws the sweep's ink per model and reference line (drawing only; other tasks: nothing).
-pub fn plot_drawing_lines(
+const BAND: RGBColor = RGBColor(205, 235, 205);
+const OUTLINE: RGBColor = RGBColor(235, 225, 200);
+
+/// The file name of a task's picture.
+pub fn picture_name(task: Task) -> &'static str {
+    match task {
+        Task::Drawing => "lines.png",
+        Task::Erasing => "reversals.png",
+        Task::Writing => "letters.png",
+    }
+}
+
+/// Draws the task's picture into the sweep's folder; returns its path (none without models).
+pub fn plot(req: &EvalRequest, results: &[EvalTrial]) -> anyhow::Result<Option<std::path::PathBuf>> {
+    if req.models.is_empty() {
+        return Ok(None);
+    }
+    register_font()?;
+    let path = req.out.join(picture_name(req.task));
+    match req.task {
+        Task::Drawing => plot_drawing_lines(&path, req, results)?,
+        Task::Erasing => plot_erasing_reversals(&path, req, results)?,
+        Task::Writing => plot_writing_letters(&path, req, results)?,
+    }
+    Ok(Some(path))
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Draws the sweep's ink per model and reference line.
+fn plot_drawing_lines(
     path: &Path,
     req: &EvalRequest,
     results: &[EvalTrial],
 ) -> anyhow::Result<()> {
-    if req.task != Task::Drawing || req.models.is_empty() {
-        return Ok(());
-    }
-    register_font()?;
     let lines = [ReferenceLine::A, ReferenceLine::B, ReferenceLine::C];
     let rows = req.models.len() as u32;
     let root = BitMapBackend::new(path, (PANEL_PX.0 * 3, PANEL_PX.1 * rows)).into_drawing_area();
@@ -103,6 +139,224 @@ pub fn plot_drawing_lines(
                             .step_by(4)
                             .map(|k| Circle::new((k.x_m * 1e3, k.y_m * 1e3), 1, colour.filled())),
                     )
+                    .map_err(|e| err(path, e))?;
+            }
+        }
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+/// Panels of the erasing picture: (model, row, column); rows are the paper's variants (in its
+/// order), columns the groups (LSTM layers), each other model a row of its own.
+fn erasing_grid(req: &EvalRequest) -> (usize, usize, Vec<(String, usize, usize)>) {
+    let ids: Vec<(String, ModelId)> = req
+        .models
+        .iter()
+        .map(|m| {
+            let name = stem(&m.path);
+            let id = ModelId::of(req.task, &name);
+            (name, id)
+        })
+        .collect();
+    // A model without a group (a name outside the paper's scheme) sits in the first column.
+    let mut groups: Vec<u32> = ids.iter().filter_map(|(_, id)| id.group_number()).collect();
+    groups.sort();
+    groups.dedup();
+    let mut row_keys: Vec<(usize, String)> = ids
+        .iter()
+        .map(|(name, id)| match id.variant {
+            Some(v) => (v, String::new()),
+            None => (usize::MAX, name.clone()),
+        })
+        .collect();
+    row_keys.sort();
+    row_keys.dedup();
+    let cells = ids
+        .iter()
+        .map(|(name, id)| {
+            let key = match id.variant {
+                Some(v) => (v, String::new()),
+                None => (usize::MAX, name.clone()),
+            };
+            let row = row_keys.iter().position(|k| *k == key).unwrap_or(0);
+            let col = id
+                .group_number()
+                .and_then(|n| groups.iter().position(|g| *g == n))
+                .unwrap_or(0);
+            (name.clone(), row, col)
+        })
+        .collect();
+    (row_keys.len(), groups.len().max(1), cells)
+}
+
+/// The reversals a trial's summary.json lists: (time s, x m, right end?).
+fn trial_reversals(dir: &Path) -> Vec<(f64, f64, bool)> {
+    let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
+        return Vec::new();
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Vec::new();
+    };
+    let list = |k: &str| -> Vec<f64> {
+        v[k].as_array()
+            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+            .unwrap_or_default()
+    };
+    let (t, x) = (list("reversal_time_s"), list("reversal_x_m"));
+    // Maxima and minima alternate (the judge's construction): a reversal is a right end
+    // when it lies right of its neighbour.
+    (0..t.len().min(x.len()))
+        .map(|i| {
+            let other = if i + 1 < x.len() {
+                x[i + 1]
+            } else if i > 0 {
+                x[i - 1]
+            } else {
+                0.0
+            };
+            (t[i], x[i], x[i] > other)
+        })
+        .collect()
+}
+
+fn plot_erasing_reversals(
+    path: &Path,
+    req: &EvalRequest,
+    results: &[EvalTrial],
+) -> anyhow::Result<()> {
+    let (rows, cols, cells) = erasing_grid(req);
+    let root = BitMapBackend::new(path, (PANEL_PX.0 * cols as u32, PANEL_PX.1 * rows as u32))
+        .into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let panels = root.split_evenly((rows, cols));
+    let duration_s = req.task.validation_duration_s();
+    let [lo, hi] = geometry::ERASING_REVERSAL_BAND_M;
+    for (name, row, col) in cells {
+        let area = &panels[row * cols + col];
+        let mine: Vec<&EvalTrial> = results.iter().filter(|t| t.model == name).collect();
+        let ok = mine.iter().filter(|t| t.success).count();
+        let kept = mine.iter().filter(|t| t.kept_running == Some(true)).count();
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!("{name}: {ok}/{} in band, {kept} kept running", mine.len()),
+                (FONT, 16),
+            )
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0f64..duration_s, -90.0f64..90.0)
+            .map_err(|e| err(path, e))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("t [s]")
+            .y_desc("reversal tip x [mm]")
+            .label_style((FONT, 12))
+            .draw()
+            .map_err(|e| err(path, e))?;
+        for band in [[lo, hi], [-hi, -lo]] {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, band[0] * 1e3), (duration_s, band[1] * 1e3)],
+                    BAND.filled(),
+                )))
+                .map_err(|e| err(path, e))?;
+        }
+        for t in &mine {
+            let revs = trial_reversals(&t.dir);
+            let colour = if t.success { GOOD } else { BAD };
+            chart
+                .draw_series(LineSeries::new(
+                    revs.iter().map(|(s, x, _)| (*s, x * 1e3)),
+                    colour.mix(0.35).stroke_width(1),
+                ))
+                .map_err(|e| err(path, e))?;
+            chart
+                .draw_series(revs.iter().map(|&(s, x, right)| {
+                    let r = Reversal {
+                        cycle: 0,
+                        x_m: x,
+                        right,
+                    };
+                    let c = if r.in_band() { GOOD } else { BAD };
+                    Circle::new((s, x * 1e3), 2, c.filled())
+                }))
+                .map_err(|e| err(path, e))?;
+        }
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+fn plot_writing_letters(
+    path: &Path,
+    req: &EvalRequest,
+    results: &[EvalTrial],
+) -> anyhow::Result<()> {
+    let letters = [Letter::A, Letter::B];
+    let mut names: Vec<(Option<usize>, Option<u32>, String)> = req
+        .models
+        .iter()
+        .map(|m| {
+            let name = stem(&m.path);
+            let id = ModelId::of(req.task, &name);
+            (id.variant, id.group_number(), name)
+        })
+        .collect();
+    names.sort();
+    let rows = names.len();
+    let side = PANEL_PX.1;
+    let root =
+        BitMapBackend::new(path, (side * 2, side * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let panels = root.split_evenly((rows, 2));
+    let [cx, cy] = geometry::WRITING_CENTRE_M.map(|v| v * 1e3);
+    let half_mm = 25.0;
+    for (m, (_, _, name)) in names.iter().enumerate() {
+        for (l, letter) in letters.iter().enumerate() {
+            let area = &panels[m * 2 + l];
+            let key = format!("letter={letter:?}");
+            let mine: Vec<&EvalTrial> = results
+                .iter()
+                .filter(|t| t.model == *name && t.condition.ends_with(&key))
+                .collect();
+            let ok = mine.iter().filter(|t| t.success).count();
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{name}, {letter:?}: {ok}/{}", mine.len()), (FONT, 16))
+                .margin(8)
+                .x_label_area_size(28)
+                .y_label_area_size(40)
+                .build_cartesian_2d(cx - half_mm..cx + half_mm, cy - half_mm..cy + half_mm)
+                .map_err(|e| err(path, e))?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc("x [mm]")
+                .y_desc("y [mm]")
+                .label_style((FONT, 12))
+                .draw()
+                .map_err(|e| err(path, e))?;
+            let px_per_mm = chart.plotting_area().dim_in_pixel().0 as f64 / (2.0 * half_mm);
+            let outline_px =
+                (2.0 * geometry::LETTER_OUTLINE_HALF_WIDTH_M * 1e3 * px_per_mm).round() as u32;
+            for stroke in geometry::letter_strokes(*letter) {
+                chart
+                    .draw_series(LineSeries::new(
+                        stroke.iter().map(|p| (p.x * 1e3, p.y * 1e3)),
+                        OUTLINE.stroke_width(outline_px.max(1)),
+                    ))
+                    .map_err(|e| err(path, e))?;
+            }
+            for t in &mine {
+                let Ok(marks) = read_npy::<TraceRecord>(t.dir.join("trace.npy")) else {
+                    continue;
+                };
+                let colour = if t.success { GOOD } else { BAD };
+                chart
+                    .draw_series(marks.iter().step_by(3).map(|k| {
+                        Circle::new((k.x_m * 1e3, k.y_m * 1e3), 1, colour.mix(0.6).filled())
+                    }))
                     .map_err(|e| err(path, e))?;
             }
         }

@@ -6,6 +6,7 @@ pub mod binaries;
 pub mod conformance;
 pub mod eval;
 pub mod eval_plot;
+pub mod eval_table;
 pub mod jitter;
 pub mod model;
 pub mod plot;

@@ -298,8 +298,9 @@ fn run() -> Result<ExitCode> {
                 std::fs::read_to_string(req.out.join("results.md")).unwrap_or_default()
             );
             println!(
-                "\nwritten: {0}/results.md, {0}/results.json, {0}/lines.png",
-                req.out.display()
+                "\nwritten: {0}/results.md, {0}/results.json, {0}/{1}",
+                req.out.display(),
+                bilateral::eval_plot::picture_name(task)
             );
             Ok(ExitCode::SUCCESS)
         }

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Trains the paper's erasing models (experiment 2) into onnx/models/: the five variants with 2
+# and with 4 LSTM layers × 50 units, mini-batches of 100 windows of 300 steps (6 s), from
+#   ./target/release/bilateral teleop --task erasing --trials 18 --seed 1 --out runs/demos/erasing
+# (6 trials per paper height 35, 55, 75 mm: the last of each validates, the other 15 train —
+# the paper's 15 demonstrations).
+# Usage: onnx/train-erasing.sh [DEMO_FOLDER] [LAYERS...]   (default: runs/demos/erasing, 2 4)
+# Two cores: run `train-erasing.sh DIR 2` and `train-erasing.sh DIR 4` side by side
+# (onnx/train-all.sh does). Resumable like train-drawing.sh.
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+repo="$(dirname "$here")"
+demo="$(realpath "${1:-$repo/runs/demos/erasing}")"
+shift || true
+layers=("$@")
+[[ ${#layers[@]} -gt 0 ]] || layers=(2 4)
+"$here/setup.sh"
+cd "$here"
+# shellcheck source=train-lib.sh
+source "$here/train-lib.sh"
+
+tf=(--training teacher-forcing --epochs 110 --patience 30 --lr 3e-3)
+ar=(--training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20 --lr 1e-4)
+for l in "${layers[@]}"; do
+    common=(--data "$demo" --layers "$l" --units 50 --window 300 --batch 100 --seed 1 --threads 1)
+    five_variants "erasing-${l}layers"
+done

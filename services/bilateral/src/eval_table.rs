@@ -1,0 +1,486 @@
+//! The tables of `bilateral eval`, in the paper's layout for each task (Tables of experiments
+//! 1–3), with the paper's real-robot figures beside ours: `results.md` and `results.json`.
+//!
+//! A model's place in a table comes from its file name, `<task>-[<group>-]<variant>.onnx`
+//! (`erasing-2layers-sm2sm-ar`, `writing-40letters-s2m-wo-ar`): the variant is one of the
+//! paper's five, the group what the paper varies besides (LSTM layers for erasing, training
+//! letters per height for writing). Other names get a row of their own, without a paper figure.
+
+use crate::eval::{EvalRequest, EvalTrial};
+use anyhow::{Context, Result};
+use serde::Serialize;
+use shared::task::{Condition, ReferenceLine, Task};
+
+/// The paper's five variants: file-name suffix and the paper's name, in the paper's order.
+pub const VARIANTS: [(&str, &str); 5] = [
+    ("s2s-wo-ar", "S2S-w/o-AR"),
+    ("s2s-ar", "S2S-AR"),
+    ("s2m-wo-ar", "S2M-w/o-AR"),
+    ("sm2sm-wo-ar", "SM2SM-w/o-AR"),
+    ("sm2sm-ar", "SM2SM-AR (proposed)"),
+];
+
+/// Where a model file sits in the paper's tables.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelId {
+    /// Index into [`VARIANTS`]; `None` for a model outside the paper's five.
+    pub variant: Option<usize>,
+    /// What sits between the task and the variant in the name (`2layers`, `40letters`).
+    pub group: Option<String>,
+}
+
+impl ModelId {
+    /// Reads `<task>-[<group>-]<variant>`.
+    pub fn of(task: Task, stem: &str) -> Self {
+        let prefix = format!("{task}-");
+        let rest = stem.strip_prefix(&prefix).unwrap_or(stem);
+        for (i, (v, _)) in VARIANTS.iter().enumerate() {
+            if rest == *v {
+                return ModelId {
+                    variant: Some(i),
+                    group: None,
+                };
+            }
+            if let Some(g) = rest.strip_suffix(&format!("-{v}")) {
+                return ModelId {
+                    variant: Some(i),
+                    group: Some(g.to_string()),
+                };
+            }
+        }
+        ModelId {
+            variant: None,
+            group: None,
+        }
+    }
+
+    /// The group's number (`2layers` → 2), what the paper's tables print.
+    pub fn group_number(&self) -> Option<u32> {
+        let g = self.group.as_deref()?;
+        let digits: String = g.chars().take_while(char::is_ascii_digit).collect();
+        digits.parse().ok()
+    }
+
+    fn paper_name(&self, stem: &str) -> String {
+        self.variant
+            .map_or_else(|| stem.to_string(), |i| VARIANTS[i].1.to_string())
+    }
+}
+
+/// The paper's real-robot figures for one row (PAPER-NOTES.md, "The paper's results").
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct PaperFigures {
+    /// Success rate: drawing total over 108 trials; erasing "in the band" over 15.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub success: Option<&'static str>,
+    /// Erasing: trials the robot kept running (15).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kept_running: Option<&'static str>,
+    /// Writing: letter A, letter B, total (4, 4, 8 validations: 2 heights × 2 training sets).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub letters: Option<[&'static str; 3]>,
+}
+
+fn paper_figures(task: Task, id: &ModelId) -> PaperFigures {
+    let Some(v) = id.variant else {
+        return PaperFigures::default();
+    };
+    match task {
+        Task::Drawing => PaperFigures {
+            success: Some(["88.0 %", "93.5 %", "66.7 %", "81.0 %", "100 %"][v]),
+            ..PaperFigures::default()
+        },
+        Task::Erasing => {
+            // [variant][2 layers, 4 layers]: (in the band, kept running).
+            const ERASING: [[(&str, &str); 2]; 5] = [
+                [("20.0 %", "40.0 %"), ("40.0 %", "100 %")],
+                [("6.67 %", "80.0 %"), ("0 %", "100 %")],
+                [("93.3 %", "100 %"), ("86.7 %", "100 %")],
+                [("6.67 %", "100 %"), ("93.3 %", "100 %")],
+                [("93.3 %", "100 %"), ("80.0 %", "100 %")],
+            ];
+            let layers = match id.group_number() {
+                Some(2) => 0,
+                Some(4) => 1,
+                _ => return PaperFigures::default(),
+            };
+            let (success, kept) = ERASING[v][layers];
+            PaperFigures {
+                success: Some(success),
+                kept_running: Some(kept),
+                ..PaperFigures::default()
+            }
+        }
+        Task::Writing => PaperFigures {
+            letters: Some(
+                [
+                    ["0/4", "0/4", "0/8"],
+                    ["0/4", "0/4", "0/8"],
+                    ["3/4", "3/4", "6/8"],
+                    ["3/4", "4/4", "7/8"],
+                    ["4/4", "4/4", "8/8"],
+                ][v],
+            ),
+            ..PaperFigures::default()
+        },
+    }
+}
+
+/// One model's results.
+#[derive(Debug, Serialize)]
+pub struct ModelRow {
+    model: String,
+    paper_name: String,
+    group: Option<String>,
+    contract: String,
+    trials: usize,
+    successes: usize,
+    rate: f64,
+    /// (condition, successes, trials) in the protocol's order.
+    by_condition: Vec<(String, usize, usize)>,
+    /// Drawing: (line, successes, trials).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    by_line: Vec<(String, usize, usize)>,
+    /// Drawing: (inclination, successes, trials over all lines).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    by_inclination: Vec<(f64, usize, usize)>,
+    /// Erasing: trials that kept reciprocating to the end (the paper's last column).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kept_running: Option<usize>,
+    run_errors: usize,
+    paper: PaperFigures,
+    #[serde(skip)]
+    id: ModelId,
+}
+
+fn ratio(ok: usize, n: usize) -> String {
+    format!("{ok}/{n}")
+}
+
+fn percent(ok: usize, n: usize) -> String {
+    format!("{:.1} %", 100.0 * ok as f64 / n.max(1) as f64)
+}
+
+/// The rows, in the paper's variant order, then by group.
+pub fn rows(req: &EvalRequest, results: &[EvalTrial]) -> Vec<ModelRow> {
+    let conditions = req.task.validation_conditions();
+    let mut rows: Vec<ModelRow> = req
+        .models
+        .iter()
+        .map(|m| {
+            let name = crate::eval::model_name(m);
+            let id = ModelId::of(req.task, &name);
+            let mine: Vec<&EvalTrial> = results.iter().filter(|t| t.model == name).collect();
+            let count = |f: &dyn Fn(&EvalTrial) -> bool| {
+                let sel: Vec<&&EvalTrial> = mine.iter().filter(|t| f(t)).collect();
+                (sel.iter().filter(|t| t.success).count(), sel.len())
+            };
+            let by_condition = conditions
+                .iter()
+                .map(|c| {
+                    let key = c.to_string();
+                    let (ok, n) = count(&|t| t.condition == key);
+                    (key, ok, n)
+                })
+                .collect();
+            let (by_line, by_inclination) = if req.task == Task::Drawing {
+                drawing_breakdown(&conditions, &count)
+            } else {
+                (Vec::new(), Vec::new())
+            };
+            let successes = mine.iter().filter(|t| t.success).count();
+            ModelRow {
+                paper_name: id.paper_name(&name),
+                paper: paper_figures(req.task, &id),
+                group: id.group.clone(),
+                contract: m.contract.clone(),
+                trials: mine.len(),
+                successes,
+                rate: successes as f64 / mine.len().max(1) as f64,
+                by_condition,
+                by_line,
+                by_inclination,
+                kept_running: (req.task == Task::Erasing)
+                    .then(|| mine.iter().filter(|t| t.kept_running == Some(true)).count()),
+                run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
+                model: name,
+                id,
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| {
+        let key = |r: &ModelRow| (r.id.variant.unwrap_or(usize::MAX), r.id.group_number());
+        key(a).cmp(&key(b)).then_with(|| a.model.cmp(&b.model))
+    });
+    rows
+}
+
+type Breakdown = (Vec<(String, usize, usize)>, Vec<(f64, usize, usize)>);
+
+fn drawing_breakdown(
+    conditions: &[Condition],
+    count: &dyn Fn(&dyn Fn(&EvalTrial) -> bool) -> (usize, usize),
+) -> Breakdown {
+    let by_line = ["A", "B", "C"]
+        .iter()
+        .map(|l| {
+            let (ok, n) = count(&|t| t.condition.ends_with(&format!("line={l}")));
+            (l.to_string(), ok, n)
+        })
+        .filter(|(_, _, n)| *n > 0)
+        .collect();
+    let by_inclination = conditions
+        .iter()
+        .filter_map(|c| match c {
+            Condition::Drawing {
+                inclination_deg,
+                line: ReferenceLine::B,
+            } => Some(*inclination_deg),
+            _ => None,
+        })
+        .map(|a| {
+            let key = format!("inclination={a},");
+            let (ok, n) = count(&|t| t.condition.starts_with(&key));
+            (a, ok, n)
+        })
+        .collect();
+    (by_line, by_inclination)
+}
+
+/// Writes `results.json` and `results.md` into the sweep's folder.
+pub fn write_results(req: &EvalRequest, results: &[EvalTrial], wall_s: f64) -> Result<()> {
+    let rows = rows(req, results);
+    let json = serde_json::json!({
+        "task": req.task,
+        "protocol": req.task.validation_protocol(),
+        "trials_per_condition": req.trials_per_condition,
+        "seed": req.seed,
+        "jobs": req.jobs,
+        "wall_s": wall_s,
+        "trials_reused": results.iter().filter(|t| t.reused).count(),
+        "models": rows,
+        "trials": results,
+    });
+    let path = req.out.join("results.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&json)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut md = String::new();
+    let reused = results.iter().filter(|t| t.reused).count();
+    let timing = if reused == 0 {
+        format!("{wall_s:.0} s wall with {} jobs", req.jobs)
+    } else {
+        format!(
+            "{} trials run in {wall_s:.0} s wall with {} jobs, {reused} reused from an earlier run",
+            results.len() - reused,
+            req.jobs
+        )
+    };
+    md.push_str(&format!(
+        "# {} — validation success\n\n{} ({} trials per condition, lockstep, seeds {}…; {timing}).\n\n",
+        req.task,
+        req.task.validation_protocol(),
+        req.trials_per_condition,
+        req.seed,
+    ));
+    match req.task {
+        Task::Drawing => drawing_tables(&mut md, &rows),
+        Task::Erasing => erasing_table(&mut md, req.task, &rows),
+        Task::Writing => writing_tables(&mut md, req.task, &rows),
+    }
+    let errors: usize = rows.iter().map(|r| r.run_errors).sum();
+    if errors > 0 {
+        md.push_str(&format!(
+            "\n{errors} trials ended with a refused prediction or a lost process (counted as failures; reasons in results.json).\n"
+        ));
+    }
+    let path = req.out.join("results.md");
+    std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+fn drawing_tables(md: &mut String, rows: &[ModelRow]) {
+    md.push_str("| model | line A | line B (learned) | line C | total | paper (real robot) |\n|---|---|---|---|---|---|\n");
+    for r in rows {
+        let cell = |l: &str| {
+            r.by_line
+                .iter()
+                .find(|(x, _, _)| x == l)
+                .map(|(_, ok, n)| ratio(*ok, *n))
+                .unwrap_or_else(|| "–".into())
+        };
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | **{}** ({}) | {} |\n",
+            r.paper_name,
+            cell("A"),
+            cell("B"),
+            cell("C"),
+            percent(r.successes, r.trials),
+            ratio(r.successes, r.trials),
+            r.paper.success.unwrap_or("–")
+        ));
+    }
+    if let Some(first) = rows.iter().find(|r| !r.by_inclination.is_empty()) {
+        md.push_str(
+            "\nSuccesses per ruler inclination (all lines; out of lines × trials):\n\n| model |",
+        );
+        for (a, _, _) in &first.by_inclination {
+            md.push_str(&format!(" {a:.0}° |"));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(first.by_inclination.len()));
+        md.push('\n');
+        for r in rows {
+            md.push_str(&format!("| {} |", r.paper_name));
+            for (_, ok, n) in &r.by_inclination {
+                md.push_str(&format!(" {ok}/{n} |"));
+            }
+            md.push('\n');
+        }
+        md.push_str("\nLearned inclinations: 0°, 20°, 40° on line B.\n");
+    }
+}
+
+/// A validation condition's column title: `35 mm*` (* learned), `A 55 mm`.
+fn column_title(task: Task, condition: &str) -> String {
+    let learned = task
+        .demonstration_conditions()
+        .iter()
+        .any(|c| c.to_string() == condition);
+    let mut height = None;
+    let mut letter = None;
+    for kv in condition.split(',') {
+        match kv.split_once('=') {
+            Some(("height", v)) => height = Some(v),
+            Some(("letter", v)) => letter = Some(v),
+            _ => {}
+        }
+    }
+    let star = if learned { "*" } else { "" };
+    match (letter, height) {
+        (Some(l), Some(h)) => format!("{l} {h} mm{star}"),
+        (None, Some(h)) => format!("{h} mm{star}"),
+        _ => condition.to_string(),
+    }
+}
+
+fn erasing_table(md: &mut String, task: Task, rows: &[ModelRow]) {
+    let Some(first) = rows.first() else { return };
+    md.push_str("| model | LSTM layers |");
+    for (c, _, _) in &first.by_condition {
+        md.push_str(&format!(" {} |", column_title(task, c)));
+    }
+    md.push_str(" in the band | paper (real robot) | kept running | paper (real robot) |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 4));
+    md.push('\n');
+    for r in rows {
+        let layers = r
+            .id
+            .group_number()
+            .map_or_else(|| "–".into(), |n| n.to_string());
+        md.push_str(&format!("| {} | {layers} |", r.paper_name));
+        for (_, ok, n) in &r.by_condition {
+            md.push_str(&format!(" {} |", ratio(*ok, *n)));
+        }
+        let kept = r.kept_running.unwrap_or(0);
+        md.push_str(&format!(
+            " **{}** ({}) | {} | {} ({}) | {} |\n",
+            percent(r.successes, r.trials),
+            ratio(r.successes, r.trials),
+            r.paper.success.unwrap_or("–"),
+            percent(kept, r.trials),
+            ratio(kept, r.trials),
+            r.paper.kept_running.unwrap_or("–"),
+        ));
+    }
+    md.push_str("\n*: learned height. In the band: every reversal inside the success band and no stop; kept running: no stop, wherever the reversals fell.\n");
+}
+
+fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
+    let Some(first) = rows.first() else { return };
+    // The paper's layout: one row per variant, its letters over both training sets and heights.
+    md.push_str("| model | letter A | letter B | total | paper A | paper B | paper total |\n|---|---|---|---|---|---|---|\n");
+    let mut variants: Vec<&str> = Vec::new();
+    for r in rows {
+        if !variants.contains(&r.paper_name.as_str()) {
+            variants.push(&r.paper_name);
+        }
+    }
+    for variant in &variants {
+        let mine: Vec<&ModelRow> = rows.iter().filter(|r| r.paper_name == *variant).collect();
+        let letter = |l: &str| {
+            mine.iter()
+                .flat_map(|r| r.by_condition.iter())
+                .filter(|(c, _, _)| c.ends_with(&format!("letter={l}")))
+                .fold((0, 0), |(a, b), (_, ok, n)| (a + ok, b + n))
+        };
+        let (a, b) = (letter("A"), letter("B"));
+        let paper = mine[0].paper.letters.unwrap_or(["–"; 3]);
+        md.push_str(&format!(
+            "| {} | {} | {} | **{}** ({}) | {} | {} | {} |\n",
+            mine[0].paper_name,
+            ratio(a.0, a.1),
+            ratio(b.0, b.1),
+            percent(a.0 + b.0, a.1 + b.1),
+            ratio(a.0 + b.0, a.1 + b.1),
+            paper[0],
+            paper[1],
+            paper[2]
+        ));
+    }
+    md.push_str("\nEach model on its own (letters per height and letter it was trained on):\n\n| model | training letters |");
+    for (c, _, _) in &first.by_condition {
+        md.push_str(&format!(" {} |", column_title(task, c)));
+    }
+    md.push_str(" total |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 1));
+    md.push('\n');
+    for r in rows {
+        let n = r
+            .id
+            .group_number()
+            .map_or_else(|| "–".into(), |n| n.to_string());
+        md.push_str(&format!("| {} | {n} |", r.paper_name));
+        for (_, ok, n) in &r.by_condition {
+            md.push_str(&format!(" {} |", ratio(*ok, *n)));
+        }
+        md.push_str(&format!(
+            " **{}** ({}) |\n",
+            percent(r.successes, r.trials),
+            ratio(r.successes, r.trials)
+        ));
+    }
+    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs.\n");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_place_models_in_the_paper_tables() {
+        let id = ModelId::of(Task::Erasing, "erasing-4layers-sm2sm-ar");
+        assert_eq!(id.variant, Some(4));
+        assert_eq!(id.group_number(), Some(4));
+        let id = ModelId::of(Task::Writing, "writing-40letters-s2s-ar");
+        assert_eq!(id.variant, Some(1));
+        assert_eq!(id.group_number(), Some(40));
+        let id = ModelId::of(Task::Drawing, "drawing-s2s-wo-ar");
+        assert_eq!((id.variant, id.group), (Some(0), None));
+        // "s2s-ar" must not be read out of "sm2sm-ar".
+        assert_eq!(ModelId::of(Task::Drawing, "drawing-sm2sm-ar").variant, Some(4));
+        assert_eq!(ModelId::of(Task::Drawing, "hold").variant, None);
+        assert_eq!(
+            paper_figures(Task::Erasing, &ModelId::of(Task::Erasing, "erasing-2layers-s2s-wo-ar"))
+                .kept_running,
+            Some("40.0 %")
+        );
+    }
+
+    #[test]
+    fn columns_mark_the_learned_conditions() {
+        assert_eq!(column_title(Task::Erasing, "height=35"), "35 mm*");
+        assert_eq!(column_title(Task::Erasing, "height=45"), "45 mm");
+        assert_eq!(column_title(Task::Writing, "height=55,letter=B"), "B 55 mm*");
+        assert_eq!(column_title(Task::Writing, "height=65,letter=A"), "A 65 mm");
+    }
+}
