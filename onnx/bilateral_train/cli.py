@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|budget …`."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 
 from . import contract
+from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
 from .export import ExportError, export_checkpoint
@@ -58,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
 
     show = commands.add_parser("inspect", help="print an ONNX model's contract metadata")
     show.add_argument("model", type=Path)
+
+    budget = commands.add_parser("budget", help="the training time of finished models, as a markdown table")
+    budget.add_argument("records", type=Path, nargs="+", help="NAME.train.json files")
     return parser
 
 
@@ -115,9 +119,11 @@ def main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"{args.checkpoint}: no epoch finished yet, nothing to export")
             difference = export_checkpoint(checkpoint, args.out)
             print(f"wrote {args.out} (best epoch {checkpoint['best']['epoch']}, max abs diff {difference:.1e})")
+        elif args.command == "budget":
+            print(table(args.records))
         else:
             _inspect(args.model)
-    except (ConfigError, DatasetError, ContractError, ExportError) as error:
+    except (ConfigError, DatasetError, ContractError, ExportError, BudgetError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Records the paper's demonstration sets (where missing) and trains all 25 models of the three
+# experiments into onnx/models/, two runs at a time (one per core), then prints the budget
+# table (python -m bilateral_train budget). Resumable: finished models are skipped, unfinished
+# ones resume from onnx/checkpoints/; rerun after an interruption.
+# Usage: onnx/train-all.sh [DEMO_ROOT]        (default: runs/demos; needs `cargo build --release`)
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+repo="$(dirname "$here")"
+demos="$(realpath -m "${1:-$repo/runs/demos}")"
+bilateral="$repo/target/release/bilateral"
+[[ -x "$bilateral" ]] || { echo "train-all.sh: $bilateral missing: cargo build --release --bins" >&2; exit 2; }
+"$here/setup.sh"
+
+record() { # NAME TASK TRIALS SEED
+    local out="$demos/$1"
+    if [[ -f "$out/index.json" ]] && grep -q "\"trials_done\": $3," "$out/index.json"; then
+        return
+    fi
+    "$bilateral" teleop --task "$2" --trials "$3" --seed "$4" --out "$out" --resume | tail -1
+}
+record drawing drawing 24 1
+record erasing erasing 18 1
+record writing-40 writing 66 1
+record writing-4 writing 12 1001
+
+t0=$SECONDS
+logs="$demos/training-logs"
+mkdir -p "$logs"
+lane() { # LOG COMMAND...
+    local log="$1"
+    shift
+    if ! "$@" >"$log" 2>&1; then
+        echo "train-all.sh: $* failed; see $log" >&2
+        return 1
+    fi
+}
+( lane "$logs/lane-1.log" "$here/train-drawing.sh" "$demos/drawing" &&
+  lane "$logs/lane-1b.log" "$here/train-erasing.sh" "$demos/erasing" 2 &&
+  lane "$logs/lane-1c.log" "$here/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 4 ) &
+one=$!
+( lane "$logs/lane-2.log" "$here/train-erasing.sh" "$demos/erasing" 4 &&
+  lane "$logs/lane-2b.log" "$here/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40 ) &
+two=$!
+status=0
+wait "$one" || status=1
+wait "$two" || status=1
+echo "train-all.sh: $((SECONDS - t0)) s of wall time in this run (logs in $logs)"
+cd "$here"
+../.venv/bin/python -m bilateral_train budget models/*.train.json
+exit "$status"
