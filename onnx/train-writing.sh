@@ -8,8 +8,10 @@
 # (trials cycle through heights 35, 55, 75 mm × letters A, B; the last trial of each of the six
 # validates: 10 trials × 4 letters = 40 letters per height and letter train, resp. 1 trial = 4.)
 # Usage: onnx/train-writing.sh [DEMO_40] [DEMO_4] [SETS...]   (SETS: 40 4, the default both)
-# Resumable like train-drawing.sh. One epoch is one mini-batch for both sets (the same number of
-# weight updates whatever the data size).
+# Resumable like train-drawing.sh. One epoch is 5 mini-batches for both sets (the same number of
+# weight updates whatever the data size, 750 at most for teacher forcing): the drawing models'
+# 1 mini-batch per epoch left the writing models' training loss still falling at epoch 110
+# (110 updates), and none of them wrote a letter.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(dirname "$here")"
@@ -23,15 +25,15 @@ cd "$here"
 # shellcheck source=train-lib.sh
 source "$here/train-lib.sh"
 
-tf=(--training teacher-forcing --epochs 110 --patience 30 --lr 3e-3)
-ar=(--training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20 --lr 1e-4)
+tf=(--training teacher-forcing --epochs 150 --patience 40 --lr 3e-3)
+ar=(--training autoregressive --ar-reset-steps 10 --epochs 40 --patience 20 --lr 1e-4)
 for n in "${sets[@]}"; do
     case "$n" in
         40) demo="$demo40" ;;
         4) demo="$demo4" ;;
         *) echo "train-writing.sh: unknown training set '$n' (40 or 4)" >&2; exit 2 ;;
     esac
-    common=(--data "$demo" --layers 6 --units 50 --window 200 --batch 100 --batches-per-epoch 1
+    common=(--data "$demo" --layers 6 --units 50 --window 200 --batch 100 --batches-per-epoch 5
         --seed 1 --threads 1)
     five_variants "writing-${n}letters"
 done

@@ -5,6 +5,7 @@ use crate::exchange::{self, Kind, Measured};
 use crate::report::{render, Entry, Metric, Row};
 use crate::{e2e, infer, lstm, plot, throughput, wake, Args};
 use anyhow::Context;
+use shared::task::Task;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -354,6 +355,34 @@ fn throughput_rows(
         "× real time",
     ));
     let root = repo_root();
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let trials = if args.quick { 1 } else { 3 };
+    for task in [Task::Drawing, Task::Erasing, Task::Writing] {
+        let Some(model) = throughput::sweep_model(&root.join("onnx/models"), task) else {
+            notes.push(format!(
+                "{task} sweep row skipped: no onnx/models/{task}-*sm2sm-ar.onnx"
+            ));
+            continue;
+        };
+        let (wall, simulated) = throughput::eval_sweep(bins, task, &model, trials, jobs)?;
+        let name = model.file_stem().unwrap_or_default().to_string_lossy();
+        let conditions = task.validation_conditions().len();
+        rows.push(
+            Row::new(
+                "throughput",
+                Entry::value(
+                    format!(
+                        "bilateral eval --task {task}, {name}: {conditions} conditions × {trials}, {jobs} jobs"
+                    ),
+                    wall,
+                ),
+                Entry::value("the same trials on the robot's clock (1× real time)", simulated),
+                Metric::Lower,
+                "s per sweep",
+            )
+            .note("issue 5's target: well under a minute per model and task"),
+        );
+    }
     let data = args.train_data.clone().or_else(|| {
         [
             root.join("runs/drawing"),
@@ -448,6 +477,7 @@ pub fn run_all(args: &Args) -> anyhow::Result<()> {
     for (unit, file) in [
         ("× real time", "throughput-speed.png"),
         ("s/epoch", "throughput-training.png"),
+        ("s per sweep", "throughput-eval.png"),
     ] {
         let sel: Vec<&Row> = rows.iter().filter(|r| r.unit == unit).collect();
         plot::section(&args.out.join(file), &format!("Throughput [{unit}]"), &sel)?;

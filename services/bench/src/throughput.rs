@@ -1,11 +1,12 @@
 //! Section 5: lockstep speed of a 3 s drawing trial through the real processes against the same
-//! simulator and controller in one process (the teleop bench's approach), and training time per
-//! epoch from `onnx/bench-train.sh` run now.
+//! simulator and controller in one process (the teleop bench's approach), the wall time of one
+//! model's whole validation sweep per task (`bilateral eval`), and training time per epoch from
+//! `onnx/bench-train.sh` run now.
 
 use crate::stats::median;
 use anyhow::{bail, Context};
 use controller::core::{BilateralController, ControllerConfig};
-use shared::task::{Condition, ReferenceLine};
+use shared::task::{Condition, ReferenceLine, Task};
 use sim::{SimConfig, Simulator};
 use std::path::Path;
 use std::process::Command;
@@ -89,4 +90,51 @@ pub fn training(repo: &Path, data: &Path, epochs: u32) -> anyhow::Result<(f64, f
         Ok(line.split_whitespace().nth(1).context("column")?.parse()?)
     };
     Ok((value("teacher-forcing")?, value("autoregressive")?))
+}
+
+/// One model's whole validation sweep of `task` (`bilateral eval`, `trials` per condition,
+/// `jobs` at a time, lockstep): (wall seconds of the command, simulated seconds it covered).
+pub fn eval_sweep(
+    bin_dir: &Path,
+    task: Task,
+    model: &Path,
+    trials: usize,
+    jobs: usize,
+) -> anyhow::Result<(f64, f64)> {
+    let out = tempfile::tempdir()?;
+    let t0 = Instant::now();
+    let o = Command::new(bin_dir.join("bilateral"))
+        .args(["eval", "--task", &task.to_string(), "--model"])
+        .arg(model)
+        .args(["--trials", &trials.to_string(), "--jobs", &jobs.to_string()])
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .context("bilateral eval")?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    if !o.status.success() {
+        bail!("bilateral eval: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json"))?)?;
+    let n = results["trials"].as_array().map_or(0, Vec::len);
+    Ok((wall_s, n as f64 * task.validation_duration_s()))
+}
+
+/// The model a task's sweep row uses: the first shipped `<task>-…sm2sm-ar.onnx` (the
+/// proposed method), if any.
+pub fn sweep_model(models: &Path, task: Task) -> Option<std::path::PathBuf> {
+    let mut found: Vec<_> = std::fs::read_dir(models)
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name().is_some_and(|n| {
+                let n = n.to_string_lossy();
+                n.starts_with(&format!("{task}-")) && n.ends_with("sm2sm-ar.onnx")
+            })
+        })
+        .collect();
+    found.sort();
+    found.into_iter().next()
 }

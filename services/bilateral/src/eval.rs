@@ -9,6 +9,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use shared::clock::ClockMode;
+use shared::task::judge::Reversal;
 use shared::task::Task;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -58,6 +59,55 @@ pub struct EvalTrial {
     /// itself failed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kept_running: Option<bool>,
+    /// Erasing: every reversal the judge found, in time order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reversals: Vec<ReversalPoint>,
+}
+
+/// One reversal of an erasing trial, as its summary.json lists it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ReversalPoint {
+    /// Time from the trial's start, s.
+    pub t_s: f64,
+    /// Slave tip x, m.
+    pub x_m: f64,
+    /// Inside the success band of its side.
+    pub in_band: bool,
+}
+
+/// The reversals of a summary.json (`reversal_time_s`, `reversal_x_m`). Maxima and minima
+/// alternate (the judge's construction), so a reversal is a right end when it lies right of
+/// its neighbour.
+fn reversals_of(summary: &serde_json::Value) -> Vec<ReversalPoint> {
+    let list = |k: &str| -> Vec<f64> {
+        summary[k]
+            .as_array()
+            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+            .unwrap_or_default()
+    };
+    let (t, x) = (list("reversal_time_s"), list("reversal_x_m"));
+    let n = t.len().min(x.len());
+    (0..n)
+        .map(|i| {
+            let other = if i + 1 < n {
+                x[i + 1]
+            } else if i > 0 {
+                x[i - 1]
+            } else {
+                0.0
+            };
+            let r = Reversal {
+                cycle: 0,
+                x_m: x[i],
+                right: x[i] > other,
+            };
+            ReversalPoint {
+                t_s: t[i],
+                x_m: x[i],
+                in_band: r.in_band(),
+            }
+        })
+        .collect()
 }
 
 /// A model's name in the sweep: its file stem (e.g. `erasing-2layers-sm2sm-ar`).
@@ -176,6 +226,7 @@ fn trial_outcome(
         dir: final_dir.clone(),
         reused: false,
         kept_running: erasing.then_some(false),
+        reversals: Vec::new(),
     };
     // The verdict as the finished trial wrote it (a resumed sweep and a fresh one read the
     // same file).
@@ -189,6 +240,7 @@ fn trial_outcome(
         t.reused = reused;
         if erasing {
             t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
+            t.reversals = reversals_of(&v);
         }
         Ok(t)
     };

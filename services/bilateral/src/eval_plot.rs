@@ -9,13 +9,12 @@
 //!   the letter's outline (the template strokes ± the outline half-width).
 
 use crate::eval::{EvalRequest, EvalTrial};
+use crate::eval_table::ModelId;
 use crate::plot::{register_font, FONT};
 use plotters::prelude::*;
 use shared::dataset::{read_npy, TraceRecord};
-use crate::eval_table::ModelId;
 use shared::task::geometry::{self, Ruler};
 use shared::task::judge::RULER_BEFORE_PIVOT_M;
-use shared::task::judge::Reversal;
 use shared::task::{Condition, Letter, ReferenceLine, Task};
 use std::path::Path;
 
@@ -41,7 +40,10 @@ pub fn picture_name(task: Task) -> &'static str {
 }
 
 /// Draws the task's picture into the sweep's folder; returns its path (none without models).
-pub fn plot(req: &EvalRequest, results: &[EvalTrial]) -> anyhow::Result<Option<std::path::PathBuf>> {
+pub fn plot(
+    req: &EvalRequest,
+    results: &[EvalTrial],
+) -> anyhow::Result<Option<std::path::PathBuf>> {
     if req.models.is_empty() {
         return Ok(None);
     }
@@ -62,11 +64,7 @@ fn stem(p: &Path) -> String {
 }
 
 /// Draws the sweep's ink per model and reference line.
-fn plot_drawing_lines(
-    path: &Path,
-    req: &EvalRequest,
-    results: &[EvalTrial],
-) -> anyhow::Result<()> {
+fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> anyhow::Result<()> {
     let lines = [ReferenceLine::A, ReferenceLine::B, ReferenceLine::C];
     let rows = req.models.len() as u32;
     let root = BitMapBackend::new(path, (PANEL_PX.0 * 3, PANEL_PX.1 * rows)).into_drawing_area();
@@ -190,36 +188,6 @@ fn erasing_grid(req: &EvalRequest) -> (usize, usize, Vec<(String, usize, usize)>
     (row_keys.len(), groups.len().max(1), cells)
 }
 
-/// The reversals a trial's summary.json lists: (time s, x m, right end?).
-fn trial_reversals(dir: &Path) -> Vec<(f64, f64, bool)> {
-    let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
-        return Vec::new();
-    };
-    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return Vec::new();
-    };
-    let list = |k: &str| -> Vec<f64> {
-        v[k].as_array()
-            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
-            .unwrap_or_default()
-    };
-    let (t, x) = (list("reversal_time_s"), list("reversal_x_m"));
-    // Maxima and minima alternate (the judge's construction): a reversal is a right end
-    // when it lies right of its neighbour.
-    (0..t.len().min(x.len()))
-        .map(|i| {
-            let other = if i + 1 < x.len() {
-                x[i + 1]
-            } else if i > 0 {
-                x[i - 1]
-            } else {
-                0.0
-            };
-            (t[i], x[i], x[i] > other)
-        })
-        .collect()
-}
-
 fn plot_erasing_reversals(
     path: &Path,
     req: &EvalRequest,
@@ -264,23 +232,17 @@ fn plot_erasing_reversals(
                 .map_err(|e| err(path, e))?;
         }
         for t in &mine {
-            let revs = trial_reversals(&t.dir);
             let colour = if t.success { GOOD } else { BAD };
             chart
                 .draw_series(LineSeries::new(
-                    revs.iter().map(|(s, x, _)| (*s, x * 1e3)),
+                    t.reversals.iter().map(|r| (r.t_s, r.x_m * 1e3)),
                     colour.mix(0.35).stroke_width(1),
                 ))
                 .map_err(|e| err(path, e))?;
             chart
-                .draw_series(revs.iter().map(|&(s, x, right)| {
-                    let r = Reversal {
-                        cycle: 0,
-                        x_m: x,
-                        right,
-                    };
-                    let c = if r.in_band() { GOOD } else { BAD };
-                    Circle::new((s, x * 1e3), 2, c.filled())
+                .draw_series(t.reversals.iter().map(|r| {
+                    let c = if r.in_band { GOOD } else { BAD };
+                    Circle::new((r.t_s, r.x_m * 1e3), 2, c.filled())
                 }))
                 .map_err(|e| err(path, e))?;
         }
@@ -307,8 +269,7 @@ fn plot_writing_letters(
     names.sort();
     let rows = names.len();
     let side = PANEL_PX.1;
-    let root =
-        BitMapBackend::new(path, (side * 2, side * rows as u32)).into_drawing_area();
+    let root = BitMapBackend::new(path, (side * 2, side * rows as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let panels = root.split_evenly((rows, 2));
     let [cx, cy] = geometry::WRITING_CENTRE_M.map(|v| v * 1e3);
@@ -323,7 +284,10 @@ fn plot_writing_letters(
                 .collect();
             let ok = mine.iter().filter(|t| t.success).count();
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("{name}, {letter:?}: {ok}/{}", mine.len()), (FONT, 16))
+                .caption(
+                    format!("{name}, {letter:?}: {ok}/{}", mine.len()),
+                    (FONT, 16),
+                )
                 .margin(8)
                 .x_label_area_size(28)
                 .y_label_area_size(40)

@@ -11,6 +11,11 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use shared::task::{Condition, ReferenceLine, Task};
 
+/// Erasing: the first strokes from rest, s. Reported apart (not judged apart: the judge counts
+/// every reversal): a model whose only misses are there has learned the reciprocation but not
+/// the start, which random training windows rarely begin with.
+pub const START_UP_S: f64 = 2.0;
+
 /// The paper's five variants: file-name suffix and the paper's name, in the paper's order.
 pub const VARIANTS: [(&str, &str); 5] = [
     ("s2s-wo-ar", "S2S-w/o-AR"),
@@ -147,6 +152,9 @@ pub struct ModelRow {
     /// Erasing: trials that kept reciprocating to the end (the paper's last column).
     #[serde(skip_serializing_if = "Option::is_none")]
     kept_running: Option<usize>,
+    /// Erasing: (reversals, out of the band, out of the band after [`START_UP_S`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reversals: Option<(usize, usize, usize)>,
     run_errors: usize,
     paper: PaperFigures,
     #[serde(skip)]
@@ -202,6 +210,15 @@ pub fn rows(req: &EvalRequest, results: &[EvalTrial]) -> Vec<ModelRow> {
                 by_inclination,
                 kept_running: (req.task == Task::Erasing)
                     .then(|| mine.iter().filter(|t| t.kept_running == Some(true)).count()),
+                reversals: (req.task == Task::Erasing).then(|| {
+                    let all = mine.iter().flat_map(|t| t.reversals.iter());
+                    let out = all.clone().filter(|r| !r.in_band);
+                    (
+                        all.count(),
+                        out.clone().count(),
+                        out.filter(|r| r.t_s >= START_UP_S).count(),
+                    )
+                }),
                 run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
                 model: name,
                 id,
@@ -369,21 +386,21 @@ fn erasing_table(md: &mut String, task: Task, rows: &[ModelRow]) {
     for (c, _, _) in &first.by_condition {
         md.push_str(&format!(" {} |", column_title(task, c)));
     }
-    md.push_str(" in the band | paper (real robot) | kept running | paper (real robot) |\n|---|---|");
-    md.push_str(&"---|".repeat(first.by_condition.len() + 4));
+    md.push_str(" in the band | paper (real robot) | kept running | paper (real robot) | reversals out of the band (after 2 s) |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 5));
     md.push('\n');
     for r in rows {
-        let layers = r
-            .id
-            .group_number()
-            .map_or_else(|| "–".into(), |n| n.to_string());
+        let layers =
+            r.id.group_number()
+                .map_or_else(|| "–".into(), |n| n.to_string());
         md.push_str(&format!("| {} | {layers} |", r.paper_name));
         for (_, ok, n) in &r.by_condition {
             md.push_str(&format!(" {} |", ratio(*ok, *n)));
         }
         let kept = r.kept_running.unwrap_or(0);
+        let (all, out, late) = r.reversals.unwrap_or((0, 0, 0));
         md.push_str(&format!(
-            " **{}** ({}) | {} | {} ({}) | {} |\n",
+            " **{}** ({}) | {} | {} ({}) | {} | {out}/{all} ({late}) |\n",
             percent(r.successes, r.trials),
             ratio(r.successes, r.trials),
             r.paper.success.unwrap_or("–"),
@@ -392,7 +409,7 @@ fn erasing_table(md: &mut String, task: Task, rows: &[ModelRow]) {
             r.paper.kept_running.unwrap_or("–"),
         ));
     }
-    md.push_str("\n*: learned height. In the band: every reversal inside the success band and no stop; kept running: no stop, wherever the reversals fell.\n");
+    md.push_str("\n*: learned height. In the band: every reversal inside the success band and no stop; kept running: no stop, wherever the reversals fell. Reversals out of the band: of all the model's reversals; in brackets those after the first 2 s (the start from rest).\n");
 }
 
 fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
@@ -435,10 +452,9 @@ fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
     md.push_str(&"---|".repeat(first.by_condition.len() + 1));
     md.push('\n');
     for r in rows {
-        let n = r
-            .id
-            .group_number()
-            .map_or_else(|| "–".into(), |n| n.to_string());
+        let n =
+            r.id.group_number()
+                .map_or_else(|| "–".into(), |n| n.to_string());
         md.push_str(&format!("| {} | {n} |", r.paper_name));
         for (_, ok, n) in &r.by_condition {
             md.push_str(&format!(" {} |", ratio(*ok, *n)));
@@ -467,11 +483,17 @@ mod tests {
         let id = ModelId::of(Task::Drawing, "drawing-s2s-wo-ar");
         assert_eq!((id.variant, id.group), (Some(0), None));
         // "s2s-ar" must not be read out of "sm2sm-ar".
-        assert_eq!(ModelId::of(Task::Drawing, "drawing-sm2sm-ar").variant, Some(4));
+        assert_eq!(
+            ModelId::of(Task::Drawing, "drawing-sm2sm-ar").variant,
+            Some(4)
+        );
         assert_eq!(ModelId::of(Task::Drawing, "hold").variant, None);
         assert_eq!(
-            paper_figures(Task::Erasing, &ModelId::of(Task::Erasing, "erasing-2layers-s2s-wo-ar"))
-                .kept_running,
+            paper_figures(
+                Task::Erasing,
+                &ModelId::of(Task::Erasing, "erasing-2layers-s2s-wo-ar")
+            )
+            .kept_running,
             Some("40.0 %")
         );
     }
@@ -480,7 +502,10 @@ mod tests {
     fn columns_mark_the_learned_conditions() {
         assert_eq!(column_title(Task::Erasing, "height=35"), "35 mm*");
         assert_eq!(column_title(Task::Erasing, "height=45"), "45 mm");
-        assert_eq!(column_title(Task::Writing, "height=55,letter=B"), "B 55 mm*");
+        assert_eq!(
+            column_title(Task::Writing, "height=55,letter=B"),
+            "B 55 mm*"
+        );
         assert_eq!(column_title(Task::Writing, "height=65,letter=A"), "A 65 mm");
     }
 }
