@@ -233,11 +233,10 @@ pub fn rows(req: &EvalRequest, results: &[EvalTrial]) -> Vec<ModelRow> {
 }
 
 type Breakdown = (Vec<(String, usize, usize)>, Vec<(f64, usize, usize)>);
+/// Counts (successes, trials) of a model's trials that pass a filter.
+type Counter<'a> = &'a dyn Fn(&dyn Fn(&EvalTrial) -> bool) -> (usize, usize);
 
-fn drawing_breakdown(
-    conditions: &[Condition],
-    count: &dyn Fn(&dyn Fn(&EvalTrial) -> bool) -> (usize, usize),
-) -> Breakdown {
+fn drawing_breakdown(conditions: &[Condition], count: Counter<'_>) -> Breakdown {
     let by_line = ["A", "B", "C"]
         .iter()
         .map(|l| {
