@@ -22,6 +22,8 @@ pub struct EndToEnd {
     pub state_to_model_command: Pct,
     /// The controller's own compute time (wake-up → command sent), µs, from its timing file.
     pub controller_compute: Option<Pct>,
+    /// The controller's wake-up latency (woke − due), µs, from its timing file.
+    pub controller_wake: Option<Pct>,
 }
 
 fn find_prefix(pid: u32) -> Option<String> {
@@ -41,13 +43,26 @@ fn find_prefix(pid: u32) -> Option<String> {
     None
 }
 
+/// Core of the controller in the run (the deployment's layout: the controller alone on its
+/// core, hardware and inference on the other).
+pub const CONTROLLER_CPU: usize = 0;
+
 /// Runs `bilateral` (in `bin_dir`) for `seconds` with `model` and probes it.
 pub fn measure(bin_dir: &Path, model: &Path, ort: &Path, seconds: f64) -> anyhow::Result<EndToEnd> {
     let out = tempfile::tempdir()?;
+    let config = out.path().join("bench.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[controller]\ncpu = {CONTROLLER_CPU}\n[hardware]\ncpu = 1\n[inference]\ncpu = 1\n"
+        ),
+    )?;
     let mut child = Command::new(bin_dir.join("bilateral"))
         .args([
             "run", "--task", "drawing", "--clock", "realtime", "--trials", "1",
         ])
+        .arg("--config")
+        .arg(&config)
         .args(["--seed", "1", "--duration-s", &seconds.to_string()])
         .arg("--model")
         .arg(model)
@@ -96,16 +111,27 @@ pub fn measure(bin_dir: &Path, model: &Path, ort: &Path, seconds: f64) -> anyhow
     }
     let _ = ipc::remove_run_files(&prefix);
     let o = child.wait_with_output()?;
-    let compute = std::fs::read_to_string(out.path().join("run/trial-000/timing-controller.json"))
+    let timing_path = out.path().join("run/trial-000/timing-controller.json");
+    let timing = std::fs::read_to_string(&timing_path)
         .ok()
-        .and_then(|t| serde_json::from_str::<shared::timing::TimingSummary>(&t).ok())
-        .map(|t| Pct {
-            count: t.compute.count,
-            p50: t.compute.p50_us,
-            p99: t.compute.p99_us,
-            p999: t.compute.p999_us,
-            max: t.compute.max_us,
-        });
+        .and_then(|t| serde_json::from_str::<shared::timing::TimingSummary>(&t).ok());
+    if timing.is_none() {
+        eprintln!(
+            "bilateral-bench: no readable {} (run: {}): {}",
+            timing_path.display(),
+            o.status,
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let pct = |p: &shared::timing::Percentiles| Pct {
+        count: p.count,
+        p50: p.p50_us,
+        p99: p.p99_us,
+        p999: p.p999_us,
+        max: p.max_us,
+    };
+    let compute = timing.as_ref().map(|t| pct(&t.compute));
+    let wake = timing.as_ref().map(|t| pct(&t.wake_latency));
     if cmd_lat.pct().count == 0 {
         bail!(
             "the probe saw no command (run: {}): {}",
@@ -117,5 +143,6 @@ pub fn measure(bin_dir: &Path, model: &Path, ort: &Path, seconds: f64) -> anyhow
         sensor_to_command: cmd_lat.pct(),
         state_to_model_command: model_lat.pct(),
         controller_compute: compute,
+        controller_wake: wake,
     })
 }

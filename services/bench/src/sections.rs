@@ -333,6 +333,38 @@ fn end_to_end(quick: bool, bins: &Path, rows: &mut Vec<Row>) -> anyhow::Result<(
         Metric::P99,
         "µs",
     ));
+    // The real controller binary's wake-up in that run, against cyclictest run right after on
+    // the same core, period and priority with the other core busy (as the run's hardware,
+    // inference and recorder kept it).
+    if let (Some(wake), Some(bin)) = (r.controller_wake, wake::cyclictest_path()) {
+        let mut load = wake::start_load(1)?;
+        let cycles = wake.count.max(1000);
+        let cyclic = wake::cyclictest(&bin, cycles, e2e::CONTROLLER_CPU, false);
+        let _ = load.kill();
+        let _ = load.wait();
+        rows.push(
+            Row::new(
+                "wake-up",
+                Entry::lat(
+                    format!(
+                        "bilateral-controller in the realtime run (core {}, FIFO 80)",
+                        e2e::CONTROLLER_CPU
+                    ),
+                    wake,
+                ),
+                Entry::lat(
+                    format!(
+                        "cyclictest -p80 -i1000 -a{} -m right after, core 1 busy",
+                        e2e::CONTROLLER_CPU
+                    ),
+                    cyclic?,
+                ),
+                Metric::P99,
+                "µs",
+            )
+            .note("the process itself, from its timing-controller.json; it holds cpu_dma_latency=0 as cyclictest does"),
+        );
+    }
     Ok(())
 }
 
