@@ -8,7 +8,7 @@
 //! - writing, `letters.png`: one row per model, one column per letter, every trial's ink over
 //!   the letter's outline (the template strokes ± the outline half-width).
 
-use crate::eval::{EvalRequest, EvalTrial};
+use crate::eval::{model_name, EvalRequest, EvalTrial};
 use crate::eval_table::ModelId;
 use crate::plot::{register_font, FONT};
 use plotters::prelude::*;
@@ -57,12 +57,6 @@ pub fn plot(
     Ok(Some(path))
 }
 
-fn stem(p: &Path) -> String {
-    p.file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default()
-}
-
 /// Draws the sweep's ink per model and reference line.
 fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> anyhow::Result<()> {
     let lines = [ReferenceLine::A, ReferenceLine::B, ReferenceLine::C];
@@ -72,11 +66,7 @@ fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> 
     let panels = root.split_evenly((req.models.len(), 3));
     let conditions = req.task.validation_conditions();
     for (m, model) in req.models.iter().enumerate() {
-        let name = model
-            .path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let name = model_name(model);
         for (l, line) in lines.iter().enumerate() {
             let area = &panels[m * 3 + l];
             let mine: Vec<&EvalTrial> = results
@@ -152,7 +142,7 @@ fn erasing_grid(req: &EvalRequest) -> (usize, usize, Vec<(String, usize, usize)>
         .models
         .iter()
         .map(|m| {
-            let name = stem(&m.path);
+            let name = model_name(m);
             let id = ModelId::of(req.task, &name);
             (name, id)
         })
@@ -261,7 +251,7 @@ fn plot_writing_letters(
         .models
         .iter()
         .map(|m| {
-            let name = stem(&m.path);
+            let name = model_name(m);
             let id = ModelId::of(req.task, &name);
             (id.variant, id.group_number(), name)
         })
