@@ -497,6 +497,89 @@ mod tests {
         );
     }
 
+    fn request(task: Task, models: &[&str]) -> EvalRequest {
+        EvalRequest {
+            task,
+            models: models
+                .iter()
+                .map(|m| crate::trial::ModelRun {
+                    path: format!("/models/{m}.onnx").into(),
+                    contract: String::new(),
+                    interpolate: false,
+                })
+                .collect(),
+            trials_per_condition: 1,
+            seed: 1,
+            jobs: 1,
+            out: "/nowhere".into(),
+            config: Default::default(),
+        }
+    }
+
+    fn trial(model: &str, condition: &str, success: bool) -> EvalTrial {
+        EvalTrial {
+            model: model.into(),
+            condition: condition.into(),
+            seed: 1,
+            success,
+            run_error: None,
+            dir: "/nowhere".into(),
+            reused: false,
+            kept_running: None,
+            reversals: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn erasing_rows_count_misses_after_the_start_up_apart() {
+        use crate::eval::ReversalPoint;
+        let name = "erasing-2layers-sm2sm-ar";
+        let req = request(Task::Erasing, &[name]);
+        let point = |t_s, in_band| ReversalPoint {
+            t_s,
+            x_m: 0.035,
+            in_band,
+        };
+        let mut a = trial(name, "height=35", false);
+        a.kept_running = Some(true);
+        a.reversals = vec![point(0.8, false), point(1.4, true), point(3.0, false)];
+        let mut b = trial(name, "height=45", true);
+        b.kept_running = Some(true);
+        b.reversals = vec![point(0.9, true)];
+        let rows = rows(&req, &[a, b]);
+        assert_eq!(rows[0].reversals, Some((4, 2, 1)));
+        assert_eq!(rows[0].kept_running, Some(2));
+        assert_eq!(rows[0].paper.success, Some("93.3 %"));
+        let mut md = String::new();
+        erasing_table(&mut md, Task::Erasing, &rows);
+        assert!(md.contains("| SM2SM-AR (proposed) | 2 | 0/1 | 1/1 | 0/0 | 0/0 | 0/0 | **50.0 %** (1/2) | 93.3 % | 100.0 % (2/2) | 100 % | 2/4 (1) |"), "{md}");
+    }
+
+    #[test]
+    fn writing_pools_both_training_sets_per_letter_as_the_paper() {
+        let (four, forty) = ("writing-4letters-sm2sm-ar", "writing-40letters-sm2sm-ar");
+        let req = request(Task::Writing, &[forty, four]);
+        let results = [
+            trial(four, "height=55,letter=A", true),
+            trial(four, "height=65,letter=A", false),
+            trial(forty, "height=55,letter=A", true),
+            trial(forty, "height=65,letter=B", true),
+        ];
+        let rows = rows(&req, &results);
+        // Sorted by training-set size within the variant.
+        assert_eq!(rows[0].model, four);
+        let mut md = String::new();
+        writing_tables(&mut md, Task::Writing, &rows);
+        assert!(
+            md.contains("| SM2SM-AR (proposed) | 2/3 | 1/1 | **75.0 %** (3/4) | 4/4 | 4/4 | 8/8 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| SM2SM-AR (proposed) | 4 | 1/1 | 0/0 | 0/1 | 0/0 | **50.0 %** (1/2) |"),
+            "{md}"
+        );
+    }
+
     #[test]
     fn columns_mark_the_learned_conditions() {
         assert_eq!(column_title(Task::Erasing, "height=35"), "35 mm*");
