@@ -24,6 +24,8 @@ def _parser() -> argparse.ArgumentParser:
     fit = commands.add_parser("train", help="train a policy and export it (onnx/CONTRACT.md)")
     fit.add_argument("--data", type=Path, action="append", required=True,
                      help="demonstration folder with index.json and trial-*/samples.npy (repeatable)")
+    fit.add_argument("--where", action="append", default=[], metavar="KEY=VALUE",
+                     help="train on the trials whose condition has KEY=VALUE only (repeatable; e.g. letter=A)")
     fit.add_argument("--kind", choices=contract.KINDS, required=True)
     fit.add_argument("--training", choices=contract.TRAININGS, required=True)
     fit.add_argument("--layers", type=int, default=6, help="LSTM layers (default 6)")
@@ -107,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
                 ar_reset_steps=args.ar_reset_steps,
                 batches_per_epoch=args.batches_per_epoch,
                 init_from=str(args.init_from.resolve()) if args.init_from else None,
+                where=tuple(args.where),
             )
             if args.out.suffix != ".onnx":
                 raise ConfigError(f"--out {args.out}: expected a .onnx file name")

@@ -120,9 +120,19 @@ def _read_index(folder: Path) -> tuple[str, dict[str, dict[str, object]]]:
     return task, entries
 
 
-def load_dataset(folders: Sequence[Path]) -> Dataset:
-    """Loads every trial of every folder; holds out the last trial of each condition (that has
-    two or more) for validation. Trials that index.json marks unsuccessful are left out."""
+def condition_matches(condition: str, where: Sequence[str]) -> bool:
+    """Whether a trial's `key=value,…` condition has every `key=value` of `where`."""
+    pairs = set(condition.split(","))
+    return all(w in pairs for w in where)
+
+
+def load_dataset(folders: Sequence[Path], where: Sequence[str] = ()) -> Dataset:
+    """Loads every trial of every folder whose condition has every `key=value` of `where`
+    (e.g. `letter=A`); holds out the last trial of each condition (that has two or more) for
+    validation. Trials that index.json marks unsuccessful are left out."""
+    for w in where:
+        if w.count("=") != 1 or "," in w or w.startswith("=") or w.endswith("="):
+            raise DatasetError(f"--where {w!r}: expected one KEY=VALUE, e.g. letter=A")
     trials: list[Trial] = []
     tasks: dict[str, Path] = {}
     for folder in folders:
@@ -144,7 +154,11 @@ def load_dataset(folders: Sequence[Path]) -> Dataset:
             condition = entry.get("condition")
             if not isinstance(condition, str):
                 raise DatasetError(f"{folder / 'index.json'}: {path.parent.name} has no string field 'condition'")
+            if not condition_matches(condition, where):
+                continue
             trials.append(Trial(path, condition, load_samples(path)))
+    if where and not trials:
+        raise DatasetError(f"{', '.join(str(f) for f in folders)}: no trial has {' and '.join(where)}")
     if len(tasks) > 1:
         raise DatasetError("folders of different tasks: " + ", ".join(f"{t} ({p})" for t, p in tasks.items()))
     validation = []

@@ -10,7 +10,7 @@ import os
 import random
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,7 @@ class Recipe:
     ar_reset_steps: int
     batches_per_epoch: int | None
     init_from: str | None = None  # a checkpoint whose best weights start this run
+    where: tuple[str, ...] = ()  # keep only trials whose condition has these key=value pairs
 
     def check(self) -> None:
         if self.kind not in contract.KINDS:
@@ -205,10 +206,12 @@ def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, 
 
 def _check_resumable(checkpoint: dict[str, Any], recipe: Recipe, dataset: Dataset, path: Path) -> None:
     stored = checkpoint["recipe"]
+    # A checkpoint written before an option existed ran with that option's default.
+    defaults = {f.name: f.default for f in fields(Recipe)}
     differences = [  # the data folders are compared by content (the fingerprint), not by path
-        f"{name} {stored[name]!r} in the checkpoint, {value!r} now"
+        f"{name} {stored.get(name, defaults[name])!r} in the checkpoint, {value!r} now"
         for name, value in asdict(recipe).items()
-        if name != "data" and stored.get(name) != value
+        if name != "data" and stored.get(name, defaults[name]) != value
     ]
     if differences:
         raise ConfigError(f"{path}: --resume with different options: " + "; ".join(differences))
@@ -240,7 +243,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     `stop_after` before the end (the checkpoint then holds everything to resume)."""
     recipe.check()
     run_started = time.perf_counter()
-    dataset = load_dataset([Path(d) for d in recipe.data])
+    dataset = load_dataset([Path(d) for d in recipe.data], recipe.where)
     normaliser = Normaliser.fit(dataset.train)
     in_columns = _columns(contract.input_layout(recipe.kind))
     out_columns = _columns(contract.output_layout(recipe.kind))

@@ -70,3 +70,14 @@ def test_not_a_structured_array(tmp_path: Path) -> None:
     folder = bad(tmp_path, 0, lambda r: np.zeros((len(r), 18)))
     with pytest.raises(DatasetError, match=r"trial-000/samples\.npy: expected a 1-D structured array"):
         load_dataset([folder])
+
+
+def test_where_keeps_the_matching_conditions_only(dataset: Path) -> None:
+    loaded = load_dataset([dataset], where=("phase=1",))
+    assert {t.condition for t in (*loaded.train, *loaded.validation)} == {"phase=1"}
+    assert [t.name.split("/")[1] for t in loaded.validation] == ["trial-005"]
+    assert len(loaded.train) == 2
+    with pytest.raises(DatasetError, match="no trial has phase=7"):
+        load_dataset([dataset], where=("phase=7",))
+    with pytest.raises(DatasetError, match="expected one KEY=VALUE"):
+        load_dataset([dataset], where=("phase",))
