@@ -113,7 +113,7 @@ fn a_writing_sweep_reports_both_letters_at_both_heights() {
     );
     assert!(
         md.contains(
-            "| model | training letters | A 55 mm* | B 55 mm* | A 65 mm | B 65 mm | total |"
+            "| model | training letters | A 55 mm* | B 55 mm* | A 65 mm | B 65 mm | total | ink inside the outline |"
         ),
         "{md}"
     );

@@ -62,6 +62,9 @@ pub struct EvalTrial {
     /// Erasing: every reversal the judge found, in time order.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub reversals: Vec<ReversalPoint>,
+    /// Writing: fraction of the ink inside the letter's outline (0 when the run failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ink_inside_outline: Option<f64>,
 }
 
 /// One reversal of an erasing trial, as its summary.json lists it.
@@ -217,6 +220,7 @@ fn trial_outcome(
 ) -> Result<EvalTrial> {
     let final_dir = plan.final_dir(dir);
     let erasing = req.task == Task::Erasing;
+    let writing = req.task == Task::Writing;
     let done = |success: bool, run_error: Option<String>| EvalTrial {
         model: name.to_string(),
         condition: plan.condition.to_string(),
@@ -227,6 +231,7 @@ fn trial_outcome(
         reused: false,
         kept_running: erasing.then_some(false),
         reversals: Vec::new(),
+        ink_inside_outline: writing.then_some(0.0),
     };
     // The verdict as the finished trial wrote it (a resumed sweep and a fresh one read the
     // same file).
@@ -241,6 +246,9 @@ fn trial_outcome(
         if erasing {
             t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
             t.reversals = reversals_of(&v);
+        }
+        if writing {
+            t.ink_inside_outline = Some(v["ink_inside_outline"].as_f64().unwrap_or(0.0));
         }
         Ok(t)
     };

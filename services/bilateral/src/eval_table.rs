@@ -152,6 +152,9 @@ pub struct ModelRow {
     /// Erasing: trials that kept reciprocating to the end (the paper's last column).
     #[serde(skip_serializing_if = "Option::is_none")]
     kept_running: Option<usize>,
+    /// Writing: mean fraction of the ink inside the letter's outline.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ink_inside_outline: Option<f64>,
     /// Erasing: (reversals, out of the band, out of the band after [`START_UP_S`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     reversals: Option<(usize, usize, usize)>,
@@ -218,6 +221,10 @@ pub fn rows(req: &EvalRequest, results: &[EvalTrial]) -> Vec<ModelRow> {
                         out.clone().count(),
                         out.filter(|r| r.t_s >= START_UP_S).count(),
                     )
+                }),
+                ink_inside_outline: (req.task == Task::Writing).then(|| {
+                    let f: Vec<f64> = mine.iter().filter_map(|t| t.ink_inside_outline).collect();
+                    f.iter().sum::<f64>() / f.len().max(1) as f64
                 }),
                 run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
                 model: name,
@@ -447,8 +454,8 @@ fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
     for (c, _, _) in &first.by_condition {
         md.push_str(&format!(" {} |", column_title(task, c)));
     }
-    md.push_str(" total |\n|---|---|");
-    md.push_str(&"---|".repeat(first.by_condition.len() + 1));
+    md.push_str(" total | ink inside the outline |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 2));
     md.push('\n');
     for r in rows {
         let n =
@@ -459,12 +466,13 @@ fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
             md.push_str(&format!(" {} |", ratio(*ok, *n)));
         }
         md.push_str(&format!(
-            " **{}** ({}) |\n",
+            " **{}** ({}) | {:.0} % |\n",
             percent(r.successes, r.trials),
-            ratio(r.successes, r.trials)
+            ratio(r.successes, r.trials),
+            100.0 * r.ink_inside_outline.unwrap_or(0.0)
         ));
     }
-    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs.\n");
+    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs. Ink inside the outline: the mean over the model's trials of the fraction of ink within the outline's 4 mm of the letter's template, whatever the stroke order (not part of the verdict; it says how near a failed letter came).\n");
 }
 
 #[cfg(test)]
@@ -527,6 +535,7 @@ mod tests {
             reused: false,
             kept_running: None,
             reversals: Vec::new(),
+            ink_inside_outline: None,
         }
     }
 

@@ -96,6 +96,9 @@ pub enum TaskMeasure {
         letters_attempted: usize,
         /// Why the first wrong letter was wrong.
         first_failure: Option<String>,
+        /// Fraction of the ink inside the letter's outline (`judge::writing::ink_inside_outline`).
+        #[serde(default)]
+        ink_inside_outline: f64,
     },
 }
 
@@ -272,6 +275,7 @@ impl TrialSummary {
                         letters_correct_in_a_row: v.longest_correct_run,
                         letters_attempted: v.letters_attempted,
                         first_failure: v.first_failure,
+                        ink_inside_outline: judge::writing::ink_inside_outline(marks, letter),
                     },
                 )
             }

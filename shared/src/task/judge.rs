@@ -273,7 +273,7 @@ pub fn erased_fraction(marks: &[TraceRecord]) -> f64 {
     hit.iter().filter(|&&h| h).count() as f64 / n as f64
 }
 
-mod writing;
+pub mod writing;
 pub use writing::{
     judge_writing, strokes, WritingVerdict, DEMONSTRATION_LETTERS, MIN_STROKE_M,
     MIN_TEMPLATE_COVERAGE, STROKE_END_TOLERANCE_M, VALIDATION_LETTERS, WRITING_BIN_M,

@@ -379,3 +379,21 @@ fn too_few_letters_and_an_unfinished_letter_are_explained() {
         .contains("letter 5: only 1 of 3 strokes"));
     assert!(judge_writing(&[], Letter::B, 1).first_failure.is_some());
 }
+
+#[test]
+fn ink_inside_the_outline_counts_every_mark_whatever_the_order() {
+    let on = write_letters(Letter::B, 2, |_, _, _| {});
+    assert_eq!(writing::ink_inside_outline(&on, Letter::B), 1.0);
+    assert_eq!(writing::ink_inside_outline(&[], Letter::B), 0.0);
+    // Every stroke of the second letter moved 10 mm to the right: half the ink is outside.
+    let half = write_letters(Letter::A, 2, |k, _, pts| {
+        if k == 1 {
+            pts.iter_mut().for_each(|p| p.x += 0.03);
+        }
+    });
+    let f = writing::ink_inside_outline(&half, Letter::A);
+    assert!((f - 0.5).abs() < 0.02, "{f}");
+    // Much of the wrong letter lies outside (the two outlines share the box and the stem).
+    let wrong = writing::ink_inside_outline(&on, Letter::A);
+    assert!(wrong < 0.9, "{wrong}");
+}

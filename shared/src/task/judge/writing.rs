@@ -163,6 +163,25 @@ fn check_stroke(ink: &[TraceRecord], tpl: &Stroke) -> Result<(), String> {
     Ok(())
 }
 
+/// Fraction of the ink (every mark) within [`LETTER_OUTLINE_HALF_WIDTH_M`] of some stroke of
+/// `letter`'s template, whatever the stroke order: how much of what was written lies inside
+/// the outline. Not part of the verdict; it says how near a failed letter came. 0 without ink.
+pub fn ink_inside_outline(marks: &[TraceRecord], letter: Letter) -> f64 {
+    if marks.is_empty() {
+        return 0.0;
+    }
+    let template = geometry::letter_strokes(letter);
+    let inside = marks
+        .iter()
+        .filter(|m| {
+            template
+                .iter()
+                .any(|s| nearest_on_polyline(s, xy(m)).0 <= LETTER_OUTLINE_HALF_WIDTH_M)
+        })
+        .count();
+    inside as f64 / marks.len() as f64
+}
+
 fn polyline_length_m(line: &[Vector2<f64>]) -> f64 {
     line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
 }
