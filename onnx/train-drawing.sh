@@ -16,22 +16,11 @@ demo="$(realpath "${1:-$repo/runs/demos/drawing}")"
 "$here/setup.sh"
 cd "$here"
 
-common=(--data "$demo" --layers 6 --units 50 --window 150 --batch 100 --seed 1 --threads 1)
-model() {
-    local name="$1"
-    shift
-    if [[ -f "models/$name.onnx" && -f "models/$name.train.json" ]]; then
-        echo "$name: done already (models/$name.onnx)"
-        return
-    fi
-    ../.venv/bin/python -m bilateral_train train "${common[@]}" "$@" \
-        --out "models/$name.onnx" --checkpoint "checkpoints/$name.pt" --resume
-}
+# shellcheck source-path=SCRIPTDIR source=train-lib.sh
+source "$here/train-lib.sh"
+# shellcheck disable=SC2034  # common, tf and ar are read by train-lib.sh
 
+common=(--data "$demo" --layers 6 --units 50 --window 150 --batch 100 --seed 1 --threads 1)
 tf=(--training teacher-forcing --epochs 110 --patience 30 --lr 3e-3)
 ar=(--training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20 --lr 1e-4)
-model drawing-s2s-wo-ar --kind s2s "${tf[@]}"
-model drawing-s2m-wo-ar --kind s2m "${tf[@]}"
-model drawing-sm2sm-wo-ar --kind sm2sm "${tf[@]}"
-model drawing-s2s-ar --kind s2s "${ar[@]}" --init-from checkpoints/drawing-s2s-wo-ar.pt
-model drawing-sm2sm-ar --kind sm2sm "${ar[@]}" --init-from checkpoints/drawing-sm2sm-wo-ar.pt
+five_variants drawing

@@ -16,8 +16,9 @@ layers=("$@")
 [[ ${#layers[@]} -gt 0 ]] || layers=(2 4)
 "$here/setup.sh"
 cd "$here"
-# shellcheck source=train-lib.sh
+# shellcheck source-path=SCRIPTDIR source=train-lib.sh
 source "$here/train-lib.sh"
+# shellcheck disable=SC2034  # common, tf and ar are read by train-lib.sh
 
 tf=(--training teacher-forcing --epochs 110 --patience 30 --lr 3e-3)
 ar=(--training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20 --lr 1e-4)

@@ -1,3 +1,7 @@
+# shellcheck shell=bash
+# The caller defines the arrays `common` (data and network options), `tf` and `ar` (the
+# teacher-forcing and autoregressive recipes) before calling; they are read here.
+# shellcheck disable=SC2154
 # Sourced by onnx/train-{drawing,erasing,writing}.sh: one resumable training run per model.
 # model NAME ARGS...: skips NAME when models/NAME.onnx and its .train.json exist, else trains
 # (or resumes from checkpoints/NAME.pt) with "${common[@]}" ARGS. Run from onnx/.
