@@ -258,9 +258,16 @@ fn hardware_killed_the_controller_holds_then_stops() {
         r["verdict"].as_str().unwrap().contains("hardware died"),
         "{r}"
     );
-    // The recording up to the fault is complete and readable.
+    // The recording up to the fault is complete (no cycle missing) and readable. The kill
+    // comes 1 s after the hardware process appears; how much of that second it sampled
+    // depends on the machine's load (882 samples seen under two training jobs), so only a
+    // floor well below it is asserted.
     let samples: Vec<SampleRecord> = read_npy(k.trial.join("samples.npy")).unwrap();
-    assert!(samples.len() > 900, "{} samples kept", samples.len());
+    assert!(samples.len() > 500, "{} samples kept", samples.len());
+    assert!(
+        samples.windows(2).all(|w| w[1].cycle == w[0].cycle + 1),
+        "the recording has a gap before the fault"
+    );
     assert_no_shared_memory_left(k.bilateral_pid);
 }
 
