@@ -9,7 +9,7 @@
 # validates: 10 trials × 4 letters = 40 letters per height and letter train, resp. 1 trial = 4.)
 # Usage: onnx/train-writing.sh [DEMO_40] [DEMO_4] [SETS...]   (SETS: 40 4, the default both)
 # Resumable like train-drawing.sh. One epoch is 5 mini-batches for both sets (the same number of
-# weight updates whatever the data size, 750 at most for teacher forcing): the drawing models'
+# weight updates whatever the data size, 1500 at most for teacher forcing): the drawing models'
 # 1 mini-batch per epoch left the writing models' training loss still falling at epoch 110
 # (110 updates), and none of them wrote a letter.
 set -euo pipefail
@@ -26,8 +26,8 @@ cd "$here"
 source "$here/train-lib.sh"
 # shellcheck disable=SC2034  # common, tf and ar are read by train-lib.sh
 
-tf=(--training teacher-forcing --epochs 150 --patience 40 --lr 3e-3)
-ar=(--training autoregressive --ar-reset-steps 10 --epochs 40 --patience 20 --lr 1e-4)
+tf=(--training teacher-forcing --epochs 300 --patience 60 --lr 3e-3)
+ar=(--training autoregressive --ar-reset-steps 10 --epochs 80 --patience 30 --lr 1e-4)
 for n in "${sets[@]}"; do
     case "$n" in
         40) demo="$demo40" ;;

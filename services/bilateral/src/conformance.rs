@@ -363,9 +363,11 @@ fn play(
         last_drain = now;
         let mut first = true;
         while let Some(s) = ipc::receive(&h.sensor) {
+            // Stamped after the receive returned: a sample published while this loop was
+            // preempted is newer than `now`, and must not look stamped in the future.
             rec.samples.push(Received {
                 sample: s,
-                received_ns: now,
+                received_ns: monotonic_ns(),
                 after_stall: stall && first,
             });
             first = false;
