@@ -11,6 +11,8 @@
 use crate::eval::{model_name, EvalRequest, EvalTrial};
 use crate::eval_table::ModelId;
 use crate::plot::{register_font, FONT};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use shared::dataset::{read_npy, TraceRecord};
 use shared::task::geometry::{self, Ruler};
@@ -29,6 +31,35 @@ fn err(path: &Path, e: impl std::fmt::Display) -> anyhow::Error {
 
 const BAND: RGBColor = RGBColor(205, 235, 205);
 const OUTLINE: RGBColor = RGBColor(235, 225, 200);
+
+type Panel<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// One panel of a sweep picture: its caption, axes and labels, no grid.
+fn panel<'a, 'b>(
+    path: &Path,
+    area: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    caption: String,
+    x: (std::ops::Range<f64>, &str),
+    y: (std::ops::Range<f64>, &str),
+) -> anyhow::Result<Panel<'a, 'b>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 16))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(40)
+        .build_cartesian_2d(x.0, y.0)
+        .map_err(|e| err(path, e))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(x.1)
+        .y_desc(y.1)
+        .label_style((FONT, 12))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    Ok(chart)
+}
 
 /// The file name of a task's picture.
 pub fn picture_name(task: Task) -> &'static str {
@@ -74,24 +105,13 @@ fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> 
                 .filter(|t| t.model == name && t.condition.ends_with(&format!("line={line:?}")))
                 .collect();
             let ok = mine.iter().filter(|t| t.success).count();
-            let mut chart = ChartBuilder::on(area)
-                .caption(
-                    format!("{name}, line {line:?}: {ok}/{}", mine.len()),
-                    (FONT, 17),
-                )
-                .margin(8)
-                .x_label_area_size(28)
-                .y_label_area_size(40)
-                .build_cartesian_2d(-70.0f64..90.0, 100.0f64..260.0)
-                .map_err(|e| err(path, e))?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc("x [mm]")
-                .y_desc("y [mm]")
-                .label_style((FONT, 12))
-                .draw()
-                .map_err(|e| err(path, e))?;
+            let mut chart = panel(
+                path,
+                area,
+                format!("{name}, line {line:?}: {ok}/{}", mine.len()),
+                (-70.0..90.0, "x [mm]"),
+                (100.0..260.0, "y [mm]"),
+            )?;
             for c in &conditions {
                 if let Condition::Drawing {
                     inclination_deg,
@@ -195,24 +215,13 @@ fn plot_erasing_reversals(
         let mine: Vec<&EvalTrial> = results.iter().filter(|t| t.model == name).collect();
         let ok = mine.iter().filter(|t| t.success).count();
         let kept = mine.iter().filter(|t| t.kept_running == Some(true)).count();
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                format!("{name}: {ok}/{} in band, {kept} kept running", mine.len()),
-                (FONT, 16),
-            )
-            .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(40)
-            .build_cartesian_2d(0.0f64..duration_s, -90.0f64..90.0)
-            .map_err(|e| err(path, e))?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("t [s]")
-            .y_desc("reversal tip x [mm]")
-            .label_style((FONT, 12))
-            .draw()
-            .map_err(|e| err(path, e))?;
+        let mut chart = panel(
+            path,
+            area,
+            format!("{name}: {ok}/{} in band, {kept} kept running", mine.len()),
+            (0.0..duration_s, "t [s]"),
+            (-90.0..90.0, "reversal tip x [mm]"),
+        )?;
         for band in [[lo, hi], [-hi, -lo]] {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
@@ -273,24 +282,13 @@ fn plot_writing_letters(
                 .filter(|t| t.model == *name && t.condition.ends_with(&key))
                 .collect();
             let ok = mine.iter().filter(|t| t.success).count();
-            let mut chart = ChartBuilder::on(area)
-                .caption(
-                    format!("{name}, {letter:?}: {ok}/{}", mine.len()),
-                    (FONT, 16),
-                )
-                .margin(8)
-                .x_label_area_size(28)
-                .y_label_area_size(40)
-                .build_cartesian_2d(cx - half_mm..cx + half_mm, cy - half_mm..cy + half_mm)
-                .map_err(|e| err(path, e))?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc("x [mm]")
-                .y_desc("y [mm]")
-                .label_style((FONT, 12))
-                .draw()
-                .map_err(|e| err(path, e))?;
+            let mut chart = panel(
+                path,
+                area,
+                format!("{name}, {letter:?}: {ok}/{}", mine.len()),
+                (cx - half_mm..cx + half_mm, "x [mm]"),
+                (cy - half_mm..cy + half_mm, "y [mm]"),
+            )?;
             let px_per_mm = chart.plotting_area().dim_in_pixel().0 as f64 / (2.0 * half_mm);
             let outline_px =
                 (2.0 * geometry::LETTER_OUTLINE_HALF_WIDTH_M * 1e3 * px_per_mm).round() as u32;
