@@ -61,6 +61,30 @@ fn panel<'a, 'b>(
     Ok(chart)
 }
 
+/// A trial's ink (every `step`-th mark of its trace.npy), green where the judge passed it;
+/// a trial without a trace (a run that failed before writing one) draws nothing.
+fn draw_ink(
+    chart: &mut Panel<'_, '_>,
+    path: &Path,
+    t: &EvalTrial,
+    step: usize,
+    opacity: f64,
+) -> anyhow::Result<()> {
+    let Ok(marks) = read_npy::<TraceRecord>(t.dir.join("trace.npy")) else {
+        return Ok(());
+    };
+    let colour = if t.success { GOOD } else { BAD }.mix(opacity);
+    chart
+        .draw_series(
+            marks
+                .iter()
+                .step_by(step)
+                .map(|k| Circle::new((k.x_m * 1e3, k.y_m * 1e3), 1, colour.filled())),
+        )
+        .map_err(|e| err(path, e))?;
+    Ok(())
+}
+
 /// The file name of a task's picture.
 pub fn picture_name(task: Task) -> &'static str {
     match task {
@@ -136,18 +160,7 @@ fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> 
                 }
             }
             for t in &mine {
-                let Ok(marks) = read_npy::<TraceRecord>(t.dir.join("trace.npy")) else {
-                    continue;
-                };
-                let colour = if t.success { GOOD } else { BAD };
-                chart
-                    .draw_series(
-                        marks
-                            .iter()
-                            .step_by(4)
-                            .map(|k| Circle::new((k.x_m * 1e3, k.y_m * 1e3), 1, colour.filled())),
-                    )
-                    .map_err(|e| err(path, e))?;
+                draw_ink(&mut chart, path, t, 4, 1.0)?;
             }
         }
     }
@@ -301,15 +314,7 @@ fn plot_writing_letters(
                     .map_err(|e| err(path, e))?;
             }
             for t in &mine {
-                let Ok(marks) = read_npy::<TraceRecord>(t.dir.join("trace.npy")) else {
-                    continue;
-                };
-                let colour = if t.success { GOOD } else { BAD };
-                chart
-                    .draw_series(marks.iter().step_by(3).map(|k| {
-                        Circle::new((k.x_m * 1e3, k.y_m * 1e3), 1, colour.mix(0.6).filled())
-                    }))
-                    .map_err(|e| err(path, e))?;
+                draw_ink(&mut chart, path, t, 3, 0.6)?;
             }
         }
     }

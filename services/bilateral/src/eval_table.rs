@@ -386,23 +386,36 @@ fn column_title(task: Task, condition: &str) -> String {
     }
 }
 
+/// The protocol's condition columns of a table header: ` 35 mm* | 45 mm |…`.
+fn condition_titles(task: Task, first: &ModelRow) -> String {
+    first
+        .by_condition
+        .iter()
+        .map(|(c, _, _)| format!(" {} |", column_title(task, c)))
+        .collect()
+}
+
+/// A row's start: the variant, its group's number (layers, letters) and one cell per condition.
+fn row_start(r: &ModelRow) -> String {
+    let group =
+        r.id.group_number()
+            .map_or_else(|| "–".into(), |n| n.to_string());
+    let mut cells = format!("| {} | {group} |", r.paper_name);
+    for (_, ok, n) in &r.by_condition {
+        cells.push_str(&format!(" {} |", ratio(*ok, *n)));
+    }
+    cells
+}
+
 fn erasing_table(md: &mut String, task: Task, rows: &[ModelRow]) {
     let Some(first) = rows.first() else { return };
     md.push_str("| model | LSTM layers |");
-    for (c, _, _) in &first.by_condition {
-        md.push_str(&format!(" {} |", column_title(task, c)));
-    }
+    md.push_str(&condition_titles(task, first));
     md.push_str(" in the band | paper (real robot) | kept running | paper (real robot) | reversals out of the band (after 2 s) |\n|---|---|");
     md.push_str(&"---|".repeat(first.by_condition.len() + 5));
     md.push('\n');
     for r in rows {
-        let layers =
-            r.id.group_number()
-                .map_or_else(|| "–".into(), |n| n.to_string());
-        md.push_str(&format!("| {} | {layers} |", r.paper_name));
-        for (_, ok, n) in &r.by_condition {
-            md.push_str(&format!(" {} |", ratio(*ok, *n)));
-        }
+        md.push_str(&row_start(r));
         let kept = r.kept_running.unwrap_or(0);
         let (all, out, late) = r.reversals.unwrap_or((0, 0, 0));
         md.push_str(&format!(
@@ -451,20 +464,12 @@ fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
         ));
     }
     md.push_str("\nEach model on its own (letters per height and letter it was trained on):\n\n| model | training letters |");
-    for (c, _, _) in &first.by_condition {
-        md.push_str(&format!(" {} |", column_title(task, c)));
-    }
+    md.push_str(&condition_titles(task, first));
     md.push_str(" total | ink inside the outline |\n|---|---|");
     md.push_str(&"---|".repeat(first.by_condition.len() + 2));
     md.push('\n');
     for r in rows {
-        let n =
-            r.id.group_number()
-                .map_or_else(|| "–".into(), |n| n.to_string());
-        md.push_str(&format!("| {} | {n} |", r.paper_name));
-        for (_, ok, n) in &r.by_condition {
-            md.push_str(&format!(" {} |", ratio(*ok, *n)));
-        }
+        md.push_str(&row_start(r));
         md.push_str(&format!(
             " **{}** ({}) | {:.0} % |\n",
             percent(r.successes, r.trials),
