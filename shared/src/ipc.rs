@@ -335,6 +335,46 @@ pub fn listener(
         })
 }
 
+/// An event listener waited on with `ppoll` on its socket: hrtimer precision, where the
+/// listener's own `timed_wait` is a socket receive timeout that the kernel rounds up to
+/// jiffies (a 5 ms watchdog then trips after ≈ 10 ms on a 250 Hz kernel).
+pub struct Wake {
+    listener: iceoryx2::port::listener::Listener<Ipc>,
+    fd: i32,
+}
+
+impl Wake {
+    /// A listener on `service` (e.g. [`topics::COMMAND_READY`]).
+    pub fn open(node: &Node<Ipc>, service: &'static str) -> Result<Self, IpcError> {
+        let listener = listener(node, service)?;
+        // SAFETY: the descriptor stays valid as long as the listener, which this struct owns;
+        // it is only polled, never closed or read through this copy.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
+        Ok(Self { listener, fd })
+    }
+
+    /// Sleeps until the event is notified or `timeout` passes, then drains it. `true` when
+    /// it was notified (which says nothing about what the payload topic holds: check it).
+    #[inline]
+    pub fn wait(&self, timeout: std::time::Duration) -> bool {
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        let mut pfd = libc::pollfd {
+            fd: self.fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        // SAFETY: one valid, writable pollfd; a valid timespec; no signal mask (null).
+        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if rc > 0 {
+            let _ = self.listener.try_wait(|_| {});
+        }
+        rc > 0
+    }
+}
+
 /// Removes what a finished run leaves under `prefix`: the resources of dead nodes and, once
 /// no node under the prefix is alive, the prefix's remaining files in `/dev/shm`. Returns the
 /// number of files removed. Call only when every process of the run has exited.

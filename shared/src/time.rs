@@ -39,6 +39,17 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     }
 }
 
+/// One step of a bounded spin: a pause hint, and every 256th step a `sched_yield`, so a peer
+/// that shares the core (unpinned, or a same-priority FIFO task) still gets to run.
+#[inline]
+pub fn spin_or_yield(step: u32) {
+    if step.is_multiple_of(256) {
+        std::thread::yield_now();
+    } else {
+        std::hint::spin_loop();
+    }
+}
+
 /// How a lockstep process waits for its peer's next message: spin first (a round trip costs
 /// ≈ 2 µs this way, against ≈ 40 µs per event wake-up on a 2-vCPU VM), then yield so a third
 /// process (the recorder) can run, then sleep briefly so an idle wait does not burn a core.

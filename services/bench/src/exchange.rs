@@ -1,14 +1,14 @@
 //! Section 1: the sensor → controller → command exchange of the real 72-byte messages between
-//! two processes, over iceoryx2 as the system uses it (busy-poll with `Backoff` as in lockstep,
-//! event-notified as in realtime) and over a Unix datagram socket and a pipe. The bench binary
+//! two processes, over iceoryx2 as the system uses it (busy-poll with `Backoff` as in lockstep;
+//! in realtime, event-notified, and phased: spinning for the time a phased command takes
+//! before sleeping on the event) and over a Unix datagram socket and a pipe. The bench binary
 //! re-executes itself as the echo server (`--echo-server KIND`), which plays the controller:
 //! it answers each sample with a command stamped with its receive and send times.
 
 use crate::stats::{Lat, Pct};
 use crate::wire::{self, SIZE};
 use anyhow::{bail, Context};
-use iceoryx2::port::listener::Listener;
-use shared::ipc::{self, Delivery, Ipc, Notify, Pub, Sub, Topic};
+use shared::ipc::{self, Delivery, Ipc, Notify, Pub, Sub, Topic, Wake};
 use shared::msg::{MotorCommand, SensorSample};
 use shared::time::{monotonic_ns, Backoff};
 use shared::topics;
@@ -17,6 +17,12 @@ use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Duration;
+
+/// How long the phased wait spins before it sleeps on the event: the hardware's, for its
+/// default phase lead.
+pub const PHASED_SPIN: Duration = Duration::from_nanos(
+    driver_kit::DEFAULT_PHASE_LEAD_NS + driver_kit::options::COMMAND_SPIN_MARGIN_NS,
+);
 
 /// Longest wait for one reply before the exchange counts it as lost.
 const REPLY_TIMEOUT: Duration = Duration::from_secs(1);
@@ -27,8 +33,12 @@ pub enum Kind {
     /// iceoryx2 publish/subscribe, both sides polling with `Backoff` (lockstep's wait).
     IoxPoll,
     /// iceoryx2 publish/subscribe plus an event per message, both sides blocking on the event
-    /// (how the realtime hardware waits for a command).
+    /// (how the realtime hardware waits for a command with `--phase-lead-us 0`).
     IoxEvent,
+    /// The same, both sides spinning on the topic for [`PHASED_SPIN`] before blocking on the
+    /// event (how the realtime hardware waits with its default phase lead: its read comes
+    /// just before the controller's tick, so the command is due within the spin).
+    IoxPhased,
     /// Unix datagram socket, blocking `recv`.
     Uds,
     /// Unix datagram socket, non-blocking, polled with the same `Backoff`.
@@ -39,9 +49,10 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, ours first.
-    pub const ALL: [Kind; 5] = [
+    pub const ALL: [Kind; 6] = [
         Kind::IoxPoll,
         Kind::IoxEvent,
+        Kind::IoxPhased,
         Kind::Uds,
         Kind::UdsSpin,
         Kind::Pipe,
@@ -52,6 +63,7 @@ impl Kind {
         match self {
             Kind::IoxPoll => "iox-poll",
             Kind::IoxEvent => "iox-event",
+            Kind::IoxPhased => "iox-phased",
             Kind::Uds => "uds",
             Kind::UdsSpin => "uds-spin",
             Kind::Pipe => "pipe",
@@ -92,7 +104,8 @@ enum End {
         cmd_pub: Option<Pub<MotorCommand>>,
         cmd_sub: Option<Sub<MotorCommand>>,
         notify: Option<Notify>,
-        listen: Option<Listener<Ipc>>,
+        listen: Option<Wake>,
+        spin: Duration,
         _node: iceoryx2::node::Node<Ipc>,
     },
     Uds {
@@ -110,16 +123,21 @@ enum End {
 impl End {
     fn iox(kind: Kind, prefix: &str, server: bool) -> anyhow::Result<Self> {
         let node = ipc::node(if server { "bench-echo" } else { "bench-client" }, prefix)?;
-        let event = kind == Kind::IoxEvent;
+        let event = matches!(kind, Kind::IoxEvent | Kind::IoxPhased);
+        let spin = if kind == Kind::IoxPhased {
+            PHASED_SPIN
+        } else {
+            Duration::ZERO
+        };
         let (notify, listen) = match (event, server) {
             (false, _) => (None, None),
             (true, true) => (
                 Some(ipc::notifier(&node, topics::COMMAND_READY)?),
-                Some(ipc::listener(&node, topics::SENSOR_READY)?),
+                Some(Wake::open(&node, topics::SENSOR_READY)?),
             ),
             (true, false) => (
                 Some(ipc::notifier(&node, topics::SENSOR_READY)?),
-                Some(ipc::listener(&node, topics::COMMAND_READY)?),
+                Some(Wake::open(&node, topics::COMMAND_READY)?),
             ),
         };
         let d = Delivery::NeverBlock;
@@ -131,6 +149,7 @@ impl End {
                 cmd_sub: None,
                 notify,
                 listen,
+                spin,
                 _node: node,
             }
         } else {
@@ -141,6 +160,7 @@ impl End {
                 cmd_sub: Some(MotorCommand::subscriber(&node)?),
                 notify,
                 listen,
+                spin,
                 _node: node,
             }
         })
@@ -250,21 +270,30 @@ impl End {
 
     fn recv_iox<T: Topic>(
         sub: &Sub<T>,
-        listen: &Option<Listener<Ipc>>,
+        listen: &Option<Wake>,
+        spin: Duration,
         timeout: Duration,
     ) -> Option<T> {
         match listen {
             None => Backoff::wait_for(timeout, || ipc::receive(sub)),
-            Some(l) => {
+            // The realtime hardware's wait (`driver_kit` `wait_realtime`): check the topic,
+            // else ppoll the event's socket until the deadline.
+            Some(wake) => {
                 let t0 = std::time::Instant::now();
+                let mut spins = 0u32;
+                while t0.elapsed() < spin {
+                    if let Some(v) = ipc::receive(sub) {
+                        return Some(v);
+                    }
+                    spins = spins.wrapping_add(1);
+                    shared::time::spin_or_yield(spins);
+                }
                 loop {
                     if let Some(v) = ipc::receive(sub) {
                         return Some(v);
                     }
-                    if t0.elapsed() > timeout {
-                        return None;
-                    }
-                    let _ = l.timed_wait(|_| {}, timeout);
+                    let left = timeout.checked_sub(t0.elapsed())?;
+                    wake.wait(left);
                 }
             }
         }
@@ -274,10 +303,11 @@ impl End {
         if let End::Iox {
             sensor_sub: Some(s),
             listen,
+            spin,
             ..
         } = self
         {
-            return Ok(Self::recv_iox(s, listen, timeout));
+            return Ok(Self::recv_iox(s, listen, *spin, timeout));
         }
         let mut b = [0u8; SIZE];
         Ok(self
@@ -289,10 +319,11 @@ impl End {
         if let End::Iox {
             cmd_sub: Some(s),
             listen,
+            spin,
             ..
         } = self
         {
-            return Ok(Self::recv_iox(s, listen, timeout));
+            return Ok(Self::recv_iox(s, listen, *spin, timeout));
         }
         let mut b = [0u8; SIZE];
         Ok(self
@@ -307,7 +338,7 @@ pub fn serve(kind: Kind, dir: &Path, prefix: &str, cpu: Option<usize>) -> anyhow
         pin(c)?;
     }
     let mut end = match kind {
-        Kind::IoxPoll | Kind::IoxEvent => End::iox(kind, prefix, true)?,
+        Kind::IoxPoll | Kind::IoxEvent | Kind::IoxPhased => End::iox(kind, prefix, true)?,
         Kind::Uds | Kind::UdsSpin => End::uds(kind, dir, true)?,
         Kind::Pipe => End::Pipe {
             tx: Box::new(std::io::stdout()),
@@ -388,7 +419,7 @@ pub fn measure(kind: Kind, n: u64, warm_up: u64, pinned: bool) -> anyhow::Result
     let restore = if pinned { Some(pin(0)?) } else { None };
     let result = (|| {
         let mut end = match kind {
-            Kind::IoxPoll | Kind::IoxEvent => End::iox(kind, &prefix, false)?,
+            Kind::IoxPoll | Kind::IoxEvent | Kind::IoxPhased => End::iox(kind, &prefix, false)?,
             Kind::Uds | Kind::UdsSpin => End::uds(kind, dir.path(), false)?,
             Kind::Pipe => {
                 let tx: ChildStdin = child.stdin.take().context("stdin")?;

@@ -79,7 +79,8 @@ fn ipc(
         let name = |k: Kind, what: &str| {
             let t = match k {
                 Kind::IoxPoll => "iceoryx2 busy-poll (lockstep)",
-                Kind::IoxEvent => "iceoryx2 + event (realtime)",
+                Kind::IoxEvent => "iceoryx2 + event (realtime, lead 0)",
+                Kind::IoxPhased => "iceoryx2 phased (realtime, as deployed)",
                 Kind::Uds => "Unix datagram socket, blocking",
                 Kind::UdsSpin => "Unix datagram socket, polled",
                 Kind::Pipe => "pipe pair, blocking",
@@ -97,6 +98,9 @@ fn ipc(
             (Kind::IoxPoll, Kind::Uds),
             (Kind::IoxPoll, Kind::UdsSpin),
             (Kind::IoxPoll, Kind::Pipe),
+            (Kind::IoxPhased, Kind::Uds),
+            (Kind::IoxPhased, Kind::UdsSpin),
+            (Kind::IoxPhased, Kind::Pipe),
             (Kind::IoxEvent, Kind::Uds),
             (Kind::IoxEvent, Kind::Pipe),
         ] {
@@ -120,14 +124,16 @@ fn ipc(
             Metric::P50,
             "µs",
         ));
-        let (a, b) = (get(Kind::IoxEvent), get(Kind::Uds));
-        rows.push(Row::new(
-            "ipc",
-            Entry::lat(name(Kind::IoxEvent, "one way sensor→controller"), a.one_way),
-            Entry::lat(name(Kind::Uds, "one way sensor→controller"), b.one_way),
-            Metric::P50,
-            "µs",
-        ));
+        for ours in [Kind::IoxPhased, Kind::IoxEvent] {
+            let (a, b) = (get(ours), get(Kind::Uds));
+            rows.push(Row::new(
+                "ipc",
+                Entry::lat(name(ours, "one way sensor→controller"), a.one_way),
+                Entry::lat(name(Kind::Uds, "one way sensor→controller"), b.one_way),
+                Metric::P50,
+                "µs",
+            ));
+        }
     }
     Ok(())
 }
@@ -288,36 +294,60 @@ fn venv_ort() -> Option<PathBuf> {
 
 fn end_to_end(quick: bool, bins: &Path, rows: &mut Vec<Row>) -> anyhow::Result<()> {
     let model = repo_root().join("services/inference/tests/fixtures/hold.onnx");
-    let r = e2e::measure(bins, &model, &ort_library()?, if quick { 2.0 } else { 5.0 })?;
-    // By design a sample waits for the controller's next tick: the floor is one period plus
-    // the machine's own wake-up latency (cyclictest's, idle, from the wake-up section).
-    let cyclic_p99 = rows
-        .iter()
-        .find(|r| r.section == "wake-up" && r.baseline.name.starts_with("cyclictest -p80"))
-        .and_then(|r| r.baseline.pct)
-        .map(|p| p.p99)
-        .filter(|p| *p > 0.0);
-    let floor = match cyclic_p99 {
-        Some(p) => Entry::value(
-            format!("1 ms period + cyclictest p99 ({p:.0} µs)"),
-            1000.0 + p,
-        ),
-        None => Entry::value("the 1 ms control period", 1000.0),
+    let seconds = if quick { 2.0 } else { 5.0 };
+    let ort = ort_library()?;
+    // As deployed (the hardware's default phase lead), and with the hardware reading right
+    // after it writes the torques (phase_lead_us = 0), so a sample waits for the next tick.
+    let r = e2e::measure(bins, &model, &ort, seconds, None)?;
+    let unphased = e2e::measure(bins, &model, &ort, seconds, Some(0.0))?;
+    let lead_us = driver_kit::DEFAULT_PHASE_LEAD_NS as f64 / 1e3;
+    let stale = |e: &e2e::EndToEnd| {
+        let ticks = match e.ticks_stale {
+            Some((ticks, stale)) => format!(
+                "{stale} of {ticks} ticks without a fresh sample ({:.2} %)",
+                100.0 * stale as f64 / ticks.max(1) as f64
+            ),
+            None => "stale ticks unknown".into(),
+        };
+        if e.completed {
+            ticks
+        } else {
+            format!("{ticks}, trial refused by the recorder (a watchdog gap)")
+        }
     };
     rows.push(
         Row::new(
             "end to end",
             Entry::lat(
-                "sensor timestamp → its motor command (probe on command-ready)",
+                format!("sample age at the controller tick that stepped it, lead {lead_us:.0} µs"),
+                r.sample_age_at_tick,
+            ),
+            Entry::lat(
+                "the same, hardware reading right after the torques (lead 0)",
+                unphased.sample_age_at_tick,
+            ),
+            Metric::P50,
+            "µs",
+        )
+        .note(format!("{}; lead 0: {}", stale(&r), stale(&unphased))),
+    );
+    rows.push(
+        Row::new(
+            "end to end",
+            Entry::lat(
+                format!("sensor timestamp → its motor command (probe on command-ready), lead {lead_us:.0} µs"),
                 r.sensor_to_command,
             ),
-            floor,
+            Entry::lat(
+                "the same, lead 0",
+                unphased.sensor_to_command,
+            ),
             Metric::P99,
             "µs",
         )
         .note(match r.controller_compute {
             Some(c) => format!(
-                "controller compute (wake → sent) p50 {:.1} / p99 {:.1} µs",
+                "includes the probe's own wake-up; controller compute (wake → sent) p50 {:.1} / p99 {:.1} µs",
                 c.p50, c.p99
             ),
             None => String::new(),

@@ -69,20 +69,21 @@ pub fn command_to(c: &MotorCommand, buf: &mut [u8; SIZE]) {
         &c.master_torque_nm,
         &c.slave_torque_nm,
         c.flags,
-        c.reserved,
+        c.tick_ns_low32,
     );
 }
 
 /// Decodes a motor command.
 pub fn command_from(buf: &[u8; SIZE]) -> MotorCommand {
-    let (cycle, sensor_timestamp_ns, master_torque_nm, slave_torque_nm, flags, reserved) = get(buf);
+    let (cycle, sensor_timestamp_ns, master_torque_nm, slave_torque_nm, flags, tick_ns_low32) =
+        get(buf);
     MotorCommand {
         cycle,
         sensor_timestamp_ns,
         master_torque_nm,
         slave_torque_nm,
         flags,
-        reserved,
+        tick_ns_low32,
     }
 }
 
@@ -109,7 +110,7 @@ mod tests {
             master_torque_nm: [1.0, 2.0, 3.0],
             slave_torque_nm: [4.0, 5.0, 6.0],
             flags: 2,
-            reserved: 0,
+            tick_ns_low32: 99,
         };
         command_to(&c, &mut b);
         assert_eq!(command_from(&b), c);

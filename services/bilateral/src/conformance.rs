@@ -420,7 +420,7 @@ fn play(
             master_torque_nm: master,
             slave_torque_nm: slave,
             flags: 0,
-            reserved: 0,
+            tick_ns_low32: 0,
         };
         ipc::send(&h.command, command);
         let _ = h.command_ready.notify();

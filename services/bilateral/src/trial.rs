@@ -195,6 +195,10 @@ fn process_specs(
         }
         hardware.push(os("--no-operator"));
     }
+    if let (ClockMode::Realtime, Some(lead)) = (plan.clock, hw.phase_lead_us) {
+        hardware.push(os("--phase-lead-us"));
+        hardware.push(os(lead.to_string()));
+    }
     controller.extend(scheduling(plan.clock, ctl.priority, ctl.cpu, &ctl.args));
     hardware.extend(scheduling(plan.clock, hw.priority, hw.cpu, &hw.args));
     specs.push(ProcessSpec {

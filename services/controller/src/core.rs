@@ -390,7 +390,7 @@ impl BilateralController {
                 } else {
                     0
                 },
-                reserved: 0,
+                tick_ns_low32: 0,
             },
             state: BilateralState {
                 cycle,

@@ -102,11 +102,16 @@ fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
 }
 
 /// Sends the command, wakes the hardware, and (for a cycle with a fresh sample) the state.
+/// `tick_ns` (realtime) is the tick the command belongs to, so the hardware can read its
+/// encoders just before the next one.
 #[inline]
-fn publish(ports: &Ports, out: &StepOutput, last: bool, fresh: bool) {
+fn publish(ports: &Ports, out: &StepOutput, last: bool, fresh: bool, tick_ns: Option<u64>) {
     let mut command = out.command;
     if last {
         command.flags |= MotorCommand::FLAG_LAST;
+    }
+    if let Some(t) = tick_ns {
+        command.tick_ns_low32 = MotorCommand::tick_low32(t);
     }
     ipc::send(&ports.command, command);
     let _ = ports.command_ready.notify();
@@ -178,7 +183,7 @@ fn lockstep(
         inject(opts, sample.cycle);
         let out = ctrl.step(&sample);
         let last = sample.flags & SensorSample::FLAG_LAST != 0;
-        publish(ports, &out, last, true);
+        publish(ports, &out, last, true, None);
         report.stats.record_compute(monotonic_ns() - t0);
         report.stepped += 1;
         if last {
@@ -296,7 +301,7 @@ fn realtime(
                 (ctrl.missed(), false)
             }
         };
-        publish(ports, &out, last, fresh);
+        publish(ports, &out, last, fresh, Some(due));
         let done = monotonic_ns();
         let deadline = due + period;
         report.stats.record(tick, due, woke, done, deadline);

@@ -17,7 +17,10 @@
 //!   event with [`FaultFlags::HARDWARE_WATCHDOG`](shared::msg::FaultFlags::HARDWARE_WATCHDOG);
 //! - start-up (realtime set-up, ports, `enable`, `READY`) and shut-down (SIGTERM → zero
 //!   torque → `disable` → exit 0; `FLAG_LAST` on the last sample of a bounded run);
-//! - both clocks exactly as the simulator always ran them, and the systemd watchdog ping.
+//! - the realtime phase lead: the encoders are read `phase_lead_us` (200 µs) before the
+//!   controller's next tick, known from the tick each command carries, and the command is
+//!   then caught by a bounded spin before the kit sleeps on its event;
+//! - both clocks, and the systemd watchdog ping.
 //!
 //! Modules: [`device`] (the trait and its value types), [`options`] (validated options and
 //! the command-line flags every driver shares), [`limits`] (the clamp, pure), [`ports`]
@@ -31,5 +34,5 @@ pub mod run;
 
 pub use device::{Applied, Device, DeviceError, Encoders, Torques};
 pub use limits::TorqueLimits;
-pub use options::{DriverArgs, DriverOptions, OptionsError, TrialArgs};
+pub use options::{DriverArgs, DriverOptions, OptionsError, TrialArgs, DEFAULT_PHASE_LEAD_NS};
 pub use run::{run, RunEnd, RunError, RunSummary};

@@ -28,7 +28,25 @@ pub struct DriverOptions {
     pub last_cycle: Option<u64>,
     /// Realtime: SCHED_FIFO, affinity, locked memory (applied before the ports open).
     pub realtime: RealtimeRequest,
+    /// Realtime: read the encoders this long before the controller's next tick, ns (the tick
+    /// comes with every command). 0: read right after writing the torques, so the controller
+    /// steps on a sample about one period old. With a lead the sample is about `lead` old and
+    /// the command follows soon after the read, so the wait spins for up to
+    /// `lead + COMMAND_SPIN_MARGIN_NS` before it sleeps on the command event.
+    pub phase_lead_ns: u64,
 }
+
+/// How long past the lead the realtime wait keeps spinning for a command before it sleeps on
+/// the event: covers the controller's own wake-up and step (≈ 30 … 100 µs on a 2-vCPU VM).
+pub const COMMAND_SPIN_MARGIN_NS: u64 = 150_000;
+
+/// The default phase lead, ns: about twice this VM's p99 wake-up latency, so the sample is
+/// there before the tick in all but ≈ 0.5 % of cycles (a late one is counted as stale by the
+/// controller and stepped on the next tick; nothing is lost).
+pub const DEFAULT_PHASE_LEAD_NS: u64 = 200_000;
+
+/// The largest phase lead, ns: the read must come after the previous command was written.
+pub const MAX_PHASE_LEAD_NS: u64 = 800_000;
 
 impl DriverOptions {
     /// Defaults for `clock` under `prefix`: 5 ms watchdog, 2 s lockstep timeout, Touch limits,
@@ -46,6 +64,7 @@ impl DriverOptions {
                 cpu: None,
                 lock_memory: true,
             },
+            phase_lead_ns: DEFAULT_PHASE_LEAD_NS,
         }
     }
 }
@@ -65,6 +84,11 @@ pub enum OptionsError {
     /// The duration must be in (0, 86400] s.
     #[error("--duration-s {0} must be in (0, 86400]")]
     Duration(f64),
+    /// The phase lead must be in [0, 800] µs.
+    #[error(
+        "--phase-lead-us {0} must be in [0, 800] (0: read right after the torques are written)"
+    )]
+    PhaseLead(f64),
 }
 
 /// The flags every driver shares (`#[command(flatten)]` them into the driver's own).
@@ -92,6 +116,10 @@ pub struct DriverArgs {
     /// Realtime: CPU core to pin to.
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// Realtime: read the encoders this long before the controller's next tick, µs (0: right
+    /// after writing the torques; the controller then steps on a sample one period old).
+    #[arg(long, default_value_t = DEFAULT_PHASE_LEAD_NS as f64 / 1e3)]
+    pub phase_lead_us: f64,
 }
 
 impl DriverArgs {
@@ -102,6 +130,10 @@ impl DriverArgs {
         }
         if !(self.lockstep_timeout_s > 0.0 && self.lockstep_timeout_s <= 3600.0) {
             return Err(OptionsError::LockstepTimeout(self.lockstep_timeout_s));
+        }
+        let lead_ns = self.phase_lead_us * 1e3;
+        if !(lead_ns >= 0.0 && lead_ns <= MAX_PHASE_LEAD_NS as f64) {
+            return Err(OptionsError::PhaseLead(self.phase_lead_us));
         }
         let bad = || OptionsError::TorqueLimit(self.max_torque_nm.clone());
         let values: Vec<f64> = self
@@ -139,6 +171,7 @@ impl DriverArgs {
                 cpu: self.cpu,
                 lock_memory: true,
             },
+            phase_lead_ns: lead_ns as u64,
         })
     }
 }
@@ -220,5 +253,16 @@ mod tests {
         }
         let cli = Cli::parse_from(["x", "--watchdog-ms", "0"]);
         assert!(cli.driver.options().is_err());
+        assert_eq!(o.phase_lead_ns, DEFAULT_PHASE_LEAD_NS);
+        let lead = |v: &str| {
+            let flag = format!("--phase-lead-us={v}");
+            Cli::parse_from(["x", flag.as_str()]).driver.options()
+        };
+        assert_eq!(lead("0").unwrap().phase_lead_ns, 0);
+        assert_eq!(lead("350").unwrap().phase_lead_ns, 350_000);
+        for bad in ["-1", "801", "NaN"] {
+            let e = lead(bad).unwrap_err().to_string();
+            assert!(e.contains("--phase-lead-us"), "{bad}: {e}");
+        }
     }
 }

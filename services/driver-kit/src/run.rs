@@ -1,19 +1,20 @@
-//! The hardware loop: `read → stamp → publish → wait for the command → clamp → write`, in
-//! either clock mode, with the watchdog, the limits and the start-up and shut-down handshake.
+//! The hardware loop: `(realtime: sleep to the phase lead) → read → stamp → publish → wait for
+//! the command → clamp → write`, in either clock mode, with the watchdog, the limits and the
+//! start-up and shut-down handshake.
 //!
 //! After start-up nothing here allocates (beyond iceoryx2's one handle per published sample,
 //! see `tests/no_alloc.rs`) except the log lines of a watchdog trip and of its recovery,
 //! which are state changes, not the steady path.
 
 use crate::device::{Device, DeviceError, Torques};
-use crate::options::DriverOptions;
+use crate::options::{DriverOptions, COMMAND_SPIN_MARGIN_NS};
 use crate::ports::Ports;
 use shared::clock::ClockMode;
 use shared::ipc::{self, IpcError};
 use shared::msg::{EventKind, FaultFlags, MotorCommand, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
 use shared::process::{termination_requested, watchdog_ping};
-use shared::time::{monotonic_ns, Backoff};
+use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
 use std::time::Duration;
 
 /// How a run ended without error.
@@ -138,9 +139,15 @@ fn cycles<D: Device>(
     let mut tripped = false;
     let mut saturated = false;
     let mut next_own_tick = 0u64;
+    // Realtime with a phase lead: when to read, `lead` before the controller's next tick.
+    let mut next_read_ns: Option<u64> = None;
     let mut cycle = 0u64;
     loop {
         watchdog_ping();
+        let phased = next_read_ns
+            .take()
+            .inspect(|&t| sleep_until_ns(t))
+            .is_some();
         let encoders = device.read_encoders().map_err(|source| RunError::Device {
             op: "read_encoders",
             cycle,
@@ -196,7 +203,14 @@ fn cycles<D: Device>(
                 } else {
                     published + opts.watchdog_ns
                 };
-                wait_realtime(ports, cycle, deadline)
+                // Phased, the command is due about `lead` after the read: spinning for it
+                // spares a wake-up (tens of µs here, with millisecond tails).
+                let spin_until = if phased {
+                    published + opts.phase_lead_ns + COMMAND_SPIN_MARGIN_NS
+                } else {
+                    published
+                };
+                wait_realtime(ports, cycle, spin_until.min(deadline), deadline)
             }
         };
         let torques = match answer {
@@ -205,6 +219,11 @@ fn cycles<D: Device>(
                     tracing::info!("{name}: commands resumed at cycle {cycle}");
                 }
                 tripped = false;
+                if opts.clock == ClockMode::Realtime && opts.phase_lead_ns > 0 {
+                    next_read_ns = c
+                        .controller_tick_ns(monotonic_ns())
+                        .map(|tick| tick + CONTROL_PERIOD_NS - opts.phase_lead_ns);
+                }
                 let (t, clamped) = opts.limits.apply(&c.master_torque_nm, &c.slave_torque_nm);
                 summary.clamped += u64::from(clamped);
                 saturated = clamped;
@@ -276,11 +295,17 @@ fn wait_lockstep(ports: &Ports, expected: u64, timeout: Duration) -> Answer {
     }
 }
 
-/// Realtime: the newest command answering `expected`, woken by the command event, until
-/// `deadline_ns` (CLOCK_MONOTONIC).
+/// Realtime: the newest command answering `expected`, polled until `spin_until_ns`, then
+/// woken by the command event, until `deadline_ns` (CLOCK_MONOTONIC).
 #[inline]
-fn wait_realtime(ports: &Ports, expected: u64, deadline_ns: u64) -> Answer {
+fn wait_realtime(ports: &Ports, expected: u64, spin_until_ns: u64, deadline_ns: u64) -> Answer {
     let mut got = ports.newest_command().filter(|c| c.cycle >= expected);
+    let mut spins = 0u32;
+    while got.is_none() && !termination_requested() && monotonic_ns() < spin_until_ns {
+        spins = spins.wrapping_add(1);
+        shared::time::spin_or_yield(spins);
+        got = ports.newest_command().filter(|c| c.cycle >= expected);
+    }
     while got.is_none() && !termination_requested() {
         watchdog_ping();
         let now = monotonic_ns();

@@ -1,6 +1,7 @@
 //! The kit's 1 ms path allocates nothing after start-up: the kit runs a fake device on its own
 //! thread, a counting global allocator counts that thread's allocations once the loop is warm,
-//! and the test thread plays the controller over real iceoryx2 ports, in both clock modes.
+//! and the test thread plays the controller over real iceoryx2 ports, in both clock modes (and
+//! realtime with the phase lead: commands carry their tick, the kit sleeps and spins).
 
 use driver_kit::{Applied, Device, DeviceError, DriverOptions, Encoders, Torques};
 use shared::clock::ClockMode;
@@ -87,8 +88,8 @@ impl Device for Fake {
     }
 }
 
-fn run_once(clock: ClockMode) -> (u64, u64) {
-    let prefix = format!("bl_kit_noalloc_{}_{clock}_", std::process::id());
+fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
+    let prefix = format!("bl_kit_noalloc_{}_{clock}_{phased}_", std::process::id());
     let node = ipc::node("controller", &prefix).unwrap();
     let sensor = SensorSample::subscriber(&node).unwrap();
     let command = MotorCommand::publisher(&node, Delivery::NeverBlock).unwrap();
@@ -118,6 +119,11 @@ fn run_once(clock: ClockMode) -> (u64, u64) {
         let c = MotorCommand {
             cycle: s.cycle,
             master_torque_nm: [1.0, 0.0, 0.0],
+            tick_ns_low32: if phased {
+                MotorCommand::tick_low32(shared::time::monotonic_ns())
+            } else {
+                0
+            },
             ..MotorCommand::default()
         };
         assert!(ipc::send(&command, c));
@@ -135,8 +141,12 @@ fn run_once(clock: ClockMode) -> (u64, u64) {
 // One test function: the counter is global.
 #[test]
 fn the_hardware_loop_allocates_nothing() {
-    for clock in [ClockMode::Lockstep, ClockMode::Realtime] {
-        let (n, publishes) = run_once(clock);
+    for (clock, phased) in [
+        (ClockMode::Lockstep, false),
+        (ClockMode::Realtime, false),
+        (ClockMode::Realtime, true),
+    ] {
+        let (n, publishes) = run_once(clock, phased);
         assert!(publishes >= CYCLES - WARM_UP - 1, "{clock}: {publishes}");
         // iceoryx2 0.10 heap-allocates one handle per loaned sample (see the controller's
         // no_alloc test): exactly one per published sensor sample, none of the kit's.

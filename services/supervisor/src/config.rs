@@ -7,6 +7,7 @@
 //! priority = 70            # SCHED_FIFO (realtime clock only)
 //! cpu = 1
 //! watchdog_ms = 5.0        # zero torque after this long without a command
+//! phase_lead_us = 200.0    # realtime: read the encoders this long before the controller's tick
 //! on_failure = "stop-run"  # or "continue": record the death, keep the others running
 //!
 //! [controller]
@@ -61,6 +62,11 @@ pub struct HardwareConfig {
     pub program: Option<PathBuf>,
     /// Hardware-side watchdog, ms.
     pub watchdog_ms: f64,
+    /// Realtime: read the encoders this long before the controller's next tick, µs
+    /// (`--phase-lead-us`, passed only when set; unset: the driver's own default, 200 µs for
+    /// drivers built on the kit). 0: right after the torques are written, so the controller
+    /// steps on a sample one period old.
+    pub phase_lead_us: Option<f64>,
     /// SCHED_FIFO priority in realtime runs.
     pub priority: Option<i32>,
     /// CPU core to pin to.
@@ -76,6 +82,7 @@ impl Default for HardwareConfig {
         Self {
             program: None,
             watchdog_ms: 5.0,
+            phase_lead_us: None,
             priority: Some(70),
             cpu: None,
             on_failure: OnFailure::StopRun,
@@ -284,6 +291,17 @@ impl SystemConfig {
                 "must be in (0, 1000] ms",
             ));
         }
+        if let Some(lead) = c
+            .hardware
+            .phase_lead_us
+            .filter(|l| !(0.0..=800.0).contains(l))
+        {
+            return Err(bad(
+                "hardware.phase_lead_us",
+                lead.to_string(),
+                "must be in [0, 800] µs (0: read right after the torques are written)",
+            ));
+        }
         if c.supervisor.ready_timeout_s <= 0.0 || c.supervisor.stop_grace_s <= 0.0 {
             return Err(bad(
                 "supervisor.ready_timeout_s",
@@ -339,5 +357,11 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("expected count, degrade or safe-stop"), "{e}");
+        let c = SystemConfig::parse(Path::new("c.toml"), "[hardware]\nphase_lead_us = 0.0\n");
+        assert_eq!(c.unwrap().hardware.phase_lead_us, Some(0.0));
+        let e = SystemConfig::parse(Path::new("c.toml"), "[hardware]\nphase_lead_us = 900.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("hardware.phase_lead_us = 900"), "{e}");
     }
 }
