@@ -65,6 +65,11 @@ fn find_prefix(pid: u32) -> Option<String> {
 /// core, hardware and inference on the other).
 pub const CONTROLLER_CPU: usize = 0;
 
+/// The hardware watchdog of the measured runs, ms: this VM preempts the controller for 4–5 ms
+/// at times, which past the deployed 5 ms ends the trial with a gap (README, "Status"); the
+/// watchdog is not what is measured here.
+const WATCHDOG_MS: f64 = 200.0;
+
 /// Runs `bilateral` (in `bin_dir`) for `seconds` with `model` and probes it; `phase_lead_us`
 /// overrides the hardware's default phase lead.
 pub fn measure(
@@ -82,7 +87,7 @@ pub fn measure(
     std::fs::write(
         &config,
         format!(
-            "[controller]\ncpu = {CONTROLLER_CPU}\n[hardware]\ncpu = 1\n{lead}[inference]\ncpu = 1\n"
+            "[controller]\ncpu = {CONTROLLER_CPU}\n[hardware]\ncpu = 1\nwatchdog_ms = {WATCHDOG_MS}\n{lead}[inference]\ncpu = 1\n"
         ),
     )?;
     let mut child = Command::new(bin_dir.join("bilateral"))

@@ -366,34 +366,43 @@ fn end_to_end(quick: bool, bins: &Path, rows: &mut Vec<Row>) -> anyhow::Result<(
     // The real controller binary's wake-up in that run, against cyclictest run right after on
     // the same core, period and priority with the other core busy (as the run's hardware,
     // inference and recorder kept it).
-    if let (Some(wake), Some(bin)) = (r.controller_wake, wake::cyclictest_path()) {
+    if let Some(bin) = wake::cyclictest_path() {
         let mut load = wake::start_load(1)?;
-        let cycles = wake.count.max(1000);
+        let cycles = r.controller_wake.map_or(1000, |w| w.count.max(1000));
         let cyclic = wake::cyclictest(&bin, cycles, e2e::CONTROLLER_CPU, false);
         let _ = load.kill();
         let _ = load.wait();
-        rows.push(
-            Row::new(
-                "wake-up",
-                Entry::lat(
-                    format!(
-                        "bilateral-controller in the realtime run (core {}, FIFO 80)",
-                        e2e::CONTROLLER_CPU
+        let cyclic = cyclic?;
+        for (run, what) in [
+            (&r, format!("lead {lead_us:.0} µs")),
+            (&unphased, "lead 0".to_string()),
+        ] {
+            let Some(wake) = run.controller_wake else {
+                continue;
+            };
+            rows.push(
+                Row::new(
+                    "wake-up",
+                    Entry::lat(
+                        format!(
+                            "bilateral-controller in the realtime run, {what} (core {}, FIFO 80)",
+                            e2e::CONTROLLER_CPU
+                        ),
+                        wake,
                     ),
-                    wake,
-                ),
-                Entry::lat(
-                    format!(
-                        "cyclictest -p80 -i1000 -a{} -m right after, core 1 busy",
-                        e2e::CONTROLLER_CPU
+                    Entry::lat(
+                        format!(
+                            "cyclictest -p80 -i1000 -a{} -m right after, core 1 busy",
+                            e2e::CONTROLLER_CPU
+                        ),
+                        cyclic,
                     ),
-                    cyclic?,
-                ),
-                Metric::P99,
-                "µs",
-            )
-            .note("the process itself, from its timing-controller.json; it holds cpu_dma_latency=0 as cyclictest does"),
-        );
+                    Metric::P99,
+                    "µs",
+                )
+                .note("the process itself, from its timing-controller.json; it holds cpu_dma_latency=0 as cyclictest does"),
+            );
+        }
     }
     Ok(())
 }
