@@ -39,14 +39,26 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     }
 }
 
-/// One step of a bounded spin: a pause hint, and every 256th step a `sched_yield`, so a peer
-/// that shares the core (unpinned, or a same-priority FIFO task) still gets to run.
+/// Polls `poll` until it yields a value or CLOCK_MONOTONIC reaches `until_ns` (then `None`):
+/// a pause hint between polls and a `sched_yield` every 256th, so a peer that shares the core
+/// (unpinned, or a same-priority FIFO task) still gets to run. The realtime hardware's wait for
+/// a command it knows is due soon.
 #[inline]
-pub fn spin_or_yield(step: u32) {
-    if step.is_multiple_of(256) {
-        std::thread::yield_now();
-    } else {
-        std::hint::spin_loop();
+pub fn spin_until<T>(until_ns: u64, mut poll: impl FnMut() -> Option<T>) -> Option<T> {
+    let mut step = 0u32;
+    loop {
+        if let Some(v) = poll() {
+            return Some(v);
+        }
+        if monotonic_ns() >= until_ns {
+            return None;
+        }
+        step = step.wrapping_add(1);
+        if step.is_multiple_of(256) {
+            std::thread::yield_now();
+        } else {
+            std::hint::spin_loop();
+        }
     }
 }
 
@@ -138,5 +150,20 @@ mod tests {
             (n > 10).then_some(n)
         });
         assert_eq!(got, Some(11));
+    }
+
+    #[test]
+    fn a_bounded_spin_ends_at_its_deadline_or_on_a_value() {
+        let deadline = monotonic_ns() + 1_000_000;
+        let got: Option<()> = spin_until(deadline, || None);
+        assert!(got.is_none() && monotonic_ns() >= deadline);
+        let mut n = 0;
+        let got = spin_until(monotonic_ns() + 1_000_000_000, || {
+            n += 1;
+            (n > 300).then_some(n)
+        });
+        assert_eq!(got, Some(301));
+        // A deadline already passed still polls once.
+        assert_eq!(spin_until(0, || Some(7)), Some(7));
     }
 }

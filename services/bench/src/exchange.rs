@@ -280,13 +280,9 @@ impl End {
             // else ppoll the event's socket until the deadline.
             Some(wake) => {
                 let t0 = std::time::Instant::now();
-                let mut spins = 0u32;
-                while t0.elapsed() < spin {
-                    if let Some(v) = ipc::receive(sub) {
-                        return Some(v);
-                    }
-                    spins = spins.wrapping_add(1);
-                    shared::time::spin_or_yield(spins);
+                let spun = monotonic_ns() + spin.as_nanos() as u64;
+                if let Some(v) = shared::time::spin_until(spun, || ipc::receive(sub)) {
+                    return Some(v);
                 }
                 loop {
                     if let Some(v) = ipc::receive(sub) {

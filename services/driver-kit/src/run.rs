@@ -14,7 +14,7 @@ use shared::ipc::{self, IpcError};
 use shared::msg::{EventKind, FaultFlags, MotorCommand, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
 use shared::process::{termination_requested, watchdog_ping};
-use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
+use shared::time::{monotonic_ns, sleep_until_ns, spin_until, Backoff};
 use std::time::Duration;
 
 /// How a run ended without error.
@@ -299,13 +299,11 @@ fn wait_lockstep(ports: &Ports, expected: u64, timeout: Duration) -> Answer {
 /// woken by the command event, until `deadline_ns` (CLOCK_MONOTONIC).
 #[inline]
 fn wait_realtime(ports: &Ports, expected: u64, spin_until_ns: u64, deadline_ns: u64) -> Answer {
-    let mut got = ports.newest_command().filter(|c| c.cycle >= expected);
-    let mut spins = 0u32;
-    while got.is_none() && !termination_requested() && monotonic_ns() < spin_until_ns {
-        spins = spins.wrapping_add(1);
-        shared::time::spin_or_yield(spins);
-        got = ports.newest_command().filter(|c| c.cycle >= expected);
-    }
+    let mut got = spin_until(spin_until_ns, || {
+        let c = ports.newest_command().filter(|c| c.cycle >= expected);
+        (c.is_some() || termination_requested()).then_some(c)
+    })
+    .flatten();
     while got.is_none() && !termination_requested() {
         watchdog_ping();
         let now = monotonic_ns();
