@@ -18,10 +18,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Duration;
 
-/// How long the phased wait spins before it sleeps on the event: the hardware's, for its
-/// default phase lead.
+/// How long the phased wait spins before it sleeps on the event: the hardware's spin window
+/// around the tick its command is due after (an echo has no tick: the window starts with the
+/// wait, as the command is due at once).
 pub const PHASED_SPIN: Duration = Duration::from_nanos(
-    driver_kit::DEFAULT_PHASE_LEAD_NS + driver_kit::options::COMMAND_SPIN_MARGIN_NS,
+    driver_kit::options::COMMAND_SPIN_EARLY_NS + driver_kit::options::COMMAND_SPIN_MARGIN_NS,
 );
 
 /// Longest wait for one reply before the exchange counts it as lost.

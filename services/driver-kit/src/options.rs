@@ -31,13 +31,19 @@ pub struct DriverOptions {
     /// Realtime: read the encoders this long before the controller's next tick, ns (the tick
     /// comes with every command). 0: read right after writing the torques, so the controller
     /// steps on a sample about one period old. With a lead the sample is about `lead` old and
-    /// the command follows soon after the read, so the wait spins for up to
-    /// `lead + COMMAND_SPIN_MARGIN_NS` before it sleeps on the command event.
+    /// the command is due just after that tick, so the wait sleeps on the command event until
+    /// [`COMMAND_SPIN_EARLY_NS`] before the tick and then spins for it until
+    /// [`COMMAND_SPIN_MARGIN_NS`] after, before it sleeps on the event again.
     pub phase_lead_ns: u64,
 }
 
-/// How long past the lead the realtime wait keeps spinning for a command before it sleeps on
-/// the event: covers the controller's own wake-up and step (≈ 30 … 100 µs on a 2-vCPU VM).
+/// How long before the controller's tick the phased wait starts spinning for its command:
+/// about this VM's median timer wake-up, so the hardware is polling when the command lands.
+pub const COMMAND_SPIN_EARLY_NS: u64 = 50_000;
+
+/// How long after the controller's tick the phased wait keeps spinning for a command before
+/// it sleeps on the event: covers the controller's own wake-up and step (≈ 30 … 100 µs on a
+/// 2-vCPU VM). With the early start, at most 200 µs of every 1 ms period.
 pub const COMMAND_SPIN_MARGIN_NS: u64 = 150_000;
 
 /// The default phase lead, ns: about twice this VM's p99 wake-up latency, so the sample is

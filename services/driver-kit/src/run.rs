@@ -7,7 +7,7 @@
 //! which are state changes, not the steady path.
 
 use crate::device::{Device, DeviceError, Torques};
-use crate::options::{DriverOptions, COMMAND_SPIN_MARGIN_NS};
+use crate::options::{DriverOptions, COMMAND_SPIN_EARLY_NS, COMMAND_SPIN_MARGIN_NS};
 use crate::ports::Ports;
 use shared::clock::ClockMode;
 use shared::ipc::{self, IpcError};
@@ -144,10 +144,11 @@ fn cycles<D: Device>(
     let mut cycle = 0u64;
     loop {
         watchdog_ping();
-        let phased = next_read_ns
-            .take()
-            .inspect(|&t| sleep_until_ns(t))
-            .is_some();
+        // Phased: the controller tick this sample is for.
+        let tick_ns = next_read_ns.take().map(|t| {
+            sleep_until_ns(t);
+            t + opts.phase_lead_ns
+        });
         let encoders = device.read_encoders().map_err(|source| RunError::Device {
             op: "read_encoders",
             cycle,
@@ -203,14 +204,15 @@ fn cycles<D: Device>(
                 } else {
                     published + opts.watchdog_ns
                 };
-                // Phased, the command is due about `lead` after the read: spinning for it
-                // spares a wake-up (tens of µs here, with millisecond tails).
-                let spin_until = if phased {
-                    published + opts.phase_lead_ns + COMMAND_SPIN_MARGIN_NS
-                } else {
-                    published
-                };
-                wait_realtime(ports, cycle, spin_until.min(deadline), deadline)
+                // Phased, the command is due just after the tick: spinning for it then spares
+                // a wake-up (tens of µs here, with millisecond tails).
+                let spin = tick_ns.map(|t| {
+                    (
+                        t.saturating_sub(COMMAND_SPIN_EARLY_NS),
+                        t + COMMAND_SPIN_MARGIN_NS,
+                    )
+                });
+                wait_realtime(ports, cycle, spin, deadline)
             }
         };
         let torques = match answer {
@@ -295,15 +297,36 @@ fn wait_lockstep(ports: &Ports, expected: u64, timeout: Duration) -> Answer {
     }
 }
 
-/// Realtime: the newest command answering `expected`, polled until `spin_until_ns`, then
-/// woken by the command event, until `deadline_ns` (CLOCK_MONOTONIC).
+/// Realtime: the newest command answering `expected`, woken by the command event until
+/// `deadline_ns` (CLOCK_MONOTONIC); with `spin = (from, until)`, polled instead from `from` to
+/// `until`, the window in which a phased command is due.
 #[inline]
-fn wait_realtime(ports: &Ports, expected: u64, spin_until_ns: u64, deadline_ns: u64) -> Answer {
-    let mut got = spin_until(spin_until_ns, || {
-        let c = ports.newest_command().filter(|c| c.cycle >= expected);
-        (c.is_some() || termination_requested()).then_some(c)
-    })
-    .flatten();
+fn wait_realtime(
+    ports: &Ports,
+    expected: u64,
+    spin: Option<(u64, u64)>,
+    deadline_ns: u64,
+) -> Answer {
+    let newest = || ports.newest_command().filter(|c| c.cycle >= expected);
+    let mut got = newest();
+    if let Some((from, until)) = spin {
+        let from = from.min(deadline_ns);
+        while got.is_none() && !termination_requested() {
+            let now = monotonic_ns();
+            if now >= from {
+                break;
+            }
+            ports.wait_command_ready(Duration::from_nanos(from - now));
+            got = newest();
+        }
+        if got.is_none() {
+            got = spin_until(until.min(deadline_ns), || {
+                let c = newest();
+                (c.is_some() || termination_requested()).then_some(c)
+            })
+            .flatten();
+        }
+    }
     while got.is_none() && !termination_requested() {
         watchdog_ping();
         let now = monotonic_ns();
