@@ -96,6 +96,9 @@ pub struct SafetyLimits {
     /// Virtual-wall damping beyond a soft limit, N·m·s/rad.
     pub limit_damping_nms_rad: f64,
     /// Consecutive missing sensor samples tolerated before a safe stop (realtime mode).
+    /// 6: a hardware silent for ≈ 5 ms is tolerated, as 5 did before the hardware's phase
+    /// lead — reading 0.2 ms before the tick instead of right after the last command, a stall
+    /// that begins in the hardware's sleep costs one tick more.
     pub max_stale_cycles: u32,
 }
 
@@ -107,7 +110,7 @@ impl SafetyLimits {
         joint_max_rad: [1.0, 1.75, 1.25],
         limit_stiffness_nm_rad: 2.0,
         limit_damping_nms_rad: 0.02,
-        max_stale_cycles: 5,
+        max_stale_cycles: 6,
     };
 }
 

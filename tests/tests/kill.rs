@@ -252,7 +252,7 @@ fn hardware_killed_the_controller_holds_then_stops() {
     let detected = stop - died;
     assert!(
         (-0.01..=0.05).contains(&detected),
-        "safe stop {detected:.3} s after the hardware died (bound: 5 cycles)"
+        "safe stop {detected:.3} s after the hardware died (bound: 6 cycles)"
     );
     assert!(
         r["verdict"].as_str().unwrap().contains("hardware died"),
