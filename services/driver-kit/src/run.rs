@@ -308,37 +308,42 @@ fn wait_realtime(
     deadline_ns: u64,
 ) -> Answer {
     let newest = || ports.newest_command().filter(|c| c.cycle >= expected);
-    let mut got = newest();
+    let mut got = None;
     if let Some((from, until)) = spin {
-        let from = from.min(deadline_ns);
-        while got.is_none() && !termination_requested() {
-            let now = monotonic_ns();
-            if now >= from {
-                break;
-            }
-            ports.wait_command_ready(Duration::from_nanos(from - now));
-            got = newest();
-        }
-        if got.is_none() {
-            got = spin_until(until.min(deadline_ns), || {
+        got = sleep_on_event(ports, &newest, from.min(deadline_ns)).or_else(|| {
+            spin_until(until.min(deadline_ns), || {
                 let c = newest();
                 (c.is_some() || termination_requested()).then_some(c)
             })
-            .flatten();
-        }
+            .flatten()
+        });
     }
-    while got.is_none() && !termination_requested() {
-        watchdog_ping();
-        let now = monotonic_ns();
-        if now >= deadline_ns {
-            break;
-        }
-        ports.wait_command_ready(Duration::from_nanos(deadline_ns - now));
-        got = ports.newest_command().filter(|c| c.cycle >= expected);
+    if got.is_none() {
+        got = sleep_on_event(ports, &newest, deadline_ns);
     }
     match got {
         _ if termination_requested() => Answer::Terminated,
         Some(c) => Answer::Command(c),
         None => Answer::Silent,
     }
+}
+
+/// The command `newest` finds, woken by the command event, until `until_ns` or a signal.
+#[inline]
+fn sleep_on_event(
+    ports: &Ports,
+    newest: &impl Fn() -> Option<MotorCommand>,
+    until_ns: u64,
+) -> Option<MotorCommand> {
+    let mut got = newest();
+    while got.is_none() && !termination_requested() {
+        watchdog_ping();
+        let now = monotonic_ns();
+        if now >= until_ns {
+            break;
+        }
+        ports.wait_command_ready(Duration::from_nanos(until_ns - now));
+        got = newest();
+    }
+    got
 }
