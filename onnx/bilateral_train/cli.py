@@ -14,7 +14,8 @@ from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
 from .export import ExportError, export_checkpoint
-from .train import ConfigError, Recipe, load_checkpoint, train
+from .selection import SPLITS, SelectionError
+from .train import WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,6 +47,25 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--init-from", type=Path, metavar="CHECKPOINT",
                      help="start from the best weights of another run on the same data and model size "
                           "(e.g. autoregressive after teacher forcing)")
+    fit.add_argument("--prime-steps", type=int, default=0, metavar="P",
+                     help="feed a trial's first input P times before the first command, in training and "
+                          "(bilateral.prime_steps) at run time (default 0; CONTRACT.md, 'Priming')")
+    fit.add_argument("--t0-windows", type=int, default=0, metavar="N",
+                     help="N windows of every mini-batch start at a trial's t = 0, the training trials in turn "
+                          "(default 0: all random)")
+    fit.add_argument("--window-starts", choices=WINDOW_STARTS, default="any",
+                     help="where random windows start: anywhere (default) or where a letter starts "
+                          "(writing; from samples.npy's plan_segment)")
+    fit.add_argument("--select-every", type=int, metavar="N",
+                     help="closed-loop selection: every N epochs (and at the last) score the weights with the "
+                          "real system on --select-split and ship the best-scoring snapshot")
+    fit.add_argument("--select-split", choices=sorted(SPLITS),
+                     help="the named selection split (bilateral_train/selection.py; disjoint from the reported "
+                          "protocol in conditions and seeds)")
+    fit.add_argument("--select-binary", type=Path, metavar="BILATERAL",
+                     help="the bilateral binary that scores snapshots (default: target/release/bilateral)")
+    fit.add_argument("--select-jobs", type=int, default=2,
+                     help="conditions of the split run at once (default 2)")
     fit.add_argument("--seed", type=int, default=0)
     fit.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     fit.add_argument("--out", type=Path, required=True, help="the ONNX model to write (…/NAME.onnx)")
@@ -70,8 +90,9 @@ def _parser() -> argparse.ArgumentParser:
 def _inspect(path: Path) -> None:
     meta = contract.check_file(path)
     print(f"{path}: conforms to the model contract {meta['bilateral.contract']}")
-    for key in ("kind", "training", "ar_reset_steps", "task", "layers", "units", "step_period_s",
-                "epochs", "best_epoch", "val_loss", "init_from", "seed", "export_max_abs_diff", "dataset"):
+    for key in ("kind", "training", "ar_reset_steps", "prime_steps", "task", "layers", "units", "step_period_s",
+                "epochs", "best_epoch", "val_loss", "selection", "selection_score", "selection_scores",
+                "selection_split", "init_from", "seed", "export_max_abs_diff", "dataset"):
         if f"bilateral.{key}" in meta:
             print(f"  {key:<20} {meta[f'bilateral.{key}']}")
     for side in ("input", "output"):
@@ -110,12 +131,18 @@ def main(argv: list[str] | None = None) -> int:
                 batches_per_epoch=args.batches_per_epoch,
                 init_from=str(args.init_from.resolve()) if args.init_from else None,
                 where=tuple(args.where),
+                prime_steps=args.prime_steps,
+                t0_windows=args.t0_windows,
+                window_starts=args.window_starts,
+                select_every=args.select_every,
+                select_split=args.select_split,
             )
             if args.out.suffix != ".onnx":
                 raise ConfigError(f"--out {args.out}: expected a .onnx file name")
             checkpoint = args.checkpoint or args.out.with_suffix(".ckpt.pt")
             command = "python -m bilateral_train " + shlex.join(sys.argv[1:] if argv is None else argv)
-            train(recipe, args.out, checkpoint, args.resume, command, args.stop_after)
+            train(recipe, args.out, checkpoint, args.resume, command, args.stop_after,
+                  select_binary=args.select_binary, select_jobs=args.select_jobs)
         elif args.command == "export":
             checkpoint = load_checkpoint(args.checkpoint)
             if checkpoint["best"]["state"] is None:
@@ -126,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
             print(table(args.records))
         else:
             _inspect(args.model)
-    except (ConfigError, DatasetError, ContractError, ExportError, BudgetError) as error:
+    except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0

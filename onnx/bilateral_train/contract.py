@@ -15,6 +15,10 @@ CONTRACT_VERSION = "1"
 STEP_PERIOD_S = 0.02
 RECORDS_PER_STEP = 20  # 1 ms records per 20 ms model step
 DEFAULT_AR_RESET_STEPS = 10
+# bilateral.prime_steps: the runtime feeds a trial's first input this many times before the
+# step whose output is the first command (CONTRACT.md, "Priming"). At most 1 s of steps, so the
+# first 20 ms tick (P + 1 model steps) stays within its period on the runtime's hardware.
+MAX_PRIME_STEPS = 50
 
 KINDS = ("s2s", "s2m", "sm2sm")
 TRAININGS = ("teacher-forcing", "autoregressive")
@@ -49,13 +53,20 @@ REQUIRED_KEYS = (
     "bilateral.dataset",
     "bilateral.seed",
 )
+# Optional keys the runtime reads; absent means the default (bilateral.prime_steps: 0).
+OPTIONAL_RUNTIME_KEYS = ("bilateral.prime_steps",)
 # Written by this package on top of the required keys; informative, the runtime needs none
-# (bilateral.init_from only for a warm-started run).
+# (bilateral.init_from only for a warm-started run; the selection_* keys only where the run
+# selected in closed loop).
 INFORMATIVE_KEYS = (
     "bilateral.best_epoch",
     "bilateral.val_loss",
     "bilateral.export_max_abs_diff",
     "bilateral.init_from",
+    "bilateral.selection",
+    "bilateral.selection_split",
+    "bilateral.selection_scores",
+    "bilateral.selection_score",
 )
 
 
@@ -120,6 +131,10 @@ def check_metadata(meta: Mapping[str, str], source: str) -> None:
             problems.append(f"bilateral.ar_reset_steps = {reset} for teacher forcing, expected 0")
         if meta["bilateral.training"] == "autoregressive" and reset < 1:
             problems.append(f"bilateral.ar_reset_steps = {reset} for autoregressive, expected >= 1")
+    if "bilateral.prime_steps" in meta:
+        prime = expect_int("bilateral.prime_steps")
+        if prime is not None and not 0 <= prime <= MAX_PRIME_STEPS:
+            problems.append(f"bilateral.prime_steps = {prime}, expected 0 … {MAX_PRIME_STEPS}")
     if meta["bilateral.kind"] == "s2m" and meta["bilateral.training"] == "autoregressive":
         problems.append("s2m cannot be autoregressive (its input is not its output)")
     try:

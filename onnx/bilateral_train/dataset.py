@@ -202,3 +202,39 @@ class Normaliser:
 
     def normalise(self, values: np.ndarray) -> np.ndarray:
         return ((values - self.minimum) / self.span).astype(np.float32)
+
+
+# Letters per writing demonstration, and the segments of the simulated operator's plan
+# (services/sim/src/plan.rs, build_writing): segment 0 is the lead-in (pen down on the first
+# letter's first point), each letter's strokes follow, and every stroke but the very first
+# comes with 4 segments in front of it (move over, descend, approach, press); a final hold
+# ends the plan. So a plan of S segments has p = (S + 2) / 4 per letter (letter 0 has p - 4,
+# segments 1 … p - 4), and letter n >= 1 presses on its first point in segment n·p — the state a
+# trial starts in at t = 0, there on the letter before.
+WRITING_LETTERS = 4
+_TRANSITION_SEGMENTS = 4
+
+
+def letter_start_records(path: Path) -> list[int]:
+    """The 1 ms records at which the letters of a writing demonstration start (record 0, then
+    where the pen presses on each later letter's first point), from samples.npy's plan_segment."""
+    try:
+        array = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise DatasetError(f"{path}: cannot read as a NumPy array ({error})") from error
+    if array.dtype.names is None or "plan_segment" not in array.dtype.names:
+        raise DatasetError(f"{path}: no field 'plan_segment', so no letter starts (--window-starts letters)")
+    segment = array["plan_segment"].astype(np.int64)
+    total = int(segment.max()) + 1
+    if (total + 2) % WRITING_LETTERS or (total + 2) // WRITING_LETTERS <= _TRANSITION_SEGMENTS:
+        raise DatasetError(
+            f"{path}: plan_segment runs 0 … {total - 1}, which is not {WRITING_LETTERS} letters of a writing "
+            "plan (--window-starts letters needs a writing demonstration)"
+        )
+    per_letter = (total + 2) // WRITING_LETTERS
+    records = [0]
+    for letter in range(1, WRITING_LETTERS):
+        at = np.flatnonzero(segment >= letter * per_letter)
+        if len(at):
+            records.append(int(at[0]))
+    return records

@@ -17,27 +17,47 @@ import torch
 from . import contract
 from .model import Policy, SingleStep
 
-TOLERANCE = 1e-5  # max difference PyTorch vs onnxruntime (see max_abs_difference)
+# Max difference PyTorch vs onnxruntime (see max_abs_difference and CONTRACT.md): 1e-4 on
+# normalised outputs and h (both O(1)), of c relative to max(1, |c|). float32 resolves 1.2e-7
+# at 1; two correct implementations (PyTorch's fused LSTM, onnxruntime's LSTM op) sum in
+# different orders, and over a 150-step rollout through 6 layers that reached 1.02e-5 (a correct
+# drawing snapshot); an export bug (gate order, a dropped bias, a state not fed back) is
+# >= 1e-2. 1e-4 of a normalised range is 0.1 mrad for a 1 rad joint range, 0.01 mm at the tip.
+TOLERANCE = 1e-4
 
 
 class ExportError(RuntimeError):
     """The exported graph does not reproduce the PyTorch policy."""
 
 
-def policy_from_checkpoint(checkpoint: dict[str, Any]) -> Policy:
-    recipe = checkpoint["recipe"]
+def shipped(checkpoint: dict[str, Any]) -> dict[str, Any]:
+    """The snapshot a checkpoint ships: the closed-loop pick where the run selected in closed
+    loop and scored at least one snapshot, else the best validation epoch. Returns a dict with
+    `epoch`, `val_loss`, `state`."""
+    pick = (checkpoint.get("selection") or {}).get("pick")
+    return pick if pick is not None else checkpoint["best"]
+
+
+def policy_from_state(recipe: dict[str, Any], state: dict[str, Any]) -> Policy:
     policy = Policy(
         len(contract.input_layout(recipe["kind"])),
         len(contract.output_layout(recipe["kind"])),
         recipe["layers"],
         recipe["units"],
     )
-    policy.load_state_dict(checkpoint["best"]["state"])
+    policy.load_state_dict(state)
     return policy.eval()
 
 
-def metadata_for(checkpoint: dict[str, Any]) -> dict[str, str]:
+def policy_from_checkpoint(checkpoint: dict[str, Any]) -> Policy:
+    """The policy the checkpoint ships (see `shipped`)."""
+    return policy_from_state(checkpoint["recipe"], shipped(checkpoint)["state"])
+
+
+def metadata_for(checkpoint: dict[str, Any], snapshot: dict[str, Any] | None = None) -> dict[str, str]:
+    """The contract's metadata for `snapshot` (epoch, val_loss; default: the shipped one)."""
     recipe = checkpoint["recipe"]
+    snapshot = snapshot if snapshot is not None else shipped(checkpoint)
     kind = recipe["kind"]
     minimum = dict(zip(contract.VALUES, checkpoint["normaliser"]["min"]))
     maximum = dict(zip(contract.VALUES, checkpoint["normaliser"]["max"]))
@@ -62,9 +82,36 @@ def metadata_for(checkpoint: dict[str, Any]) -> dict[str, str]:
         "bilateral.epochs": str(len(checkpoint["history"])),
         "bilateral.dataset": checkpoint["dataset"],
         "bilateral.seed": str(recipe["seed"]),
-        "bilateral.best_epoch": str(checkpoint["best"]["epoch"]),
-        "bilateral.val_loss": f"{checkpoint['best']['val_loss']:.6g}",
-    } | ({"bilateral.init_from": checkpoint["init_from"]} if checkpoint["init_from"] else {})
+        "bilateral.best_epoch": str(snapshot["epoch"]),
+        "bilateral.val_loss": f"{snapshot['val_loss']:.6g}",
+        "bilateral.prime_steps": str(recipe.get("prime_steps", 0)),
+    } | ({"bilateral.init_from": checkpoint["init_from"]} if checkpoint["init_from"] else {}) \
+      | selection_metadata(checkpoint)
+
+
+def selection_metadata(checkpoint: dict[str, Any]) -> dict[str, str]:
+    """The informative selection keys (CONTRACT.md): how the weights were chosen, on what
+    split, every snapshot's closed-loop score."""
+    selection = checkpoint.get("selection")
+    if not selection:
+        return {"bilateral.selection": "validation-loss"}
+    split = selection["split"]
+    scores = ",".join(
+        f"{s['epoch']}:{s['successes']}/{s['trials']}" if s.get("skipped") is None else f"{s['epoch']}:skipped"
+        for s in selection["snapshots"]
+    )
+    pick = selection.get("pick")
+    meta = {
+        "bilateral.selection": "closed-loop" if pick is not None else "validation-loss (no snapshot scored)",
+        "bilateral.selection_split": (
+            f"{split['name']}: {len(split['conditions'])} conditions x seeds {','.join(map(str, split['seeds']))}: "
+            + "; ".join(split["conditions"])
+        ),
+        "bilateral.selection_scores": scores,
+    }
+    if pick is not None:
+        meta["bilateral.selection_score"] = f"{pick['successes']}/{pick['trials']} (secondary {pick['secondary']:.3g})"
+    return meta
 
 
 def to_onnx(policy: Policy) -> bytes:
@@ -115,9 +162,15 @@ def max_abs_difference(policy: Policy, graph: bytes, inputs: torch.Tensor) -> fl
 
 
 def export_checkpoint(checkpoint: dict[str, Any], out: Path) -> float:
-    """Writes `out` and returns the achieved max abs difference; raises ExportError when it
-    exceeds TOLERANCE (nothing is written then)."""
-    policy = policy_from_checkpoint(checkpoint)
+    """Writes the shipped snapshot (`shipped`) to `out` and returns the achieved max abs
+    difference; raises ExportError when it exceeds TOLERANCE (nothing is written then)."""
+    return export_snapshot(checkpoint, shipped(checkpoint), out)
+
+
+def export_snapshot(checkpoint: dict[str, Any], snapshot: dict[str, Any], out: Path) -> float:
+    """Writes `snapshot` (`epoch`, `val_loss`, `state`) of the checkpoint's run to `out`, checked
+    like export_checkpoint."""
+    policy = policy_from_state(checkpoint["recipe"], snapshot["state"])
     graph = to_onnx(policy)
     inputs = checkpoint["verify_inputs"]
     difference = max_abs_difference(policy, graph, inputs)
@@ -128,7 +181,7 @@ def export_checkpoint(checkpoint: dict[str, Any], out: Path) -> float:
         )
     model = onnx.load_from_string(graph)
     model.doc_string = "Bilateral control imitation policy, one 20 ms step; see onnx/CONTRACT.md"
-    metadata = metadata_for(checkpoint) | {"bilateral.export_max_abs_diff": f"{difference:.3g}"}
+    metadata = metadata_for(checkpoint, snapshot) | {"bilateral.export_max_abs_diff": f"{difference:.3g}"}
     for key, value in metadata.items():
         model.metadata_props.add(key=key, value=value)
     onnx.checker.check_model(model)

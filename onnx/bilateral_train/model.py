@@ -35,9 +35,10 @@ class Policy(nn.Module):
             nn.init.zeros_(bias)
             nn.init.ones_(bias.data[units : 2 * units])  # PyTorch's gate order: input, forget, cell, output
 
-    def forward(self, inputs: Tensor) -> Tensor:
-        """Teacher forcing: every step's input given, the state starting at zeros."""
-        hidden, _ = self.lstm(inputs)
+    def forward(self, inputs: Tensor, state: tuple[Tensor, Tensor] | None = None) -> Tensor:
+        """Teacher forcing: every step's input given, the state starting at `state` ((h, c),
+        each [layers, batch, units]) or zeros."""
+        hidden, _ = self.lstm(inputs, state)
         return self.head(hidden)
 
     def layer_weights(self) -> list[LayerWeights]:
@@ -47,7 +48,8 @@ class Policy(nn.Module):
         ]
 
 
-def rollout(policy: Policy, recorded: Tensor, fed_back_from: int, reset_steps: int | None) -> Tensor:
+def rollout(policy: Policy, recorded: Tensor, fed_back_from: int, reset_steps: int | None,
+            state: tuple[Tensor, Tensor] | None = None) -> Tensor:
     """Steps the policy one 20 ms step at a time through `recorded` [steps, batch, n_in].
 
     Input columns `fed_back_from:` take the previous step's output columns of the same index
@@ -56,12 +58,16 @@ def rollout(policy: Policy, recorded: Tensor, fed_back_from: int, reset_steps: i
     `reset_steps=None` puts it back at step 0 only (a free-running rollout).
 
     Uses torch.lstm_cell per layer with explicit (h, c): measured faster for this than nn.LSTM
-    over 1-step chunks. Returns the outputs [steps, batch, n_out]."""
+    over 1-step chunks. `state` ((h, c), each [layers, batch, units]) starts it, zeros if None.
+    Returns the outputs [steps, batch, n_out]."""
     weights = policy.layer_weights()
     batch = recorded.shape[1]
     units = policy.lstm.hidden_size
-    h = [recorded.new_zeros(batch, units) for _ in weights]
-    c = [recorded.new_zeros(batch, units) for _ in weights]
+    if state is None:
+        h = [recorded.new_zeros(batch, units) for _ in weights]
+        c = [recorded.new_zeros(batch, units) for _ in weights]
+    else:
+        h, c = list(state[0].unbind(0)), list(state[1].unbind(0))
     outputs: list[Tensor] = []
     for step in range(recorded.shape[0]):
         x = recorded[step]

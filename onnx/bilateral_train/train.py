@@ -8,6 +8,7 @@ import json
 import math
 import os
 import random
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -19,13 +20,15 @@ import torch
 from tqdm import tqdm
 
 from . import contract
-from .dataset import Dataset, Normaliser, Trial, downsample, load_dataset
-from .export import export_checkpoint, policy_from_checkpoint
+from .dataset import Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset
+from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
 from .model import Policy, rollout
+from .selection import DEFAULT_BINARY, BilateralScorer, Scorer, SelectionError, Split, better, get_split
 
 VERIFY_STEPS = 150  # steps of real data kept in the checkpoint for the export's self-check
 N_SLAVE = len(contract.SLAVE)
 VALIDATION_RESET_STEPS = 10  # s2s validation: the recorded state put back every 200 ms
+WINDOW_STARTS = ("any", "letters")
 
 
 class ConfigError(ValueError):
@@ -53,6 +56,11 @@ class Recipe:
     batches_per_epoch: int | None
     init_from: str | None = None  # a checkpoint whose best weights start this run
     where: tuple[str, ...] = ()  # keep only trials whose condition has these key=value pairs
+    prime_steps: int = 0  # the first input fed this many times before the first step (CONTRACT.md)
+    t0_windows: int = 0  # windows per mini-batch that start at a trial's t = 0
+    window_starts: str = "any"  # "letters": windows start where a letter starts (writing)
+    select_every: int | None = None  # closed-loop selection every N epochs …
+    select_split: str | None = None  # … on this named split (selection.SPLITS)
 
     def check(self) -> None:
         if self.kind not in contract.KINDS:
@@ -82,6 +90,16 @@ class Recipe:
             raise ConfigError(f"need 0 < --lr-end <= --lr, got --lr {self.lr} --lr-end {self.lr_end}")
         if self.clip <= 0:
             raise ConfigError(f"--clip must be positive, got {self.clip}")
+        if not 0 <= self.prime_steps <= contract.MAX_PRIME_STEPS:
+            raise ConfigError(f"--prime-steps must be 0 … {contract.MAX_PRIME_STEPS}, got {self.prime_steps}")
+        if not 0 <= self.t0_windows <= self.batch:
+            raise ConfigError(f"--t0-windows must be 0 … --batch ({self.batch}), got {self.t0_windows}")
+        if self.window_starts not in WINDOW_STARTS:
+            raise ConfigError(f"--window-starts {self.window_starts!r}: expected one of {list(WINDOW_STARTS)}")
+        if (self.select_every is None) != (self.select_split is None):
+            raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
+        if self.select_every is not None and self.select_every < 1:
+            raise ConfigError(f"--select-every must be at least 1, got {self.select_every}")
 
 
 def _columns(layout: Sequence[str]) -> list[int]:
@@ -93,25 +111,76 @@ def initial_virtual_master(slave: np.ndarray) -> np.ndarray:
     return np.concatenate((slave[..., :6], -slave[..., 6:9]), axis=-1)
 
 
+def first_input(values: np.ndarray, kind: str) -> np.ndarray:
+    """The 18 values of a trial's first runtime input from its first record(s) [..., 18]: for
+    sm2sm the master half is the initial virtual master (the runtime has no prediction yet)."""
+    first = np.array(values, dtype=np.float64, copy=True)
+    if kind == "sm2sm":
+        first[..., N_SLAVE:] = initial_virtual_master(first[..., :N_SLAVE])
+    return first
+
+
 class WindowSampler:
     """Random windows of `window` steps (window + 1 samples: inputs and their next-step
-    targets) from the 20 ms sequences of the training trials, every phase offset."""
+    targets) from the 20 ms sequences of the training trials, every phase offset.
 
-    def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int) -> None:
-        sequences = [normaliser.normalise(s) for t in trials for s in downsample(t.values)]
-        self.lengths = np.array([len(s) for s in sequences])
+    With `prime_steps` P > 0 each sequence is the primed one the runtime sees: P copies of its
+    first runtime input, then the recording; a window is drawn as before and comes with the P
+    samples before it (P + window + 1 samples): for a window at t = 0 those are the priming
+    copies, later ones get P steps of real context. The loss skips those P steps.
+
+    `t0_windows` of each batch start at t = 0 (of a random phase offset of the training trials
+    in turn); `window_starts="letters"` draws the starts among the letter starts only."""
+
+    def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int, prime_steps: int = 0,
+                 kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any") -> None:
+        raw = [s for t in trials for s in downsample(t.values)]
+        self.trials = len(trials)
+        self.prime = prime_steps
+        self.t0_windows = t0_windows
+        self.lengths = np.array([len(s) for s in raw])
         shortest = int(self.lengths.min()) - 1
         self.window = min(window, shortest)
-        self.data = np.zeros((len(sequences), int(self.lengths.max()), len(contract.VALUES)), np.float32)
-        for row, sequence in enumerate(sequences):
-            self.data[row, : len(sequence)] = sequence
+        self.data = np.zeros((len(raw), prime_steps + int(self.lengths.max()), len(contract.VALUES)), np.float32)
+        for row, sequence in enumerate(raw):
+            primed = np.concatenate((np.repeat(first_input(sequence[:1], kind), prime_steps, axis=0), sequence))
+            self.data[row, : len(primed)] = normaliser.normalise(primed)
         self.steps = int((self.lengths - 1).sum())
+        self.starts: np.ndarray | None = None  # [n, 2]: (sequence, start step) pairs to draw from
+        if window_starts == "letters":
+            self.starts = self._letter_starts(trials)
+
+    def _letter_starts(self, trials: Sequence[Trial]) -> np.ndarray:
+        pairs = []
+        for t_index, trial in enumerate(trials):
+            records = letter_start_records(trial.source)
+            for offset in range(contract.RECORDS_PER_STEP):
+                row = t_index * contract.RECORDS_PER_STEP + offset
+                latest = self.lengths[row] - 1 - self.window  # the window must fit in the sequence
+                for record in records:
+                    step = -(-(record - offset) // contract.RECORDS_PER_STEP)  # first sample at or after it
+                    if 0 <= step <= latest:
+                        pairs.append((row, step))
+        if not pairs:
+            raise DatasetError(f"--window-starts letters: no letter starts early enough for a {self.window}-step window")
+        return np.array(sorted(set(pairs)))
 
     def draw(self, rng: np.random.Generator, batch: int) -> torch.Tensor:
-        """[window + 1, batch, 18]"""
-        which = rng.integers(0, len(self.data), size=batch)
-        starts = rng.integers(0, self.lengths[which] - self.window)
-        steps = starts[:, None] + np.arange(self.window + 1)
+        """[prime_steps + window + 1, batch, 18]"""
+        if self.starts is not None:
+            picked = self.starts[rng.integers(0, len(self.starts), size=batch)]
+            which, starts = picked[:, 0], picked[:, 1]
+        else:
+            which = rng.integers(0, len(self.data), size=batch)
+            starts = rng.integers(0, self.lengths[which] - self.window)
+        if self.t0_windows:
+            # Every training trial's start in turn (a random phase offset of it), so the first
+            # steps are trained in every epoch however few windows land there by chance.
+            n = self.t0_windows
+            order = np.concatenate([rng.permutation(self.trials) for _ in range(-(-n // self.trials))])[:n]
+            which[:n] = order * contract.RECORDS_PER_STEP + rng.integers(0, contract.RECORDS_PER_STEP, size=n)
+            starts[:n] = 0
+        steps = starts[:, None] + np.arange(self.prime + self.window + 1)
         return torch.from_numpy(self.data[which[:, None], steps].transpose(1, 0, 2).copy())
 
 
@@ -127,7 +196,16 @@ def validation_sequences(trials: Sequence[Trial], normaliser: Normaliser, kind: 
     return torch.from_numpy(normaliser.normalise(stacked))
 
 
-def runtime_rollout(policy: Policy, kind: str, inputs: torch.Tensor) -> torch.Tensor:
+def primed_state(policy: Policy, first: torch.Tensor, prime_steps: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """The LSTM state after the priming: `first` [batch, n_in] fed `prime_steps` times from
+    zeros (None for no priming: zeros)."""
+    if prime_steps == 0:
+        return None
+    _, state = policy.lstm(first[None].expand(prime_steps, *first.shape).contiguous())
+    return state
+
+
+def runtime_rollout(policy: Policy, kind: str, inputs: torch.Tensor, prime_steps: int = 0) -> torch.Tensor:
     """The policy as the runtime uses it, on recorded inputs [steps, n, n_in]. The measured
     slave comes in every step (the recorded one here); sm2sm gets its own predicted master back
     as the virtual master. s2s commands the very values it takes in: the slave tracks the
@@ -136,12 +214,14 @@ def runtime_rollout(policy: Policy, kind: str, inputs: torch.Tensor) -> torch.Te
     fed back and the recorded state put back every VALIDATION_RESET_STEPS steps. (Measured on
     the drawing demonstrations: the recorded slave in every step ranked the teacher-forcing
     epochs best for the autoregressive fine-tuning; a never-reset rollout stayed at or above
-    the loss of predicting the mean trajectory for every model: no signal.)"""
+    the loss of predicting the mean trajectory for every model: no signal.) With priming the
+    first input is fed `prime_steps` times first, as the runtime does."""
+    state = primed_state(policy, inputs[0], prime_steps)
     if kind == "sm2sm":
-        return rollout(policy, inputs, N_SLAVE, reset_steps=None)
+        return rollout(policy, inputs, N_SLAVE, reset_steps=None, state=state)
     if kind == "s2s":
-        return rollout(policy, inputs, 0, reset_steps=VALIDATION_RESET_STEPS)
-    return policy(inputs)
+        return rollout(policy, inputs, 0, reset_steps=VALIDATION_RESET_STEPS, state=state)
+    return policy(inputs, state)
 
 
 def _rng_states(rng: np.random.Generator) -> dict[str, Any]:
@@ -176,7 +256,7 @@ def _learning_rate(recipe: Recipe, epoch: int) -> float:
 
 
 def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, policy: Policy,
-                      sampler: WindowSampler, validation: torch.Tensor) -> dict[str, Any]:
+                      sampler: WindowSampler, validation: torch.Tensor, split: Split | None) -> dict[str, Any]:
     in_columns = _columns(contract.input_layout(recipe.kind))
     verify = validation[: min(VERIFY_STEPS, validation.shape[0] - 1), 0, in_columns]
     if verify.shape[0] < 50:
@@ -201,6 +281,8 @@ def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, 
         "wall_time_s": 0.0,
         "command_lines": [],
         "init_from": None,
+        # Closed-loop selection: the split, every scored snapshot, and the pick (with its weights).
+        "selection": {"split": split.describe(), "snapshots": [], "pick": None} if split is not None else None,
     }
 
 
@@ -232,18 +314,67 @@ def _start_from(path: Path, recipe: Recipe, dataset: Dataset, policy: Policy) ->
         raise ConfigError(f"--init-from {path}: trained on other data (or another split), so other ranges")
     if source["best"]["state"] is None:
         raise ConfigError(f"--init-from {path}: no epoch finished yet")
-    policy.load_state_dict(source["best"]["state"])
-    return (f"{path.name}: {theirs['training']}, best epoch {source['best']['epoch']} of "
-            f"{len(source['history'])}, validation {source['best']['val_loss']:.3g}")
+    start = shipped(source)  # the closed-loop pick where that run selected in closed loop
+    policy.load_state_dict(start["state"])
+    how = (f"closed-loop pick epoch {start['epoch']} ({start['successes']}/{start['trials']} on "
+           f"{source['selection']['split']['name']})" if "successes" in start else f"best epoch {start['epoch']}")
+    return (f"{path.name}: {theirs['training']}, {how} of "
+            f"{len(source['history'])}, validation {start['val_loss']:.3g}")
+
+
+def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_loss: float,
+                    scorer: Scorer, split: Split, folder: Path) -> dict[str, Any]:
+    """Exports the current weights to a temporary file and scores them in closed loop on the
+    split; records the score in checkpoint["selection"] and makes the snapshot the pick if it is
+    better. A snapshot whose export check fails is logged and skipped, never the run's end."""
+    selection = checkpoint["selection"]
+    state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+    snapshot: dict[str, Any] = {"epoch": epoch, "val_loss": val_loss}
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="snapshot-", dir=folder) as work:
+        path = Path(work) / f"epoch-{epoch:04d}.onnx"
+        try:
+            snapshot["export_max_abs_diff"] = export_snapshot(checkpoint, snapshot | {"state": state}, path)
+        except ExportError as error:
+            print(f"warning: epoch {epoch}: snapshot skipped, its export check failed: {error}")
+            snapshot["skipped"] = str(error)
+            selection["snapshots"].append(snapshot)
+            return snapshot
+        score = scorer(path, split)
+    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition")}
+    snapshot["seconds"] = float(score.get("seconds", 0.0))
+    selection["snapshots"].append(snapshot)
+    if better(snapshot, selection["pick"]):
+        selection["pick"] = snapshot | {"state": state}
+    pick = selection["pick"]
+    print(f"epoch {epoch}: closed loop {snapshot['successes']}/{snapshot['trials']} on {split.name} "
+          f"(secondary {snapshot['secondary']:.3f}, {snapshot['seconds']:.1f} s); pick epoch {pick['epoch']} "
+          f"({pick['successes']}/{pick['trials']})")
+    return snapshot
 
 
 def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, command_line: str,
-          stop_after: int | None = None) -> dict[str, Any] | None:
+          stop_after: int | None = None, scorer: Scorer | None = None, select_binary: Path | None = None,
+          select_jobs: int = 2) -> dict[str, Any] | None:
     """Trains (or resumes) and exports; returns the training record, or None when stopped by
-    `stop_after` before the end (the checkpoint then holds everything to resume)."""
+    `stop_after` before the end (the checkpoint then holds everything to resume). With
+    recipe.select_every, `scorer` (default: selection.BilateralScorer, the real system, with
+    `select_binary` and `select_jobs`) scores the snapshots in closed loop and the run ships the
+    best of them."""
     recipe.check()
     run_started = time.perf_counter()
     dataset = load_dataset([Path(d) for d in recipe.data], recipe.where)
+    split = None
+    if recipe.select_split is not None:
+        try:
+            split = get_split(recipe.select_split, dataset.task, recipe.where)
+        except SelectionError as error:
+            raise ConfigError(str(error)) from error
+        if scorer is None:
+            try:
+                scorer = BilateralScorer(select_binary or DEFAULT_BINARY, jobs=select_jobs)
+            except SelectionError as error:
+                raise ConfigError(str(error)) from error
     normaliser = Normaliser.fit(dataset.train)
     in_columns = _columns(contract.input_layout(recipe.kind))
     out_columns = _columns(contract.output_layout(recipe.kind))
@@ -253,8 +384,10 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     random.seed(recipe.seed)
     policy = Policy(len(in_columns), len(out_columns), recipe.layers, recipe.units)
     optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
-    sampler = WindowSampler(dataset.train, normaliser, recipe.window)
+    sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
+                            recipe.t0_windows, recipe.window_starts)
     validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
+    prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]
 
     if resume and checkpoint_path.is_file():
@@ -263,9 +396,13 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         policy.load_state_dict(checkpoint["model"])
         optimiser.load_state_dict(checkpoint["optimiser"])
         _restore_rng_states(checkpoint["rng"], np_rng)
+        checkpoint.setdefault("selection", None)  # written before closed-loop selection existed
+        if split is not None and checkpoint["selection"]["split"] != split.describe():
+            raise ConfigError(f"{checkpoint_path}: --resume with another selection split than "
+                              f"{checkpoint['selection']['split']['name']} as the checkpoint defines it")
         print(f"resuming {checkpoint_path} after epoch {checkpoint['epoch']}")
     else:
-        checkpoint = _fresh_checkpoint(recipe, dataset, normaliser, policy, sampler, validation)
+        checkpoint = _fresh_checkpoint(recipe, dataset, normaliser, policy, sampler, validation, split)
         if recipe.init_from is not None:
             checkpoint["init_from"] = _start_from(Path(recipe.init_from), recipe, dataset, policy)
     checkpoint["command_lines"].append(command_line)
@@ -288,11 +425,13 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         losses = []
         for _ in range(checkpoint["batches_per_epoch"]):
             window = sampler.draw(np_rng, recipe.batch)
-            inputs, targets = window[:-1][..., in_columns], window[1:][..., out_columns]
+            inputs, targets = window[:-1][..., in_columns], window[prime + 1:][..., out_columns]
             if recipe.training == "autoregressive":
-                predicted = rollout(policy, inputs, 0, recipe.ar_reset_steps)
+                # The priming (or the steps before a later window) teacher-forced, no loss on it.
+                state = policy.lstm(inputs[:prime])[1] if prime else None
+                predicted = rollout(policy, inputs[prime:], 0, recipe.ar_reset_steps, state=state)
             else:
-                predicted = policy(inputs)
+                predicted = policy(inputs)[prime:]
             loss = torch.nn.functional.mse_loss(predicted, targets)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
@@ -302,7 +441,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         trained = time.perf_counter()
         policy.eval()
         with torch.no_grad():
-            val_loss = torch.nn.functional.mse_loss(runtime_rollout(policy, recipe.kind, val_inputs), val_targets).item()
+            val_loss = torch.nn.functional.mse_loss(
+                runtime_rollout(policy, recipe.kind, val_inputs, prime), val_targets).item()
         finished = time.perf_counter()
 
         checkpoint["epoch"] = epoch + 1
@@ -324,6 +464,11 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
             checkpoint["finished"] = f"all {recipe.epochs} epochs"
         elif epoch + 1 - best["epoch"] >= recipe.patience:
             checkpoint["finished"] = f"early stop at epoch {epoch + 1}: no better validation for {recipe.patience} epochs"
+        if split is not None and scorer is not None and math.isfinite(val_loss) and (
+                (epoch + 1) % recipe.select_every == 0 or checkpoint["finished"] is not None):
+            selected = time.perf_counter()
+            _score_snapshot(checkpoint, policy, epoch + 1, val_loss, scorer, split, checkpoint_path.parent)
+            checkpoint["history"][-1]["select_s"] = time.perf_counter() - selected
         checkpoint["model"] = policy.state_dict()
         checkpoint["optimiser"] = optimiser.state_dict()
         checkpoint["rng"] = _rng_states(np_rng)
@@ -338,12 +483,16 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         raise ConfigError(f"{checkpoint_path}: training {checkpoint['finished']} before any finite validation loss")
     print(f"{out.name}: {checkpoint['finished']}; best validation {checkpoint['best']['val_loss']:.3e} "
           f"at epoch {checkpoint['best']['epoch']}")
+    if (checkpoint.get("selection") or {}).get("pick") is not None:
+        pick = checkpoint["selection"]["pick"]
+        print(f"{out.name}: ships the closed-loop pick, epoch {pick['epoch']}: {pick['successes']}/{pick['trials']} "
+              f"on {checkpoint['selection']['split']['name']} (validation {pick['val_loss']:.3e})")
 
     max_abs_diff = export_checkpoint(checkpoint, out)
     checkpoint["wall_time_s"] = wall_before + time.perf_counter() - run_started
     _save_atomically(checkpoint, checkpoint_path)
     with torch.no_grad():  # the first validation sequence, for the plot
-        shown = runtime_rollout(policy_from_checkpoint(checkpoint), recipe.kind, val_inputs[:, :1])[:, 0]
+        shown = runtime_rollout(policy_from_checkpoint(checkpoint), recipe.kind, val_inputs[:, :1], prime)[:, 0]
     plot_training(checkpoint, shown.numpy(), val_targets[:, 0].numpy(), normaliser, out.with_suffix(".loss.png"))
     record = training_record(checkpoint, out, max_abs_diff)
     record_path = out.with_suffix(".train.json")  # written last: train-drawing.sh takes it for "done"
@@ -354,8 +503,25 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     return record
 
 
+def selection_record(checkpoint: dict[str, Any]) -> dict[str, Any] | None:
+    """The selection as the train JSON keeps it: split, every snapshot's score, the pick."""
+    selection = checkpoint.get("selection")
+    if not selection:
+        return None
+    pick = selection["pick"]
+    return {
+        "rule": "most successful trials on the split, ties broken by the lower validation loss; "
+                "split disjoint from the reported protocol in conditions and seeds",
+        "split": selection["split"],
+        "every_epochs": checkpoint["recipe"].get("select_every"),
+        "snapshots": selection["snapshots"],
+        "pick": None if pick is None else {k: v for k, v in pick.items() if k != "state"},
+    }
+
+
 def training_record(checkpoint: dict[str, Any], out: Path, max_abs_diff: float) -> dict[str, Any]:
     history = checkpoint["history"]
+    chosen = shipped(checkpoint)
     return {
         "model": out.name,
         "command_lines": checkpoint["command_lines"],
@@ -371,6 +537,10 @@ def training_record(checkpoint: dict[str, Any], out: Path, max_abs_diff: float) 
         "stopped": checkpoint["finished"],
         "best_epoch": checkpoint["best"]["epoch"],
         "best_val_loss": checkpoint["best"]["val_loss"],
+        "shipped_epoch": chosen["epoch"],
+        "shipped_val_loss": chosen["val_loss"],
+        "selection": selection_record(checkpoint),
+        "prime_steps": checkpoint["recipe"].get("prime_steps", 0),
         "validation": "MSE (normalised) of the run-time rollout over every phase offset of the validation trials",
         "wall_time_s": checkpoint["wall_time_s"],
         "seconds_per_epoch": {
@@ -399,6 +569,21 @@ def plot_training(checkpoint: dict[str, Any], predicted: np.ndarray, recorded: n
     losses.semilogy(epochs, [h["train_loss"] for h in history], label=f"train ({recipe['training']})")
     losses.semilogy(epochs, [h["val_loss"] for h in history], label="validation (run-time rollout)")
     losses.axvline(best["epoch"], color="grey", linestyle=":", label=f"best epoch {best['epoch']}")
+    selection = checkpoint.get("selection")
+    scored = [x for x in (selection or {}).get("snapshots", []) if x.get("skipped") is None]
+    if scored:  # closed-loop success against epoch, on its own axis beside the losses
+        success = losses.twinx()
+        success.plot([x["epoch"] for x in scored], [x["successes"] / x["trials"] for x in scored], "o-",
+                     color="tab:green", label=f"closed-loop success ({selection['split']['name']}, "
+                                                  f"{scored[0]['trials']} trials)")
+        success.plot([x["epoch"] for x in scored], [x["secondary"] for x in scored], "x:", color="tab:olive",
+                     label="closed-loop secondary measure")
+        pick = selection["pick"]
+        success.axvline(pick["epoch"], color="tab:green", linestyle="--",
+                        label=f"shipped: epoch {pick['epoch']} ({pick['successes']}/{pick['trials']})")
+        success.set_ylim(-0.02, 1.02)
+        success.set_ylabel("closed-loop success (fraction of the split)")
+        success.legend(loc="lower left", fontsize="small")
     losses.set_xlabel("epoch")
     losses.set_ylabel("MSE (normalised)")
     losses.set_title(f"{path.name.removesuffix('.loss.png')}: {recipe['kind']}, "
@@ -419,7 +604,7 @@ def plot_training(checkpoint: dict[str, Any], predicted: np.ndarray, recorded: n
         axes.set_ylabel(unit)
         axes.grid(True, alpha=0.3)
         axes.legend(ncol=3, fontsize="small")
-    angles.set_title(f"validation {checkpoint['validation_trials'][0]}, best epoch, run-time rollout")
+    angles.set_title(f"validation {checkpoint['validation_trials'][0]}, shipped epoch, run-time rollout")
     torques.set_xlabel("s")
     figure.tight_layout()
     figure.savefig(path)

@@ -33,7 +33,11 @@ def exported(request: pytest.FixtureRequest, dataset: Path, tmp_path_factory: py
 def test_graph_and_metadata_follow_the_contract(exported: Path, dataset: Path) -> None:
     model = onnx.load(str(exported))
     meta = {p.key: p.value for p in model.metadata_props}
-    assert set(contract.REQUIRED_KEYS) | set(contract.INFORMATIVE_KEYS) - {"bilateral.init_from"} == set(meta)
+    not_selected = {"bilateral.init_from", "bilateral.selection_split", "bilateral.selection_scores",
+                    "bilateral.selection_score"}  # no warm start, no closed-loop selection here
+    expected_keys = set(contract.REQUIRED_KEYS) | set(contract.OPTIONAL_RUNTIME_KEYS) | set(contract.INFORMATIVE_KEYS)
+    assert expected_keys - not_selected == set(meta)
+    assert meta["bilateral.selection"] == "validation-loss" and meta["bilateral.prime_steps"] == "0"
     assert all(isinstance(v, str) for v in meta.values())
     kind = meta["bilateral.kind"]
     assert meta["bilateral.contract"] == "1"

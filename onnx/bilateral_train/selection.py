@@ -1,0 +1,273 @@
+"""Closed-loop model selection (issue 14): a training run's snapshots are scored by running
+them through the real system (`bilateral run`, lockstep) on a *selection split* — conditions and
+seeds disjoint from the reported validation protocol — and the run ships the snapshot with the
+most successful trials (ties: the lower offline validation loss), as the paper chose its epochs
+"by comparing the performance of the autonomous operation".
+
+The reported protocol (`shared/src/task/condition.rs`, `Task::validation_conditions`, seeds from
+1) is mirrored here as PROTOCOL_CONDITIONS so that a split can be checked against it; `check_split`
+refuses any split that shares a condition or a seed with it."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from .dataset import condition_matches
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_BINARY = REPO / "target" / "release" / "bilateral"
+ORT_DYLIB_SCRIPT = REPO / "onnx" / "ort-dylib.sh"
+# Seeds below this belong to the reported protocol (`bilateral eval` seeds its trials from 1)
+# and to the demonstrations (1, 1001); a selection split's seeds start at or above it.
+SELECTION_MIN_SEED = 10000
+# The task's validation trial length, s (shared::task::Task::validation_duration_s).
+VALIDATION_DURATION_S = {"drawing": 3.0, "erasing": 8.0, "writing": 20.0}
+
+
+class SelectionError(RuntimeError):
+    """A selection split that cannot be used, or a closed-loop scoring run that failed."""
+
+
+def _drawing(inclination: float, line: str) -> tuple[str, float, str]:
+    return ("drawing", float(inclination), line)
+
+
+# The reported protocol, as in shared/src/task/condition.rs (Task::validation_conditions).
+PROTOCOL_CONDITIONS: dict[str, frozenset[tuple[Any, ...]]] = {
+    "drawing": frozenset(_drawing(10 * k, line) for k in range(-3, 9) for line in "ABC"),
+    "erasing": frozenset(("erasing", h) for h in (35.0, 45.0, 55.0, 65.0, 75.0)),
+    "writing": frozenset(("writing", h, letter) for h in (55.0, 65.0) for letter in "AB"),
+}
+
+
+def parse_condition(task: str, condition: str) -> tuple[Any, ...]:
+    """`bilateral run --condition` text → a comparable key (inclination in degrees, heights in
+    mm), e.g. ("drawing", -25.0, "A"). Raises SelectionError on a malformed condition."""
+    try:
+        pairs = dict(part.split("=", 1) for part in condition.split(","))
+        if task == "drawing":
+            return _drawing(float(pairs["inclination"]), pairs.get("line", "B"))
+        if task == "erasing":
+            return ("erasing", float(pairs["height"]))
+        if task == "writing":
+            return ("writing", float(pairs["height"]), pairs["letter"])
+    except (KeyError, ValueError) as error:
+        raise SelectionError(f"selection condition {condition!r} for {task}: cannot parse ({error})") from error
+    raise SelectionError(f"unknown task {task!r}")
+
+
+@dataclass(frozen=True)
+class Split:
+    """A named selection split: every condition is run `trials` times, with seeds `seed` …
+    `seed + trials - 1` (`bilateral run --seed`: trial i uses seed + i), `duration_s` long."""
+
+    name: str
+    task: str
+    conditions: tuple[str, ...]
+    seed: int
+    trials: int
+    duration_s: float
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(range(self.seed, self.seed + self.trials))
+
+    @property
+    def size(self) -> int:
+        return len(self.conditions) * self.trials
+
+    def restricted(self, where: Sequence[str]) -> Split:
+        """The conditions that have every `key=value` of `where` (a per-letter model is
+        selected on its own letter)."""
+        kept = tuple(c for c in self.conditions if condition_matches(c, where))
+        if not kept:
+            raise SelectionError(f"selection split {self.name!r}: no condition has {' and '.join(where)}")
+        name = self.name if kept == self.conditions else f"{self.name}[{','.join(where)}]"
+        return Split(name, self.task, kept, self.seed, self.trials, self.duration_s)
+
+    def describe(self) -> dict[str, Any]:
+        return asdict(self) | {"seeds": self.seeds, "size": self.size}
+
+
+def _split(name: str, task: str, conditions: Sequence[str], seed: int, trials: int) -> Split:
+    return Split(name, task, tuple(conditions), seed, trials, VALIDATION_DURATION_S[task])
+
+
+# Named splits, per task. Drawing: off-grid inclinations (the protocol is every 10° from −30°
+# to 80°) on all three lines, more of them at the ends where the pilot's snapshots differed.
+# Erasing: between the protocol's heights. Writing: heights the protocol does not use.
+SPLITS: dict[str, Split] = {s.name: s for s in (
+    _split("drawing-offgrid", "drawing",
+           [f"inclination={a},line={line}" for a in (-25, -15, -5, 15, 35, 55, 65, 75) for line in "ABC"],
+           seed=10001, trials=2),
+    _split("drawing-pilot", "drawing",  # the issue's pilot split (36 trials)
+           [f"inclination={a},line={line}" for a in (-25, -5, 15, 35, 55, 75) for line in "ABC"],
+           seed=10001, trials=2),
+    _split("drawing-one", "drawing", ["inclination=-25,line=B"], seed=10001, trials=1),  # smoke test
+    _split("erasing-between", "erasing", [f"height={h}" for h in (40, 50, 60, 70)], seed=10001, trials=3),
+    _split("writing-between", "writing",
+           [f"height={h},letter={letter}" for h in (45, 60, 70) for letter in "AB"], seed=10001, trials=2),
+)}
+
+
+def check_split(split: Split) -> None:
+    """Refuses a split that shares a condition or a seed with the reported protocol (the
+    selection must never see what is reported)."""
+    if split.task not in PROTOCOL_CONDITIONS:
+        raise SelectionError(f"selection split {split.name!r}: unknown task {split.task!r}")
+    if split.trials < 1 or not split.conditions:
+        raise SelectionError(f"selection split {split.name!r}: no trials")
+    shared = [c for c in split.conditions if parse_condition(split.task, c) in PROTOCOL_CONDITIONS[split.task]]
+    if shared:
+        raise SelectionError(
+            f"selection split {split.name!r} uses reported protocol condition(s) {', '.join(shared)}: "
+            "selecting on them would report a chosen result"
+        )
+    if split.seed < SELECTION_MIN_SEED:
+        raise SelectionError(
+            f"selection split {split.name!r}: seed {split.seed} < {SELECTION_MIN_SEED} overlaps the "
+            "protocol's and the demonstrations' seeds"
+        )
+
+
+def get_split(name: str, task: str, where: Sequence[str] = ()) -> Split:
+    """The named split for `task`, restricted to `where`, checked disjoint from the protocol."""
+    if name not in SPLITS:
+        raise SelectionError(f"--select-split {name!r}: expected one of {sorted(SPLITS)}")
+    split = SPLITS[name]
+    if split.task != task:
+        raise SelectionError(f"--select-split {name!r} is a {split.task} split, the data is {task}")
+    split = split.restricted(where) if where else split
+    check_split(split)
+    return split
+
+
+# A scorer runs a model file on a split and returns its score (see `score_trials`).
+Scorer = Callable[[Path, Split], dict[str, Any]]
+
+
+def secondary_measure(task: str, summary: dict[str, Any]) -> float:
+    """A finer score of one trial in [0, 1] than its success, from its summary.json: drawing the
+    line along the ruler edge against the 5 cm needed; erasing the share of reversals in their
+    band (of at least as many as required); writing half the correct letters in a row against
+    those required, half the ink inside the outline (no model writes a letter yet)."""
+    try:
+        if task == "drawing":
+            return min(float(summary["line_along_edge_m"]) / 0.05, 1.0)
+        if task == "erasing":
+            needed = max(int(summary["reversals"]), int(summary["reversals_required"]), 1)
+            return int(summary["reversals_in_band"]) / needed
+        if task == "writing":
+            letters = min(int(summary["letters_correct_in_a_row"]) / max(int(summary["letters_required"]), 1), 1.0)
+            return 0.5 * letters + 0.5 * float(summary.get("ink_inside_outline", 0.0))
+    except (KeyError, TypeError, ValueError) as error:
+        raise SelectionError(f"a {task} trial summary without its measures ({error})") from error
+    raise SelectionError(f"unknown task {task!r}")
+
+
+def read_trials(task: str, folder: Path, expected: int) -> list[dict[str, Any]]:
+    """The trial-NNN/summary.json files `bilateral run` wrote in `folder`."""
+    trials = []
+    for index in range(expected):
+        path = folder / f"trial-{index:03d}" / "summary.json"
+        try:
+            summary = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as error:
+            raise SelectionError(f"{path}: no readable trial summary ({error})") from error
+        if not isinstance(summary.get("success"), bool):
+            raise SelectionError(f"{path}: field 'success' missing or not a boolean")
+        trials.append({
+            "condition": summary.get("condition"),
+            "seed": summary.get("seed"),
+            "success": summary["success"],
+            "secondary": secondary_measure(task, summary),
+        })
+    return trials
+
+
+def score_trials(trials: Sequence[dict[str, Any]], by_condition: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    return {
+        "successes": sum(t["success"] for t in trials),
+        "trials": len(trials),
+        "secondary": sum(t["secondary"] for t in trials) / max(len(trials), 1),
+        "per_condition": {c: f"{sum(t['success'] for t in ts)}/{len(ts)}" for c, ts in by_condition.items()},
+    }
+
+
+def ort_dylib_path() -> str:
+    """ORT_DYLIB_PATH if set, else what onnx/ort-dylib.sh prints."""
+    if os.environ.get("ORT_DYLIB_PATH"):
+        return os.environ["ORT_DYLIB_PATH"]
+    result = subprocess.run(["bash", str(ORT_DYLIB_SCRIPT)], capture_output=True, text=True, check=False)
+    if result.returncode != 0 or not result.stdout.strip():
+        raise SelectionError(f"{ORT_DYLIB_SCRIPT} found no onnxruntime library: {result.stderr.strip()}")
+    return result.stdout.strip()
+
+
+class BilateralScorer:
+    """Scores a model with the real processes: one `bilateral run` (lockstep) per condition of
+    the split, `jobs` of them at a time; reads every trial-NNN/summary.json."""
+
+    def __init__(self, binary: Path = DEFAULT_BINARY, jobs: int = 2, keep: Path | None = None) -> None:
+        if not binary.is_file() or not os.access(binary, os.X_OK):
+            raise SelectionError(
+                f"{binary}: the closed-loop selection runs the real system and needs this binary "
+                "(cargo build --release --bins)"
+            )
+        if jobs < 1:
+            raise SelectionError(f"--select-jobs must be at least 1, got {jobs}")
+        self.binary, self.jobs, self.keep = binary, jobs, keep
+        self.env = os.environ | {"ORT_DYLIB_PATH": ort_dylib_path()}
+
+    def _run(self, model: Path, split: Split, condition: str, out: Path) -> list[dict[str, Any]]:
+        command = [str(self.binary), "run", "--model", str(model), "--task", split.task,
+                   "--condition", condition, "--trials", str(split.trials), "--seed", str(split.seed),
+                   "--duration-s", f"{split.duration_s:g}", "--out", str(out)]
+        # A trial costs ~0.1 s of start-up plus its simulated time / 30; allow far more.
+        limit = 120 + 2 * split.trials * split.duration_s
+        try:
+            result = subprocess.run(command, env=self.env, capture_output=True, text=True, timeout=limit, check=False)
+        except subprocess.TimeoutExpired as error:
+            raise SelectionError(f"{' '.join(command)}: no result after {limit:.0f} s") from error
+        if result.returncode != 0:
+            tail = (result.stderr or result.stdout).strip().splitlines()[-5:]
+            raise SelectionError(f"{' '.join(command)} exited with {result.returncode}: " + " | ".join(tail))
+        trials = read_trials(split.task, out, split.trials)
+        for trial, seed in zip(trials, split.seeds):
+            if trial["seed"] is not None and trial["seed"] != seed:
+                raise SelectionError(f"{out}: a trial ran with seed {trial['seed']}, the split says {seed}")
+        return trials
+
+    def __call__(self, model: Path, split: Split) -> dict[str, Any]:
+        started = time.perf_counter()
+        work = Path(tempfile.mkdtemp(prefix="bilateral-select-"))
+        try:
+            with ThreadPoolExecutor(max_workers=self.jobs) as pool:
+                futures = {c: pool.submit(self._run, model, split, c, work / f"c{i:02d}")
+                           for i, c in enumerate(split.conditions)}
+                by_condition = {c: f.result() for c, f in futures.items()}
+            if self.keep is not None:
+                shutil.copytree(work, self.keep / model.stem, dirs_exist_ok=True)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+        score = score_trials([t for ts in by_condition.values() for t in ts], by_condition)
+        return score | {"seconds": time.perf_counter() - started}
+
+
+def better(candidate: dict[str, Any], incumbent: dict[str, Any] | None) -> bool:
+    """The selection rule: more successful trials; on a tie, the lower validation loss."""
+    if incumbent is None:
+        return True
+    if candidate["successes"] != incumbent["successes"]:
+        return candidate["successes"] > incumbent["successes"]
+    return candidate["val_loss"] < incumbent["val_loss"]

@@ -1,0 +1,252 @@
+"""Closed-loop selection (issue 14), priming, t = 0 and letter windows, and the export check's
+tolerance: on the tiny synthetic set, with a stub scorer in place of the real system, and one
+test through the real `bilateral run` binary."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnx
+import onnxruntime
+import pytest
+import torch
+
+from bilateral_train import contract, export, selection, train as training
+from bilateral_train.cli import main
+from bilateral_train.dataset import DatasetError, Normaliser, letter_start_records, load_dataset
+from bilateral_train.selection import SPLITS, SelectionError, Split, check_split, get_split
+from bilateral_train.train import Recipe, WindowSampler, load_checkpoint
+
+EPOCHS = 6
+GOOD_EPOCH = 2  # the stub's closed loop succeeds best here, not where the offline loss is lowest
+
+
+def recipe(dataset: Path, **changes: Any) -> Recipe:
+    options: dict[str, Any] = dict(
+        data=(str(dataset),), kind="sm2sm", training="teacher-forcing", layers=2, units=8, window=20, batch=8,
+        epochs=EPOCHS, lr=3e-3, lr_end=3e-4, patience=40, clip=1.0, seed=5, ar_reset_steps=10,
+        batches_per_epoch=3, select_every=1, select_split="drawing-pilot",
+    )
+    return Recipe(**(options | changes))
+
+
+class StubScorer:
+    """Scores by the snapshot's epoch (from its file name) and remembers what the model
+    answers to a fixed input, to check later which weights were shipped."""
+
+    def __init__(self, successes: dict[int, int]) -> None:
+        self.successes = successes
+        self.answers: dict[int, np.ndarray] = {}
+        self.calls: list[int] = []
+
+    def __call__(self, model: Path, split: Split) -> dict[str, Any]:
+        epoch = int(model.stem.split("-")[1])
+        self.calls.append(epoch)
+        self.answers[epoch] = answer(model)
+        k = self.successes.get(epoch, 0)
+        return {"successes": k, "trials": split.size, "secondary": k / split.size,
+                "per_condition": {split.conditions[0]: f"{k}/{split.trials}"}, "seconds": 0.0}
+
+
+def answer(model: Path) -> np.ndarray:
+    session = onnxruntime.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    layers, units = (int(m.value) for m in onnx.load(str(model)).metadata_props
+                     if m.key in ("bilateral.layers", "bilateral.units"))
+    zeros = np.zeros((layers, 1, units), np.float32)
+    out, _, _ = session.run(None, {"state_in": np.full((1, 18), 0.5, np.float32), "h_in": zeros, "c_in": zeros})
+    return out
+
+
+def metadata(model: Path) -> dict[str, str]:
+    return {p.key: p.value for p in onnx.load(str(model)).metadata_props}
+
+
+def test_selection_ships_the_closed_loop_winner_not_the_lowest_loss(dataset: Path, tmp_path: Path) -> None:
+    scorer = StubScorer({GOOD_EPOCH: 30, 5: 12})
+    out = tmp_path / "m.onnx"
+    record = training.train(recipe(dataset), out, tmp_path / "m.pt", False, "test", scorer=scorer)
+    assert record is not None
+    assert scorer.calls == list(range(1, EPOCHS + 1))
+    # The offline loss is lowest elsewhere; the closed loop picks GOOD_EPOCH.
+    assert record["best_epoch"] != GOOD_EPOCH
+    assert record["shipped_epoch"] == GOOD_EPOCH
+    np.testing.assert_array_equal(answer(out), scorer.answers[GOOD_EPOCH])
+    assert not np.array_equal(answer(out), scorer.answers[record["best_epoch"]])
+    chosen = record["selection"]
+    assert chosen["pick"]["epoch"] == GOOD_EPOCH and chosen["pick"]["successes"] == 30
+    assert [s["epoch"] for s in chosen["snapshots"]] == list(range(1, EPOCHS + 1))
+    assert chosen["split"]["name"] == "drawing-pilot" and min(chosen["split"]["seeds"]) >= 10000
+    on_disk = json.loads(out.with_suffix(".train.json").read_text())
+    assert on_disk["selection"]["pick"]["epoch"] == GOOD_EPOCH
+    meta = metadata(out)
+    assert meta["bilateral.best_epoch"] == str(GOOD_EPOCH)
+    assert meta["bilateral.selection"] == "closed-loop"
+    assert meta["bilateral.selection_score"].startswith(f"30/{SPLITS['drawing-pilot'].size}")
+    assert meta["bilateral.selection_scores"].split(",")[GOOD_EPOCH - 1] == f"{GOOD_EPOCH}:30/36"
+    assert "inclination=-25,line=A" in meta["bilateral.selection_split"]
+    assert float(meta["bilateral.val_loss"]) == pytest.approx(on_disk["history"][GOOD_EPOCH - 1]["val_loss"], rel=1e-5)
+    contract.check_file(out)
+    assert out.with_suffix(".loss.png").stat().st_size > 0
+
+
+def test_ties_go_to_the_lower_validation_loss(dataset: Path, tmp_path: Path) -> None:
+    scorer = StubScorer({e: 7 for e in range(1, EPOCHS + 1)})
+    record = training.train(recipe(dataset), tmp_path / "m.onnx", tmp_path / "m.pt", False, "test", scorer=scorer)
+    assert record is not None
+    losses = {h["epoch"]: h["val_loss"] for h in record["history"]}
+    assert record["shipped_epoch"] == min(losses, key=losses.get) == record["best_epoch"]
+    assert selection.better({"successes": 3, "val_loss": 9.0}, {"successes": 2, "val_loss": 0.1})
+    assert not selection.better({"successes": 3, "val_loss": 0.2}, {"successes": 3, "val_loss": 0.1})
+
+
+def test_selection_resumes_with_its_scores(dataset: Path, tmp_path: Path) -> None:
+    scores = {GOOD_EPOCH: 5, 4: 9}
+    whole = training.train(recipe(dataset), tmp_path / "a.onnx", tmp_path / "a.pt", False, "test",
+                           scorer=StubScorer(scores))
+    stopped = training.train(recipe(dataset), tmp_path / "b.onnx", tmp_path / "b.pt", True, "test",
+                             stop_after=3, scorer=StubScorer(scores))
+    assert stopped is None
+    kept = load_checkpoint(tmp_path / "b.pt")["selection"]
+    assert [s["epoch"] for s in kept["snapshots"]] == [1, 2, 3] and kept["pick"]["epoch"] == GOOD_EPOCH
+    later = StubScorer(scores)
+    resumed = training.train(recipe(dataset), tmp_path / "b.onnx", tmp_path / "b.pt", True, "test", scorer=later)
+    assert resumed is not None and whole is not None
+    assert later.calls == [4, 5, 6]  # the scored snapshots came from the checkpoint
+    assert resumed["selection"]["snapshots"] == whole["selection"]["snapshots"]
+    assert resumed["shipped_epoch"] == whole["shipped_epoch"] == 4
+    np.testing.assert_array_equal(answer(tmp_path / "a.onnx"), answer(tmp_path / "b.onnx"))
+
+
+def test_a_failed_snapshot_export_is_skipped_the_final_one_refused(dataset: Path, tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    real = training.export_snapshot
+
+    def flaky(checkpoint: dict[str, Any], snapshot: dict[str, Any], out: Path) -> float:
+        if snapshot["epoch"] == GOOD_EPOCH:
+            raise export.ExportError(f"{out}: onnxruntime differs from PyTorch by 2e-4 (> 0.0001)")
+        return real(checkpoint, snapshot, out)
+
+    monkeypatch.setattr(training, "export_snapshot", flaky)
+    record = training.train(recipe(dataset), tmp_path / "m.onnx", tmp_path / "m.pt", False, "test",
+                            scorer=StubScorer({GOOD_EPOCH: 30, 3: 4}))
+    assert record is not None and record["epochs_used"] == EPOCHS
+    skipped = [s for s in record["selection"]["snapshots"] if s.get("skipped")]
+    assert [s["epoch"] for s in skipped] == [GOOD_EPOCH] and "differs from PyTorch" in skipped[0]["skipped"]
+    assert record["shipped_epoch"] == 3
+    assert "snapshot skipped" in capsys.readouterr().out
+    assert metadata(tmp_path / "m.onnx")["bilateral.selection_scores"].split(",")[1] == f"{GOOD_EPOCH}:skipped"
+
+    # The final export still refuses a model that fails the check.
+    monkeypatch.setattr(export, "max_abs_difference", lambda *_: 1.0)
+    code = main(["export", "--checkpoint", str(tmp_path / "m.pt"), "--out", str(tmp_path / "bad.onnx")])
+    assert code == 2 and not (tmp_path / "bad.onnx").exists()
+    assert "differs from PyTorch by 1" in capsys.readouterr().err
+
+
+def test_the_export_tolerance_is_one_float32_can_meet() -> None:
+    # 1.02e-5 (a correct snapshot that used to kill a run) passes; an export bug's 1e-2 does not.
+    assert 1.02e-5 <= export.TOLERANCE < 1e-2
+
+
+def test_splits_are_disjoint_from_the_reported_protocol() -> None:
+    for split in SPLITS.values():
+        check_split(split)
+    drawing = SPLITS["drawing-offgrid"]
+    for bad, why in (
+        (Split("x", "drawing", ("inclination=-25,line=A", "inclination=20,line=C"), 10001, 1, 3.0), "inclination=20"),
+        (Split("x", "erasing", ("height=40", "height=45"), 10001, 1, 8.0), "height=45"),
+        (Split("x", "writing", ("height=65,letter=B",), 10001, 1, 20.0), "letter=B"),
+        (Split("x", "drawing", drawing.conditions, 1, 2, 3.0), "seed 1 < 10000"),
+    ):
+        with pytest.raises(SelectionError, match=why):
+            check_split(bad)
+    assert get_split("writing-between", "writing", ["letter=A"]).conditions == (
+        "height=45,letter=A", "height=60,letter=A", "height=70,letter=A")
+    with pytest.raises(SelectionError, match="is a drawing split"):
+        get_split("drawing-offgrid", "erasing")
+
+
+def test_selection_options_are_checked(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = ["train", "--data", str(dataset), "--kind", "s2s", "--training", "teacher-forcing", "--epochs", "1",
+            "--out", str(tmp_path / "m.onnx")]
+    assert main(base + ["--select-every", "2"]) == 2
+    assert "--select-every and --select-split go together" in capsys.readouterr().err
+    assert main(base + ["--select-every", "2", "--select-split", "erasing-between"]) == 2
+    assert "is a erasing split, the data is drawing" in capsys.readouterr().err
+    assert main(base + ["--select-every", "1", "--select-split", "drawing-one",
+                        "--select-binary", str(tmp_path / "none")]) == 2
+    assert "needs this binary" in capsys.readouterr().err
+
+
+def test_priming_is_declared_and_matches_the_runtime(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "p.onnx"
+    r = recipe(dataset, prime_steps=4, t0_windows=3, select_every=None, select_split=None, epochs=2)
+    record = training.train(r, out, tmp_path / "p.pt", False, "test")
+    assert record is not None and record["prime_steps"] == 4
+    meta = metadata(out)
+    assert meta["bilateral.prime_steps"] == "4"
+    # The runtime's first command: the first input 4 times, outputs unused, then once more.
+    checkpoint = load_checkpoint(tmp_path / "p.pt")
+    normaliser = Normaliser(np.array(checkpoint["normaliser"]["min"]), np.array(checkpoint["normaliser"]["max"]))
+    validation = training.validation_sequences(load_dataset([dataset]).validation, normaliser, "sm2sm")
+    first = validation[0, :1].numpy()
+    session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    h = c = np.zeros((2, 1, 8), np.float32)
+    for _ in range(5):
+        command, h, c = session.run(None, {"state_in": first, "h_in": h, "c_in": c})
+    with torch.no_grad():
+        offline = training.runtime_rollout(export.policy_from_checkpoint(checkpoint), "sm2sm", validation[:-1, :1], 4)
+    np.testing.assert_allclose(command[0], offline[0, 0].numpy(), atol=1e-5)
+    with pytest.raises(contract.ContractError, match="prime_steps = 99"):
+        contract.check_metadata(meta | {"bilateral.prime_steps": "99"}, "m.onnx")
+
+
+def test_primed_and_t0_windows(dataset: Path) -> None:
+    trials = load_dataset([dataset]).train
+    normaliser = Normaliser.fit(trials)
+    sampler = WindowSampler(trials, normaliser, 20, prime_steps=3, kind="sm2sm", t0_windows=4)
+    window = sampler.draw(np.random.default_rng(0), 10).numpy()
+    assert window.shape == (3 + 20 + 1, 10, 18)
+    for b in range(4):  # t = 0 windows: 3 copies of the first runtime input, then the recording
+        slave = window[3, b, :9] * normaliser.span[:9] + normaliser.minimum[:9]
+        runtime_first = normaliser.normalise(training.first_input(np.concatenate([slave, np.zeros(9)])[None], "sm2sm"))
+        for k in range(3):
+            np.testing.assert_allclose(window[k, b], runtime_first[0], atol=1e-5)
+    # Without the options the draws are the old ones (old checkpoints resume bit for bit).
+    plain = WindowSampler(trials, normaliser, 20)
+    assert plain.draw(np.random.default_rng(0), 10).shape == (21, 10, 18)
+
+
+def test_letter_starts_from_the_plan_segments(tmp_path: Path) -> None:
+    per_letter = 6  # segments per letter: 4 letters -> 4 * 6 - 2 = 22 segments
+    segments = np.repeat(np.arange(22), 50)
+    array = np.zeros(len(segments), dtype=[("plan_segment", "<u4")])
+    array["plan_segment"] = segments
+    np.save(tmp_path / "samples.npy", array)
+    assert letter_start_records(tmp_path / "samples.npy") == [0] + [50 * per_letter * n for n in (1, 2, 3)]
+    array["plan_segment"] = np.minimum(segments, 20)
+    np.save(tmp_path / "samples.npy", array)
+    with pytest.raises(DatasetError, match="not 4 letters of a writing plan"):
+        letter_start_records(tmp_path / "samples.npy")
+
+
+BINARY = selection.DEFAULT_BINARY
+
+
+@pytest.mark.skipif(not BINARY.is_file(), reason=f"{BINARY} not built (cargo build --release --bins)")
+def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "tiny.onnx"
+    assert main(["train", "--data", str(dataset), "--kind", "s2m", "--training", "teacher-forcing", "--epochs", "1",
+                 "--layers", "1", "--units", "4", "--window", "20", "--batch", "4", "--out", str(out)]) == 0
+    split = get_split("drawing-one", "drawing")
+    score = selection.BilateralScorer(BINARY, jobs=1, keep=tmp_path / "kept")(out, split)
+    summary = json.loads((tmp_path / "kept" / "tiny" / "c00" / "trial-000" / "summary.json").read_text())
+    assert summary["condition"].startswith("inclination=-25") and summary["seed"] == 10001
+    assert (score["successes"], score["trials"]) == (int(summary["success"]), 1)
+    assert math.isclose(score["secondary"], min(summary["line_along_edge_m"] / 0.05, 1.0))
+    assert score["per_condition"] == {"inclination=-25,line=B": f"{int(summary['success'])}/1"}
