@@ -9,6 +9,9 @@ use std::path::{Path, PathBuf};
 pub const CONTRACT_VERSION: &str = "1";
 /// Every model steps at 20 ms (PAPER-NOTES: the model steps every 20 ms).
 pub const STEP_PERIOD_S: f64 = 0.02;
+/// Most priming steps a model may declare (`bilateral.prime_steps`): the first 20 ms tick
+/// runs them all before its command, so they are bounded (1 s of steps).
+pub const MAX_PRIME_STEPS: u32 = 50;
 
 /// The slave's 9 values, in contract order (the dataset's column names).
 pub const SLAVE_LAYOUT: [&str; 9] = [
@@ -144,6 +147,9 @@ pub struct ModelContract {
     pub training: Training,
     /// Steps between recorded values in AR training (0 for teacher forcing).
     pub ar_reset_steps: u32,
+    /// Times a trial's first input is fed before the step whose output is the first command
+    /// (`bilateral.prime_steps`, optional, 0 when absent; onnx/CONTRACT.md, "Priming").
+    pub prime_steps: u32,
     /// Task it was trained on.
     pub task: String,
     /// LSTM layers.
@@ -372,6 +378,17 @@ pub fn parse_metadata(
         ));
     }
     let ar_reset_steps: u32 = r.number("bilateral.ar_reset_steps")?;
+    let prime_steps: u32 = match meta.get("bilateral.prime_steps") {
+        None => 0,
+        Some(_) => r.number("bilateral.prime_steps")?,
+    };
+    if prime_steps > MAX_PRIME_STEPS {
+        return Err(r.bad(
+            "bilateral.prime_steps",
+            &prime_steps.to_string(),
+            format!("at most {MAX_PRIME_STEPS} priming steps"),
+        ));
+    }
     let task = r.required("bilateral.task")?.trim().to_string();
     if !matches!(task.as_str(), "drawing" | "erasing" | "writing") {
         return Err(r.bad(
@@ -424,6 +441,7 @@ pub fn parse_metadata(
         kind,
         training,
         ar_reset_steps,
+        prime_steps,
         task,
         layers,
         units,

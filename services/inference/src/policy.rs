@@ -14,6 +14,11 @@ pub trait StepModel {
     fn step(&mut self, input: &[f64]) -> Result<&[f64], StepError>;
     /// Zero the recurrent state.
     fn reset(&mut self);
+    /// Times the first input of a trial is fed before the step whose output is the first
+    /// command (the contract's `bilateral.prime_steps`; 0: none).
+    fn prime_steps(&self) -> u32 {
+        0
+    }
 }
 
 impl StepModel for ModelSession {
@@ -25,6 +30,9 @@ impl StepModel for ModelSession {
     }
     fn reset(&mut self) {
         ModelSession::reset(self)
+    }
+    fn prime_steps(&self) -> u32 {
+        self.contract().prime_steps
     }
 }
 
@@ -100,6 +108,13 @@ impl<M: StepModel> Policy<M> {
         } else {
             9
         };
+        if self.steps == 0 {
+            // Priming (onnx/CONTRACT.md): from zero state, the first input P times, outputs
+            // unused, so the first command comes from a settled state as in training.
+            for _ in 0..self.model.prime_steps() {
+                self.model.step(&self.input[..n])?;
+            }
+        }
         let prediction = self.model.step(&self.input[..n])?;
         let command = match kind {
             ModelKind::S2s => mirrored(&take(&prediction[0..9])),
@@ -124,6 +139,7 @@ mod tests {
         kind: ModelKind,
         seen: Vec<Vec<f64>>,
         out: Vec<f64>,
+        prime: u32,
     }
 
     impl StepModel for Echo {
@@ -136,6 +152,9 @@ mod tests {
             Ok(&self.out)
         }
         fn reset(&mut self) {}
+        fn prime_steps(&self) -> u32 {
+            self.prime
+        }
     }
 
     fn slave() -> RobotState {
@@ -151,7 +170,27 @@ mod tests {
             kind,
             seen: vec![],
             out: vec![],
+            prime: 0,
         })
+    }
+
+    #[test]
+    fn priming_feeds_the_first_input_before_the_first_command_once_per_trial() {
+        let mut p = policy(ModelKind::Sm2sm);
+        p.model.prime = 3;
+        let first = p.step(&slave()).unwrap();
+        // 3 priming steps and the commanding one, all on the first input (virtual master =
+        // mirrored slave: the priming outputs are not fed back).
+        assert_eq!(p.model().seen.len(), 4);
+        assert!(p.model().seen.iter().all(|s| s == &p.model().seen[0]));
+        assert_eq!(&p.model().seen[0][15..18], &[-0.01, -0.02, -0.03]);
+        assert_eq!(first.theta_rad, [1.1, 1.2, 1.3]);
+        assert_eq!(p.steps(), 1);
+        p.step(&slave()).unwrap();
+        assert_eq!(p.model().seen.len(), 5, "no priming after the first step");
+        p.reset();
+        p.step(&slave()).unwrap();
+        assert_eq!(p.model().seen.len(), 9, "a new trial is primed again");
     }
 
     #[test]

@@ -67,6 +67,29 @@ fn every_kind_parses_with_its_layout() {
         assert_eq!(c.n_out(), c.n_in());
         assert_eq!((c.layers, c.units), (6, 50));
         assert_eq!(c.epochs, Some(120));
+        assert_eq!(
+            c.prime_steps, 0,
+            "absent bilateral.prime_steps means no priming"
+        );
+    }
+}
+
+#[test]
+fn prime_steps_are_read_and_bounded() {
+    let mut m = good(ModelKind::Sm2sm);
+    m.insert("bilateral.prime_steps".into(), "10".into());
+    assert_eq!(parse(&m).unwrap().prime_steps, 10);
+    for (value, reason) in [
+        ("-1", "not a number"),
+        ("ten", "not a number"),
+        ("51", "at most 50"),
+    ] {
+        m.insert("bilateral.prime_steps".into(), value.into());
+        let e = parse(&m).unwrap_err().to_string();
+        assert!(
+            e.contains("bilateral.prime_steps") && e.contains(reason),
+            "{value}: {e}"
+        );
     }
 }
 
