@@ -82,6 +82,14 @@ def _parser() -> argparse.ArgumentParser:
     show = commands.add_parser("inspect", help="print an ONNX model's contract metadata")
     show.add_argument("model", type=Path)
 
+    first = commands.add_parser("first-command",
+                                help="how far a model's first commands are from the held-out demonstrations (mm)")
+    first.add_argument("model", type=Path)
+    first.add_argument("--data", type=Path, action="append", required=True,
+                       help="the demonstration folder(s) the model was trained on (its validation trials are used)")
+    first.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
+    first.add_argument("--steps", type=int, default=5, help="steps to report (default 5)")
+
     budget = commands.add_parser("budget", help="the training time of finished models, as a markdown table")
     budget.add_argument("records", type=Path, nargs="+", help="NAME.train.json files")
     return parser
@@ -149,6 +157,9 @@ def main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"{args.checkpoint}: no epoch finished yet, nothing to export")
             difference = export_checkpoint(checkpoint, args.out)
             print(f"wrote {args.out} (best epoch {checkpoint['best']['epoch']}, max abs diff {difference:.1e})")
+        elif args.command == "first-command":
+            from .diagnose import first_command_errors, report
+            print(report(first_command_errors(args.model, args.data, args.steps, tuple(args.where))))
         elif args.command == "budget":
             print(table(args.records))
         else:

@@ -38,6 +38,17 @@ class SelectionError(RuntimeError):
     """A selection split that cannot be used, or a closed-loop scoring run that failed."""
 
 
+# What the inference process says when it refuses the model itself at its warm-up (the model's
+# predictions leave the trained range or are not finite: services/inference, ModelSession::
+# warm_up): the snapshot cannot drive the robot, so all its trials fail; any other failure of
+# `bilateral run` is the system's and stops the scoring.
+MODEL_REFUSED = ("is outside the trained range", "the model produced a non-finite")
+
+
+def refused_by_inference(output: str) -> bool:
+    return "warming up" in output and any(reason in output for reason in MODEL_REFUSED)
+
+
 def _drawing(inclination: float, line: str) -> tuple[str, float, str]:
     return ("drawing", float(inclination), line)
 
@@ -196,7 +207,8 @@ def read_trials(task: str, folder: Path, expected: int) -> list[dict[str, Any]]:
 
 
 def score_trials(trials: Sequence[dict[str, Any]], by_condition: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
-    return {
+    refused = [t["refused"] for t in trials if t.get("refused")]
+    return ({"refused": refused[0]} if refused else {}) | {
         "successes": sum(t["success"] for t in trials),
         "trials": len(trials),
         "secondary": sum(t["secondary"] for t in trials) / max(len(trials), 1),
@@ -240,7 +252,12 @@ class BilateralScorer:
         except subprocess.TimeoutExpired as error:
             raise SelectionError(f"{' '.join(command)}: no result after {limit:.0f} s") from error
         if result.returncode != 0:
-            tail = (result.stderr or result.stdout).strip().splitlines()[-5:]
+            output = result.stderr + result.stdout
+            tail = output.strip().splitlines()[-5:]
+            if refused_by_inference(output):
+                reason = next((line.strip() for line in tail if "warming up" in line), tail[-1] if tail else "")
+                return [{"condition": condition, "seed": seed, "success": False, "secondary": 0.0,
+                         "refused": reason} for seed in split.seeds]
             raise SelectionError(f"{' '.join(command)} exited with {result.returncode}: " + " | ".join(tail))
         trials = read_trials(split.task, out, split.trials)
         for trial, seed in zip(trials, split.seeds):

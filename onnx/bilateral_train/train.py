@@ -336,18 +336,18 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
         try:
             snapshot["export_max_abs_diff"] = export_snapshot(checkpoint, snapshot | {"state": state}, path)
         except ExportError as error:
-            print(f"warning: epoch {epoch}: snapshot skipped, its export check failed: {error}")
+            tqdm.write(f"warning: epoch {epoch}: snapshot skipped, its export check failed: {error}")
             snapshot["skipped"] = str(error)
             selection["snapshots"].append(snapshot)
             return snapshot
         score = scorer(path, split)
-    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition")}
+    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition", "refused") if k in score}
     snapshot["seconds"] = float(score.get("seconds", 0.0))
     selection["snapshots"].append(snapshot)
     if better(snapshot, selection["pick"]):
         selection["pick"] = snapshot | {"state": state}
     pick = selection["pick"]
-    print(f"epoch {epoch}: closed loop {snapshot['successes']}/{snapshot['trials']} on {split.name} "
+    tqdm.write(f"epoch {epoch}: closed loop {snapshot['successes']}/{snapshot['trials']} on {split.name} "
           f"(secondary {snapshot['secondary']:.3f}, {snapshot['seconds']:.1f} s); pick epoch {pick['epoch']} "
           f"({pick['successes']}/{pick['trials']})")
     return snapshot

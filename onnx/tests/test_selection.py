@@ -235,6 +235,17 @@ def test_letter_starts_from_the_plan_segments(tmp_path: Path) -> None:
         letter_start_records(tmp_path / "samples.npy")
 
 
+def test_a_model_the_inference_refuses_scores_zero_other_failures_stop() -> None:
+    refused = ("error: starting trial 0: inference exited before it was ready (exit status: 1); its log ends: | "
+               "ERROR inference: warming up /tmp/s/epoch-0001.onnx: predicted tau_s3 = -0.0580 is outside the "
+               "trained range [-0.0333, 0.0160] by more than 0.5 of the range")
+    assert selection.refused_by_inference(refused)
+    assert not selection.refused_by_inference("error: cannot start bilateral-sim: No such file or directory")
+    trials = [{"success": False, "secondary": 0.0, "refused": "warming up …"}, {"success": True, "secondary": 1.0}]
+    score = selection.score_trials(trials, {"c": trials})
+    assert (score["successes"], score["trials"], score["refused"]) == (1, 2, "warming up …")
+
+
 BINARY = selection.DEFAULT_BINARY
 
 

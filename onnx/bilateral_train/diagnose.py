@@ -1,0 +1,77 @@
+"""`python -m bilateral_train first-command MODEL.onnx --data DIR`: how far a model's first
+commands are from the demonstration, as the runtime makes them (onnxruntime, zero state, the
+declared priming, sm2sm's virtual master), on the held-out trials of DIR (every phase offset).
+
+The error of step k is the distance of the commanded tool tip (the Touch's forward kinematics
+of the commanded θ) from the recorded one at t = 20 k ms: the master's for s2m and sm2sm, the
+slave's for s2s. Offline, with the recorded slave as the measured state."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime
+
+from . import contract
+from .dataset import downsample, load_dataset
+
+# shared/src/kinematics.rs, TouchKinematics::TOUCH
+L1_M, L2_M, BASE_HEIGHT_M = 0.135, 0.135, 0.16
+
+
+def tip(theta: np.ndarray) -> np.ndarray:
+    """Tool-tip position [..., 3] (m) of joint angles [..., 3] (rad); θ3 absolute."""
+    t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
+    r = L1_M * np.cos(t2) + L2_M * np.sin(t3)
+    return np.stack((-r * np.sin(t1), r * np.cos(t1), L1_M * np.sin(t2) - L2_M * np.cos(t3) + BASE_HEIGHT_M), axis=-1)
+
+
+def first_command_errors(model: Path, data: list[Path], steps: int = 5, where: tuple[str, ...] = ()) -> dict[str, Any]:
+    meta = contract.check_file(model)
+    kind = meta["bilateral.kind"]
+    prime = int(meta.get("bilateral.prime_steps", "0"))
+    layers, units = int(meta["bilateral.layers"]), int(meta["bilateral.units"])
+    lo = {side: np.array(contract.parse_floats(meta[f"bilateral.{side}_min"])) for side in ("input", "output")}
+    hi = {side: np.array(contract.parse_floats(meta[f"bilateral.{side}_max"])) for side in ("input", "output")}
+    span = {side: np.where(hi[side] - lo[side] == 0, 1.0, hi[side] - lo[side]) for side in lo}
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = 1
+    session = onnxruntime.InferenceSession(str(model), options, providers=["CPUExecutionProvider"])
+    commanded = {"s2s": slice(0, 3), "s2m": slice(0, 3), "sm2sm": slice(9, 12)}[kind]  # θ of the command
+    recorded = slice(0, 3) if kind == "s2s" else slice(9, 12)  # in the dataset's 18 values
+    errors = []
+    dataset = load_dataset(data, where)
+    for trial in dataset.validation:
+        for sequence in downsample(trial.values):
+            h = np.zeros((layers, 1, units), np.float32)
+            c = np.zeros_like(h)
+            master = np.concatenate((sequence[0, :6], -sequence[0, 6:9]))  # the initial virtual master
+            row = []
+            for k in range(steps):
+                x = sequence[k, :9] if kind != "sm2sm" else np.concatenate((sequence[k, :9], master))
+                state = ((x - lo["input"]) / span["input"]).astype(np.float32)[None]
+                for _ in range(prime if k == 0 else 0):
+                    _, h, c = session.run(None, {"state_in": state, "h_in": h, "c_in": c})
+                out, h, c = session.run(None, {"state_in": state, "h_in": h, "c_in": c})
+                y = out[0].astype(np.float64) * span["output"] + lo["output"]
+                if kind == "sm2sm":
+                    master = y[9:18]
+                row.append(np.linalg.norm(tip(y[commanded]) - tip(sequence[k + 1, recorded])) * 1e3)
+            errors.append(row)
+    e = np.array(errors)
+    return {
+        "model": str(model), "kind": kind, "prime_steps": prime,
+        "validation_trials": [t.name for t in dataset.validation], "sequences": len(e),
+        "mean_mm": e.mean(axis=0).tolist(), "max_mm": e.max(axis=0).tolist(),
+    }
+
+
+def report(result: dict[str, Any]) -> str:
+    lines = [f"{result['model']}: {result['kind']}, prime_steps {result['prime_steps']}, "
+             f"{result['sequences']} sequences of {', '.join(result['validation_trials'])}",
+             "  step (20 ms)  tip error mean / max (mm)"]
+    for k, (mean, worst) in enumerate(zip(result["mean_mm"], result["max_mm"]), start=1):
+        lines.append(f"  {k:>4}          {mean:6.2f} / {worst:6.2f}")
+    return "\n".join(lines)
