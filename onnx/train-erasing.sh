@@ -6,7 +6,11 @@
 # the paper's 15 demonstrations).
 # Usage: onnx/train-erasing.sh [DEMO_FOLDER] [LAYERS...]   (default: runs/demos/erasing, 2 4)
 # Two cores: run `train-erasing.sh DIR 2` and `train-erasing.sh DIR 4` side by side
-# (onnx/train-all.sh does). Resumable like train-drawing.sh.
+# (onnx/train-all.sh does). Resumable like train-drawing.sh, and the same procedure (issue 14):
+# teacher forcing at 3e-3 cosine with a closed-loop score every 10 epochs on the erasing split
+# (40, 50, 60, 70 mm: between the protocol's heights, seeds from 10001), then AR at 1e-4 for 60
+# epochs from the pick, scored every 5; the first state primed for 10 steps (in erasing every
+# out-of-band reversal of the shipped models was in the first 2 s), 10 windows a batch from t = 0.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(dirname "$here")"
@@ -20,9 +24,12 @@ cd "$here"
 source "$here/train-lib.sh"
 # shellcheck disable=SC2034  # common, tf and ar are read by train-lib.sh
 
-tf=(--training teacher-forcing --epochs 110 --patience 30 --lr 3e-3)
-ar=(--training autoregressive --ar-reset-steps 10 --epochs 50 --patience 20 --lr 1e-4)
+tf=(--training teacher-forcing --epochs 150 --patience 150 --lr 3e-3)
+ar=(--training autoregressive --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4)
+select_tf=(--select-every 10 --select-split erasing-between)
+select_ar=(--select-every 5 --select-split erasing-between)
 for l in "${layers[@]}"; do
-    common=(--data "$demo" --layers "$l" --units 50 --window 300 --batch 100 --seed 1 --threads 1)
+    common=(--data "$demo" --layers "$l" --units 50 --window 300 --batch 100 --seed 1 --threads 1
+        --prime-steps 10 --t0-windows 10)
     five_variants "erasing-${l}layers"
 done

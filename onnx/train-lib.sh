@@ -1,6 +1,7 @@
 # shellcheck shell=bash
-# The caller defines the arrays `common` (data and network options), `tf` and `ar` (the
-# teacher-forcing and autoregressive recipes) before calling; they are read here.
+# The caller defines the arrays `common` (data, network and window options), `tf` and `ar`
+# (the teacher-forcing and autoregressive recipes) and `select_tf`, `select_ar` (closed-loop
+# selection: --select-every N --select-split NAME) before calling; they are read here.
 # shellcheck disable=SC2154
 # Sourced by onnx/train-{drawing,erasing,writing}.sh: one resumable training run per model.
 # model NAME ARGS...: skips NAME when models/NAME.onnx and its .train.json exist, else trains
@@ -18,13 +19,15 @@ model() {
     echo "$name: trained in $((SECONDS - t0)) s"
 }
 
-# The paper's five variants, in the order their warm starts need: the autoregressive models
-# start from their teacher-forcing model's best weights (README.md in models/, "AR fine-tuning").
+# The paper's five variants, all by one procedure (issue 14): teacher forcing with closed-loop
+# selection, then the AR models from the teacher-forcing run's closed-loop pick (--init-from
+# loads the pick where the run selected in closed loop), selected the same way; the S2S
+# variants too. The order is the one the warm starts need.
 five_variants() {
     local prefix="$1"
-    model "$prefix-s2s-wo-ar" --kind s2s "${tf[@]}"
-    model "$prefix-s2m-wo-ar" --kind s2m "${tf[@]}"
-    model "$prefix-sm2sm-wo-ar" --kind sm2sm "${tf[@]}"
-    model "$prefix-s2s-ar" --kind s2s "${ar[@]}" --init-from "checkpoints/$prefix-s2s-wo-ar.pt"
-    model "$prefix-sm2sm-ar" --kind sm2sm "${ar[@]}" --init-from "checkpoints/$prefix-sm2sm-wo-ar.pt"
+    model "$prefix-s2s-wo-ar" --kind s2s "${tf[@]}" "${select_tf[@]}"
+    model "$prefix-s2m-wo-ar" --kind s2m "${tf[@]}" "${select_tf[@]}"
+    model "$prefix-sm2sm-wo-ar" --kind sm2sm "${tf[@]}" "${select_tf[@]}"
+    model "$prefix-s2s-ar" --kind s2s "${ar[@]}" "${select_ar[@]}" --init-from "checkpoints/$prefix-s2s-wo-ar.pt"
+    model "$prefix-sm2sm-ar" --kind sm2sm "${ar[@]}" "${select_ar[@]}" --init-from "checkpoints/$prefix-sm2sm-wo-ar.pt"
 }

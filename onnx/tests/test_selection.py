@@ -261,3 +261,17 @@ def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> N
     assert (score["successes"], score["trials"]) == (int(summary["success"]), 1)
     assert math.isclose(score["secondary"], min(summary["line_along_edge_m"] / 0.05, 1.0))
     assert score["per_condition"] == {"inclination=-25,line=B": f"{int(summary['success'])}/1"}
+
+
+def test_first_command_error_is_measured_as_the_runtime_primes(dataset: Path, tmp_path: Path) -> None:
+    from bilateral_train.diagnose import first_command_errors, tip
+
+    np.testing.assert_allclose(tip(np.zeros(3)), [0.0, 0.135, 0.025])
+    for prime in (0, 3):
+        out = tmp_path / f"p{prime}.onnx"
+        assert main(["train", "--data", str(dataset), "--kind", "sm2sm", "--training", "teacher-forcing",
+                     "--epochs", "1", "--layers", "1", "--units", "4", "--window", "20", "--batch", "4",
+                     "--prime-steps", str(prime), "--out", str(out)]) == 0
+        result = first_command_errors(out, [dataset], steps=3)
+        assert result["prime_steps"] == prime and result["sequences"] == 2 * 20
+        assert len(result["mean_mm"]) == 3 and all(0 <= m <= w for m, w in zip(result["mean_mm"], result["max_mm"]))
