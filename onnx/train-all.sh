@@ -25,6 +25,7 @@ record writing-40 writing 66 1
 record writing-4 writing 12 1001
 
 t0=$SECONDS
+export SELECT_JOBS=1 # two lanes, each scoring one trial process at a time: 2 in all
 logs="$demos/training-logs"
 mkdir -p "$logs"
 lane() { # LOG COMMAND...

@@ -20,7 +20,7 @@ cd "$here"
 
 # shellcheck source-path=SCRIPTDIR source=train-lib.sh
 source "$here/train-lib.sh"
-# shellcheck disable=SC2034  # common, tf and ar are read by train-lib.sh
+# shellcheck disable=SC2034  # common, tf, ar, select_tf and select_ar are read by train-lib.sh
 
 common=(--data "$demo" --layers 6 --units 50 --window 150 --batch 100 --seed 1 --threads 1
     --prime-steps 10 --t0-windows 10)

@@ -6,6 +6,8 @@
 # Sourced by onnx/train-{drawing,erasing,writing}.sh: one resumable training run per model.
 # model NAME ARGS...: skips NAME when models/NAME.onnx and its .train.json exist, else trains
 # (or resumes from checkpoints/NAME.pt) with "${common[@]}" ARGS. Run from onnx/.
+# SELECT_JOBS (default 2): closed-loop trials run at once per model; train-all.sh, which runs
+# two models at a time, sets 1 so that no more than 2 trial processes run.
 model() {
     local name="$1"
     shift
@@ -15,7 +17,7 @@ model() {
     fi
     local t0=$SECONDS
     ../.venv/bin/python -m bilateral_train train "${common[@]}" "$@" \
-        --out "models/$name.onnx" --checkpoint "checkpoints/$name.pt" --resume
+        --select-jobs "${SELECT_JOBS:-2}" --out "models/$name.onnx" --checkpoint "checkpoints/$name.pt" --resume
     echo "$name: trained in $((SECONDS - t0)) s"
 }
 

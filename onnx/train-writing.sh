@@ -29,7 +29,7 @@ sets=("$@")
 cd "$here"
 # shellcheck source-path=SCRIPTDIR source=train-lib.sh
 source "$here/train-lib.sh"
-# shellcheck disable=SC2034  # common, tf and ar are read by train-lib.sh
+# shellcheck disable=SC2034  # common, tf, ar, select_tf and select_ar are read by train-lib.sh
 
 tf=(--training teacher-forcing --epochs 300 --patience 300 --lr 3e-3)
 ar=(--training autoregressive --ar-reset-steps 10 --epochs 200 --patience 200 --lr 1e-4)

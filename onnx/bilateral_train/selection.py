@@ -266,6 +266,7 @@ class BilateralScorer:
         return trials
 
     def __call__(self, model: Path, split: Split) -> dict[str, Any]:
+        check_split(split)  # whoever made the split: never a reported condition or seed
         started = time.perf_counter()
         work = Path(tempfile.mkdtemp(prefix="bilateral-select-"))
         try:

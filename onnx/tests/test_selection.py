@@ -22,6 +22,7 @@ from bilateral_train.selection import SPLITS, SelectionError, Split, check_split
 from bilateral_train.train import Recipe, WindowSampler, load_checkpoint
 
 EPOCHS = 6
+BINARY = selection.DEFAULT_BINARY
 GOOD_EPOCH = 2  # the stub's closed loop succeeds best here, not where the offline loss is lowest
 
 
@@ -165,6 +166,9 @@ def test_splits_are_disjoint_from_the_reported_protocol() -> None:
     ):
         with pytest.raises(SelectionError, match=why):
             check_split(bad)
+    if BINARY.is_file():  # the real scorer checks whatever split it is handed
+        with pytest.raises(SelectionError, match="reported protocol"):
+            selection.BilateralScorer(BINARY)(Path("unused.onnx"), Split("x", "erasing", ("height=35",), 10001, 1, 8.0))
     assert get_split("writing-between", "writing", ["letter=A"]).conditions == (
         "height=45,letter=A", "height=60,letter=A", "height=70,letter=A")
     with pytest.raises(SelectionError, match="is a drawing split"):
@@ -245,8 +249,6 @@ def test_a_model_the_inference_refuses_scores_zero_other_failures_stop() -> None
     score = selection.score_trials(trials, {"c": trials})
     assert (score["successes"], score["trials"], score["refused"]) == (1, 2, "warming up …")
 
-
-BINARY = selection.DEFAULT_BINARY
 
 
 @pytest.mark.skipif(not BINARY.is_file(), reason=f"{BINARY} not built (cargo build --release --bins)")
