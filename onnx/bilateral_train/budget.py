@@ -31,11 +31,20 @@ def load_record(path: Path) -> dict[str, Any]:
     return record
 
 
+def _shipped(record: dict[str, Any]) -> str:
+    """Which snapshot the model ships: the closed-loop pick with its score, or the best epoch."""
+    pick = (record.get("selection") or {}).get("pick")
+    if pick is None:
+        return "best validation"
+    split = record["selection"]["split"]["name"]
+    return f"closed-loop pick: epoch {pick['epoch']}, {pick['successes']}/{pick['trials']} on {split}"
+
+
 def table(paths: list[Path]) -> str:
     records = [load_record(p) for p in paths]
     lines = [
-        "| model | layers × units | window | train trials | epochs used | best epoch | best validation loss | wall time | s/epoch (train + validation) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| model | layers × units | window | train trials | epochs used | best epoch | best validation loss | wall time | s/epoch (train + validation) | shipped |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     per_task: dict[str, float] = {}
     for r in records:
@@ -45,7 +54,7 @@ def table(paths: list[Path]) -> str:
             f"| `{r['model']}` | {recipe['layers']} × {recipe['units']} | {recipe['window']} "
             f"| {len(r['train_trials'])} | {r['epochs_used']} ({r['stopped']}) | {r['best_epoch']} "
             f"| {r['best_val_loss']:.3g} | {r['wall_time_s']:.0f} s "
-            f"| {spe['train']:.2f} + {spe['validation']:.2f} s |"
+            f"| {spe['train']:.2f} + {spe['validation']:.2f} s | {_shipped(r)} |"
         )
         per_task[r["task"]] = per_task.get(r["task"], 0.0) + r["wall_time_s"]
     total = sum(per_task.values())
