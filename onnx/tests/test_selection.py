@@ -277,3 +277,16 @@ def test_first_command_error_is_measured_as_the_runtime_primes(dataset: Path, tm
         result = first_command_errors(out, [dataset], steps=3)
         assert result["prime_steps"] == prime and result["sequences"] == 2 * 20
         assert len(result["mean_mm"]) == 3 and all(0 <= m <= w for m, w in zip(result["mean_mm"], result["max_mm"]))
+
+
+def test_a_checkpoint_from_before_selection_and_priming_resumes(dataset: Path, tmp_path: Path) -> None:
+    r = recipe(dataset, select_every=None, select_split=None, epochs=3)
+    assert training.train(r, tmp_path / "m.onnx", tmp_path / "m.pt", True, "test", stop_after=1) is None
+    old = load_checkpoint(tmp_path / "m.pt")  # as the trainer wrote it before issue 14
+    del old["selection"]
+    for key in ("prime_steps", "t0_windows", "window_starts", "select_every", "select_split"):
+        del old["recipe"][key]
+    torch.save(old, tmp_path / "m.pt")
+    record = training.train(r, tmp_path / "m.onnx", tmp_path / "m.pt", True, "test")
+    assert record is not None and record["epochs_used"] == 3 and record["selection"] is None
+    assert metadata(tmp_path / "m.onnx")["bilateral.selection"] == "validation-loss"
