@@ -323,15 +323,14 @@ def _start_from(path: Path, recipe: Recipe, dataset: Dataset, policy: Policy) ->
 
 
 def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_loss: float,
-                    scorer: Scorer, split: Split, folder: Path) -> dict[str, Any]:
+                    scorer: Scorer, split: Split) -> dict[str, Any]:
     """Exports the current weights to a temporary file and scores them in closed loop on the
     split; records the score in checkpoint["selection"] and makes the snapshot the pick if it is
     better. A snapshot whose export check fails is logged and skipped, never the run's end."""
     selection = checkpoint["selection"]
     state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
     snapshot: dict[str, Any] = {"epoch": epoch, "val_loss": val_loss}
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="snapshot-", dir=folder) as work:
+    with tempfile.TemporaryDirectory(prefix="bilateral-snapshot-") as work:
         path = Path(work) / f"epoch-{epoch:04d}.onnx"
         try:
             snapshot["export_max_abs_diff"] = export_snapshot(checkpoint, snapshot | {"state": state}, path)
@@ -467,7 +466,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         if split is not None and scorer is not None and math.isfinite(val_loss) and (
                 (epoch + 1) % recipe.select_every == 0 or checkpoint["finished"] is not None):
             selected = time.perf_counter()
-            _score_snapshot(checkpoint, policy, epoch + 1, val_loss, scorer, split, checkpoint_path.parent)
+            _score_snapshot(checkpoint, policy, epoch + 1, val_loss, scorer, split)
             checkpoint["history"][-1]["select_s"] = time.perf_counter() - selected
         checkpoint["model"] = policy.state_dict()
         checkpoint["optimiser"] = optimiser.state_dict()
