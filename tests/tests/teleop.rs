@@ -213,3 +213,68 @@ fn bad_input_is_a_clear_error_and_leaves_nothing_that_looks_complete() {
     assert!(!o.status.success());
     assert!(text(&o).contains("--resume"), "{}", text(&o));
 }
+
+/// What the demonstrations carry of the person (the operator issue; the paper's own
+/// observations): in drawing the master leads the slave and, across what holds the slave
+/// (paper and ruler), fluctuates clearly more than it; in erasing the master leads by tens of
+/// ms. On seeds the operator was never tuned on, through the real processes, from the set's
+/// `demonstrations.json`.
+#[test]
+fn demonstrations_carry_the_lead_and_the_master_fluctuation() {
+    let dir = tempfile::tempdir().unwrap();
+    let groups = |task: &str, trials: &str, seed: &str| -> serde_json::Value {
+        let out = dir.path().join(task);
+        let o = bilateral(&[
+            "teleop",
+            "--task",
+            task,
+            "--trials",
+            trials,
+            "--seed",
+            seed,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        assert!(text(&o).contains("master lead"), "{}", text(&o));
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("demonstrations.json")).unwrap(),
+        )
+        .unwrap();
+        let all = v["groups"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|g| g["condition"] == "all")
+            .unwrap()
+            .clone();
+        let index: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("index.json")).unwrap())
+                .unwrap();
+        let (done, ok) = (
+            index["trials_done"].as_u64().unwrap(),
+            index["successes"].as_u64().unwrap(),
+        );
+        assert!(
+            ok * 10 >= done * 9,
+            "{task}: {ok} of {done} demonstrations succeeded"
+        );
+        all
+    };
+    let drawing = groups("drawing", "6", "7001");
+    let lead = drawing["median_master_lead_s"].as_f64().unwrap();
+    assert!(lead > 0.005, "drawing: the master leads by {lead} s");
+    let ratio = drawing["median_restrained_fluctuation_ratio"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        ratio >= 1.5,
+        "drawing: master / slave fluctuation across the restraint {ratio}"
+    );
+    let erasing = groups("erasing", "3", "7001");
+    let lead = erasing["median_master_lead_s"].as_f64().unwrap();
+    assert!(
+        (0.02..0.2).contains(&lead),
+        "erasing: the master leads by {lead} s"
+    );
+}

@@ -4,6 +4,7 @@
 
 pub mod binaries;
 pub mod conformance;
+pub mod demonstration;
 pub mod eval;
 pub mod eval_plot;
 pub mod eval_table;

@@ -3,7 +3,8 @@
 //! so an interrupted set is still described.
 
 use crate::binaries::Binaries;
-use crate::summary::TaskMeasure;
+use crate::demonstration::{DemonstrationStats, GroupStats};
+use crate::summary::{TaskMeasure, TrialSummary};
 use crate::trial::{run_trial, ModelRun, TrialPlan};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
@@ -143,6 +144,41 @@ fn read_summary_success(dir: &Path) -> Option<bool> {
     v.get("success")?.as_bool()
 }
 
+/// What the set's demonstrations carry of the person, per condition and over all, from every
+/// trial's summary.json: printed and written to `demonstrations.json` (teleoperation only).
+pub fn demonstration_statistics(out: &Path, trials: &[String]) -> Result<Vec<GroupStats>> {
+    let mut by_condition: Vec<(String, Vec<DemonstrationStats>)> = Vec::new();
+    let mut all = Vec::new();
+    for name in trials {
+        let path = out.join(name).join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        let s: TrialSummary =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let Some(d) = s.demonstration else { continue };
+        match by_condition.iter_mut().find(|(c, _)| *c == s.condition) {
+            Some((_, v)) => v.push(d),
+            None => by_condition.push((s.condition.clone(), vec![d])),
+        }
+        all.push(d);
+    }
+    let mut groups: Vec<GroupStats> = by_condition
+        .iter()
+        .map(|(c, v)| GroupStats::of(c, v))
+        .collect();
+    if !all.is_empty() {
+        groups.push(GroupStats::of("all", &all));
+    }
+    let path = out.join("demonstrations.json");
+    let text = serde_json::json!({
+        "what": "per condition and over all trials: the master's lead over the slave (tip velocity cross-correlation), master/slave fluctuation on the paper (RMS of the tip's 20 ms second difference; and of its deviation from a centred 100 ms average), the spread of starts and of the paper force; see services/bilateral/src/demonstration.rs",
+        "groups": groups,
+    });
+    std::fs::write(&path, serde_json::to_string_pretty(&text)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(groups)
+}
+
 /// Runs the set; returns (done, successes). Stops at the first trial whose recording fails.
 pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
     let bins = Binaries::beside_current_exe()?;
@@ -203,5 +239,18 @@ pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
         write_index(&req.out, req, &entries)?;
     }
     let successes = entries.iter().filter(|e| e.success).count();
+    if req.model.is_none() {
+        let names: Vec<String> = entries.iter().map(|e| e.trial.clone()).collect();
+        let groups = demonstration_statistics(&req.out, &names)?;
+        if !groups.is_empty() {
+            println!(
+                "demonstrations (written to {}):",
+                req.out.join("demonstrations.json").display()
+            );
+            for g in &groups {
+                println!("  {}", g.line());
+            }
+        }
+    }
     Ok((entries.len(), successes))
 }

@@ -3,6 +3,7 @@
 //! `shared::task::judge`. Written as pretty JSON next to the trial's dataset, so a batch of
 //! trials can be tabulated without reading the samples again.
 
+use crate::demonstration::DemonstrationStats;
 use serde::{Deserialize, Serialize};
 use shared::dataset::{SampleRecord, TraceRecord};
 use shared::kinematics::TouchKinematics;
@@ -126,6 +127,10 @@ pub struct TrialSummary {
     /// Lag (within ±[`MAX_LEAD_S`]) that best aligns slave tip x with master tip x, s;
     /// positive when the master moves first. `None` if the tip did not move.
     pub master_lead_s: Option<f64>,
+    /// What the demonstration carries of the person (master lead, fluctuation on the
+    /// paper): teleoperation only, `None` for autonomous runs and real drivers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub demonstration: Option<DemonstrationStats>,
     /// The judge's verdict.
     pub success: bool,
     /// The task's measures (flattened into the JSON object).
@@ -291,6 +296,7 @@ impl TrialSummary {
             force_sum_rms_nm,
             force_mirror,
             master_lead_s,
+            demonstration: DemonstrationStats::compute(samples),
             success,
             measure,
         })

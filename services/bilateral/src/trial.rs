@@ -289,7 +289,7 @@ pub fn run_trial(
             plan.cycles()
         );
     }
-    let summary = TrialSummary::compute(
+    let mut summary = TrialSummary::compute(
         &samples,
         &marks,
         &plan.condition,
@@ -297,6 +297,10 @@ pub fn run_trial(
         &clock,
         judge::DEMONSTRATION_LETTERS,
     )?;
+    if plan.model.is_some() {
+        // Nobody holds the master: its figures would describe an idle arm.
+        summary.demonstration = None;
+    }
     summary.write_json(partial.join("summary.json"))?;
     plot_trial(
         partial.join("plot.png"),

@@ -64,16 +64,30 @@ pub struct OperatorParams {
     pub reaction_delay_s: [f64; 2],
     /// Relative spread of the speed of the whole plan (±).
     pub speed_spread: f64,
-    /// Largest start offset in each horizontal axis, m.
+    /// Largest start offset in each horizontal axis, m (erasing: where on the line's end the
+    /// eraser is put down).
     pub start_offset_m: f64,
+    /// Largest offset of the drawing start in each horizontal axis, m: where the hand takes
+    /// the stylus up, within a reaching error.
+    pub drawing_start_offset_m: f64,
     /// Relative spread of the intended contact force (±).
     pub force_spread: f64,
-    /// Range of the tremor frequency, Hz.
+    /// Range of the tremor frequency (the peak of its spectrum), Hz (uniform, per trial).
     pub tremor_hz: [f64; 2],
-    /// Tremor force amplitude per axis, N.
-    pub tremor_amplitude_n: f64,
-    /// Largest direction error of a planned straight motion, degrees (±).
+    /// Width of the tremor's spectral peak (half power), Hz.
+    pub tremor_bandwidth_hz: f64,
+    /// Range of the tremor's RMS displacement of the hand per axis, m (uniform, per trial).
+    pub tremor_rms_m: [f64; 2],
+    /// Range of the force-regulation noise: the pressing force's coefficient of variation
+    /// (uniform, per trial).
+    pub force_noise_cv: [f64; 2],
+    /// Largest direction error of a planned straight motion in erasing and of a letter's
+    /// rotation in writing, degrees (±).
     pub direction_error_deg: f64,
+    /// Largest error of the direction a person means to draw along the ruler, degrees (±).
+    pub stroke_direction_error_deg: f64,
+    /// Largest offset of a written letter in each horizontal axis, m (the outline is ±4 mm).
+    pub letter_offset_m: f64,
     /// Standard deviation of the slow random hand force, N.
     pub drift_force_n: f64,
 }
@@ -85,12 +99,17 @@ impl Default for OperatorParams {
             hand_stiffness_n_m: [250.0, 350.0],
             hand_damping_n_s_m: 18.0,
             reaction_delay_s: [0.10, 0.15],
-            speed_spread: 0.10,
+            speed_spread: 0.15,
             start_offset_m: 0.003,
-            force_spread: 0.15,
+            drawing_start_offset_m: 0.006,
+            force_spread: 0.25,
             tremor_hz: [8.0, 12.0],
-            tremor_amplitude_n: 0.04,
+            tremor_bandwidth_hz: 3.0,
+            tremor_rms_m: [25e-6, 60e-6],
+            force_noise_cv: [0.03, 0.08],
             direction_error_deg: 2.0,
+            stroke_direction_error_deg: 6.0,
+            letter_offset_m: 0.001,
             drift_force_n: 0.04,
         }
     }
@@ -191,13 +210,33 @@ impl SimConfig {
         if !range_ok(o.tremor_hz) {
             return bad("operator.tremor_hz", "must be non-negative, low <= high");
         }
+        if !range_ok(o.tremor_rms_m) || o.tremor_rms_m[1] > 0.002 {
+            return bad(
+                "operator.tremor_rms_m",
+                "must lie in 0..0.002 m, low <= high",
+            );
+        }
+        if !range_ok(o.force_noise_cv) || o.force_noise_cv[1] > 0.5 {
+            return bad("operator.force_noise_cv", "must lie in 0..0.5, low <= high");
+        }
         for (what, v, hi) in [
             ("operator.hand_damping_n_s_m", o.hand_damping_n_s_m, 1e3),
             ("operator.speed_spread", o.speed_spread, 0.5),
             ("operator.start_offset_m", o.start_offset_m, 0.02),
+            (
+                "operator.drawing_start_offset_m",
+                o.drawing_start_offset_m,
+                0.02,
+            ),
             ("operator.force_spread", o.force_spread, 0.5),
-            ("operator.tremor_amplitude_n", o.tremor_amplitude_n, 2.0),
+            ("operator.tremor_bandwidth_hz", o.tremor_bandwidth_hz, 20.0),
             ("operator.direction_error_deg", o.direction_error_deg, 20.0),
+            (
+                "operator.stroke_direction_error_deg",
+                o.stroke_direction_error_deg,
+                20.0,
+            ),
+            ("operator.letter_offset_m", o.letter_offset_m, 0.004),
             ("operator.drift_force_n", o.drift_force_n, 2.0),
         ] {
             if !(v.is_finite() && (0.0..=hi).contains(&v)) {

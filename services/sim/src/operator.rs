@@ -1,6 +1,8 @@
 //! The person at the master: a hand impedance pulling the master's tip along the plan, with an
 //! intended contact force that is realised by aiming slightly into the surface and regulated by
-//! what the hand feels, a reaction delay, friction compensation, tremor and slow drift.
+//! what the hand feels, a reaction delay, friction compensation, physiological tremor (a
+//! narrow-band random motion of the hand), force-regulation noise and slow drift. Every
+//! parameter, its source and its measured effect: docs/results/demonstrations.md.
 //!
 //! Why this shape: under 4ch bilateral control the hand's own force equals the slave's contact
 //! force (action = reaction), so "what the hand feels" is the hand's force. A person regulates
@@ -59,6 +61,13 @@ const LETTER_CORRECTION_MAX_M: f64 = 0.003;
 const LETTER_CORRECTION_TIME_S: f64 = 0.02;
 /// Correlation time of the slow random hand force, s.
 const DRIFT_TIME_S: f64 = 0.3;
+/// Correlation time of the force-regulation noise, s: isometric force fluctuations carry most
+/// of their power below 2–3 Hz (Slifkin & Newell 1999, J. Exp. Psychol. Hum. Percept.
+/// Perform. 25:837), which an Ornstein–Uhlenbeck process with a 1.6 Hz corner stands for.
+const FORCE_NOISE_TIME_S: f64 = 0.1;
+/// Fraction of the intended ruler force that, felt, tells the person the pencil is at the
+/// ruler (from then on they regulate the force there).
+const RULER_FELT_FRACTION: f64 = 0.3;
 
 /// What the person perceives in one cycle (and acts on a reaction delay later).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,7 +113,10 @@ pub struct Operator {
     intended_paper_n: f64,
     intended_ruler_n: f64,
     friction_compensation_n: f64,
-    tremor: [(f64, f64, f64); 3],
+    tremor: Tremor,
+    tremor_m: Vector3<f64>,
+    force_noise_cv: f64,
+    force_noise: f64,
     drift_sigma_n: f64,
     drift_n: Vector3<f64>,
     rng: ChaCha8Rng,
@@ -134,6 +146,8 @@ pub struct Operator {
     /// as the correction the hand now makes there, m (writing only).
     letter_memory: Vec<Vector3<f64>>,
     letter_correction_m: Vector3<f64>,
+    /// The ruler has been felt this trial (its force is regulated from then on).
+    ruler_felt: bool,
     t_s: f64,
 }
 
@@ -164,14 +178,12 @@ impl Operator {
         };
         let mu = env.tool.paper_friction;
         let compensation = rng.gen_range(0.4..=0.8);
-        let mut tremor = [(0.0, 0.0, 0.0); 3];
-        for t in &mut tremor {
-            *t = (
-                pick(rng, params.tremor_hz),
-                rng.gen_range(0.0..std::f64::consts::TAU),
-                params.tremor_amplitude_n * rng.gen_range(0.5..=1.0),
-            );
-        }
+        let tremor = Tremor::new(
+            pick(rng, params.tremor_hz),
+            params.tremor_bandwidth_hz,
+            pick(rng, params.tremor_rms_m),
+        );
+        let force_noise_cv = pick(rng, params.force_noise_cv);
         let sample = plan.sample(0.0, &mut 0);
         let plan_letter_segments = plan.letter_segments();
         Self {
@@ -185,6 +197,9 @@ impl Operator {
             intended_ruler_n: ruler_n * force_factor,
             friction_compensation_n: compensation * mu * paper_n * force_factor,
             tremor,
+            tremor_m: Vector3::zeros(),
+            force_noise_cv,
+            force_noise: 0.0,
             drift_sigma_n: params.drift_force_n,
             drift_n: Vector3::zeros(),
             rng: ChaCha8Rng::seed_from_u64(rng.gen()),
@@ -216,6 +231,7 @@ impl Operator {
                 _ => Vec::new(),
             },
             letter_correction_m: Vector3::zeros(),
+            ruler_felt: false,
             t_s: 0.0,
             sample,
         }
@@ -293,20 +309,33 @@ impl Operator {
         let felt = self.felt[self.felt_head];
         let ki = FORCE_LOOP_CROSSOVER_RAD_S / self.stiffness_n_m;
         let [lo, hi] = DEPTH_CORRECTION_RANGE_M;
+        // Force regulation noise: what the person means to press with wanders by a few per
+        // cent, slowly (signal-dependent motor noise), on the paper and on the ruler alike.
+        let decay = dt / FORCE_NOISE_TIME_S;
+        let n: f64 = StandardNormal.sample(&mut self.rng);
+        self.force_noise += -decay * self.force_noise + (2.0 * decay).sqrt() * n;
+        let wobble = 1.0 + self.force_noise_cv * self.force_noise;
+        let (paper_n, ruler_n) = (
+            self.intended_paper_n * wobble,
+            self.intended_ruler_n * wobble,
+        );
         if self.paper_press_time_s > self.delay_s + 0.1 {
-            self.correction_paper_m = (self.correction_paper_m
-                + ki * (self.intended_paper_n - felt.paper_n) * dt)
-                .clamp(lo, hi);
+            self.correction_paper_m =
+                (self.correction_paper_m + ki * (paper_n - felt.paper_n) * dt).clamp(lo, hi);
         }
-        if self.ruler_press_time_s > self.delay_s + 0.1 {
-            self.correction_ruler_m = (self.correction_ruler_m
-                + ki * (self.intended_ruler_n - felt.ruler_n) * dt)
-                .clamp(lo, hi);
+        // The ruler force is regulated only once the ruler is felt: before the pencil meets
+        // it, pressing "into the ruler" is just aiming at the edge.
+        if self.ruler_press_time_s > self.delay_s + 0.1
+            && (self.ruler_felt || felt.ruler_n > RULER_FELT_FRACTION * ruler_n)
+        {
+            self.ruler_felt = true;
+            self.correction_ruler_m =
+                (self.correction_ruler_m + ki * (ruler_n - felt.ruler_n) * dt).clamp(lo, hi);
         }
-        let paper_depth = self.press_paper
-            * (self.intended_paper_n / self.stiffness_n_m + self.correction_paper_m);
-        let ruler_depth = self.press_ruler
-            * (self.intended_ruler_n / self.stiffness_n_m + self.correction_ruler_m);
+        let paper_depth =
+            self.press_paper * (paper_n / self.stiffness_n_m + self.correction_paper_m);
+        let ruler_depth =
+            self.press_ruler * (ruler_n / self.stiffness_n_m + self.correction_ruler_m);
         self.amplitude.observe(felt.seen_m.x);
         if self.visual_servo && !s.press_paper {
             // Between strokes the writer aims afresh at the next stroke's start: what they
@@ -371,7 +400,10 @@ impl Operator {
             planned += accel * WRITING_SWING_S2;
         }
         planned.x *= 1.0 + self.amplitude.gain();
-        self.target_m = planned - Vector3::z() * paper_depth + self.ruler_normal * ruler_depth;
+        // Physiological tremor moves the hand itself (its equilibrium), in every direction.
+        self.tremor_m = self.tremor.step(&mut self.rng);
+        self.target_m =
+            planned - Vector3::z() * paper_depth + self.ruler_normal * ruler_depth + self.tremor_m;
         self.seen_m = *slave_tip_m;
         self.target_velocity_m_s = aim.velocity_m_s;
 
@@ -381,11 +413,8 @@ impl Operator {
         let ahead = v
             / (speed * speed + FRICTION_COMPENSATION_SPEED_M_S * FRICTION_COMPENSATION_SPEED_M_S)
                 .sqrt();
-        let mut ff = ahead * (self.friction_compensation_n * self.press_paper);
-        // Tremor (8–12 Hz) and a slow Ornstein–Uhlenbeck drift of the hand force.
-        for (axis, &(hz, phase, amp)) in self.tremor.iter().enumerate() {
-            ff[axis] += amp * (std::f64::consts::TAU * hz * t_s + phase).sin();
-        }
+        let ff = ahead * (self.friction_compensation_n * self.press_paper);
+        // A slow Ornstein–Uhlenbeck drift of the hand force (posture, not tremor).
         let decay = dt / DRIFT_TIME_S;
         let kick = self.drift_sigma_n * (2.0 * decay).sqrt();
         for axis in 0..3 {
@@ -427,6 +456,46 @@ impl Operator {
             pen_down: self.sample.press_paper && paper > 0.5 * self.intended_paper_n,
         };
         self.felt_head = (self.felt_head + 1) % self.felt.len();
+    }
+}
+
+/// Physiological tremor: a narrow-band random displacement of the hand, per axis, from white
+/// noise through a resonance at the person's tremor frequency (an AR(2) process stepped once
+/// per control period). Physiological tremor is a random oscillation with a spectral peak at
+/// 8–12 Hz a few Hz wide, not a sinusoid (McAuley & Marsden 2000, Brain 123:1545; Elble 1996).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Tremor {
+    a1: f64,
+    a2: f64,
+    gain_m: f64,
+    last: [Vector3<f64>; 2],
+}
+
+impl Tremor {
+    /// A tremor at `hz` with a peak `bandwidth_hz` wide (half power) and `rms_m` per axis.
+    fn new(hz: f64, bandwidth_hz: f64, rms_m: f64) -> Self {
+        let dt = CONTROL_PERIOD_S;
+        let w0 = std::f64::consts::TAU * hz.max(0.1);
+        let zeta = (bandwidth_hz / (2.0 * hz.max(0.1))).clamp(0.01, 0.9);
+        let r = (-zeta * w0 * dt).exp();
+        let wd = w0 * (1.0 - zeta * zeta).sqrt();
+        let (a1, a2) = (2.0 * r * (wd * dt).cos(), -r * r);
+        // Stationary variance of y = a1·y₋₁ + a2·y₋₂ + e with unit-variance e.
+        let variance = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2).powi(2) - a1 * a1));
+        Self {
+            a1,
+            a2,
+            gain_m: rms_m / variance.sqrt(),
+            last: [Vector3::zeros(); 2],
+        }
+    }
+
+    /// The hand's tremor displacement this period, m.
+    fn step(&mut self, rng: &mut ChaCha8Rng) -> Vector3<f64> {
+        let e = Vector3::from_fn(|_, _| StandardNormal.sample(rng));
+        let y = self.last[0] * self.a1 + self.last[1] * self.a2 + e;
+        self.last = [y, self.last[0]];
+        y * self.gain_m
     }
 }
 

@@ -147,6 +147,11 @@ impl Builder {
     /// [`curve_speed_factor`]). It lasts its effort (arc length, curves counted longer) over
     /// `speed_m_s`.
     fn polyline(&mut self, pts: &[Vector3<f64>], speed_m_s: f64) {
+        self.polyline_pressing(pts, speed_m_s, false);
+    }
+
+    /// [`Builder::polyline`], pressing into the ruler too when `ruler` is set.
+    fn polyline_pressing(&mut self, pts: &[Vector3<f64>], speed_m_s: f64, ruler: bool) {
         let first = self.plan.points.len();
         for w in pts.windows(2) {
             let len = (w[1] - w[0]).norm();
@@ -219,7 +224,7 @@ impl Builder {
             duration_s,
             path: Path::Polyline { first, count },
             press_paper: true,
-            press_ruler: false,
+            press_ruler: ruler,
         });
         self.t_s += duration_s;
         if let Some(last) = pts.last() {
@@ -258,22 +263,45 @@ impl Plan {
                 inclination_deg,
                 line,
             } => {
+                // One continuous motion, as a person draws along a ruler: down onto the
+                // paper a little behind where the line starts and on the open side of the
+                // edge, sliding into the edge and meeting it tangentially, then along what the
+                // person takes for the edge's direction (off by the direction error: the
+                // ruler, felt through the master, holds the pencil to its true edge). Planned
+                // as one polyline, minimum-jerk in arc length, so the pencil does not stop on
+                // the paper before the line. Where it lands, meets the ruler and how long the
+                // line is vary from trial to trial.
                 let ruler = Ruler::new(inclination_deg, line);
                 let s = geometry::drawing_start_m();
                 let start = Vector3::new(s.x + v.offset_m.x, s.y + v.offset_m.y, s.z);
-                let touch = env.ruler_touch_point(&ruler, ruler.pivot_m);
-                let approach = touch - ruler.normal * 0.004;
-                let end = touch + rot * ruler.direction * (DRAWING_STROKE_M + 0.008);
+                let along = rng.gen_range(-DRAWING_TOUCH_SPREAD_M..=DRAWING_TOUCH_SPREAD_M);
+                let gap = rng.gen_range(DRAWING_APPROACH_GAP_M[0]..=DRAWING_APPROACH_GAP_M[1]);
+                let run_in =
+                    rng.gen_range(DRAWING_APPROACH_RUN_IN_M[0]..=DRAWING_APPROACH_RUN_IN_M[1]);
+                let stroke = DRAWING_STROKE_M
+                    + rng.gen_range(DRAWING_STROKE_EXTRA_M[0]..=DRAWING_STROKE_EXTRA_M[1]);
+                let touch = env.ruler_touch_point(&ruler, ruler.pivot_m + ruler.direction * along);
+                let meant = rot * ruler.direction;
+                let land = touch - ruler.normal * gap - ruler.direction * run_in;
+                let merge = touch + meant * run_in;
+                let end = touch + meant * stroke;
+                let at = |p: Vector2<f64>| Vector3::new(p.x, p.y, z);
                 let mut b = Builder::new(start);
                 b.hold(0.1 * k, false, false);
-                b.line(
-                    Vector3::new(approach.x, approach.y, z),
-                    0.7 * k,
-                    true,
-                    false,
-                );
-                b.line(Vector3::new(touch.x, touch.y, z), 0.3 * k, true, true);
-                b.line(Vector3::new(end.x, end.y, z), 1.5 * k, true, true);
+                // The slide into the edge: a quadratic Bézier with its corner at the touch
+                // point (a person slides onto a ruler, they do not hit it).
+                let mut pts = Vec::with_capacity(DRAWING_MERGE_POINTS + 3);
+                pts.push(start);
+                for i in 0..=DRAWING_MERGE_POINTS {
+                    let u = i as f64 / DRAWING_MERGE_POINTS as f64;
+                    let q = land * ((1.0 - u) * (1.0 - u))
+                        + touch * (2.0 * u * (1.0 - u))
+                        + merge * (u * u);
+                    pts.push(at(q));
+                }
+                pts.push(at(end));
+                let length: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+                b.polyline_pressing(&pts, length / (DRAWING_MOTION_S * k), true);
                 b.hold((duration_s - b.t_s).max(0.0) + 1.0, true, true);
                 b.plan.ruler_normal = Some(Vector3::new(ruler.normal.x, ruler.normal.y, 0.0));
                 b.plan
@@ -407,6 +435,24 @@ const MIN_STEP_M: f64 = 1e-6;
 const RESAMPLE_M: f64 = 0.001;
 /// Half-width of the window over which curvature is smoothed along a stroke, m.
 const CURVE_SMOOTHING_M: f64 = 0.004;
+/// Drawing: spread of where along the edge the pencil first meets the ruler (±), m — a
+/// person aims at "the start of the ruler's line", and lands within their reaching error.
+const DRAWING_TOUCH_SPREAD_M: f64 = 0.005;
+/// Drawing: how long the whole motion from the start in the air to the end of the line takes
+/// a person of nominal speed, s (the paper's 3 s trials; a 15 % slower person still ends
+/// before the trial does).
+const DRAWING_MOTION_S: f64 = 2.1;
+/// Drawing: points of the curve that slides the pencil into the edge.
+const DRAWING_MERGE_POINTS: usize = 12;
+/// Drawing: how far on the open side of the edge the pencil lands (uniform), m.
+const DRAWING_APPROACH_GAP_M: [f64; 2] = [0.002, 0.005];
+/// Drawing: how far behind the touch point along the edge it lands, and how far beyond it the
+/// slide meets the edge (uniform), m.
+const DRAWING_APPROACH_RUN_IN_M: [f64; 2] = [0.015, 0.03];
+/// Drawing: the line drawn beyond the touch point is the nominal stroke plus this (uniform),
+/// m — a person draws "a line of about 7 cm", not one of a set length (65–81 mm; the judge
+/// needs 50 mm along the edge).
+const DRAWING_STROKE_EXTRA_M: [f64; 2] = [0.0, 0.016];
 /// Curvature scale and exponent of the curve slow-down (see [`curve_speed_factor`]).
 const CURVE_LENGTH_M: f64 = 0.03;
 const CURVE_EXPONENT: f64 = 0.5;

@@ -82,18 +82,17 @@ impl Simulator {
             }
         };
         let task = config.condition.task();
-        // Writing moves the whole letter, so its offset is kept small (the outline is ±4 mm).
-        let offset_scale = match task {
-            shared::task::Task::Writing => 0.33,
-            _ => 1.0,
+        // Writing moves the whole letter, so its offset is its own (the outline is ±4 mm);
+        // drawing's direction error is the person's idea of the ruler's direction.
+        let (offset_m, direction_error_deg) = match task {
+            shared::task::Task::Writing => (o.letter_offset_m, o.direction_error_deg),
+            shared::task::Task::Drawing => (o.drawing_start_offset_m, o.stroke_direction_error_deg),
+            shared::task::Task::Erasing => (o.start_offset_m, o.direction_error_deg),
         };
         let variation = PlanVariation {
             speed: 1.0 + spread(&mut rng, o.speed_spread),
-            offset_m: Vector2::new(
-                spread(&mut rng, o.start_offset_m * offset_scale),
-                spread(&mut rng, o.start_offset_m * offset_scale),
-            ),
-            direction_error_rad: spread(&mut rng, o.direction_error_deg).to_radians(),
+            offset_m: Vector2::new(spread(&mut rng, offset_m), spread(&mut rng, offset_m)),
+            direction_error_rad: spread(&mut rng, direction_error_deg).to_radians(),
         };
         let force_factor = 1.0 + spread(&mut rng, o.force_spread);
         let duration_s = config.duration();

@@ -265,13 +265,20 @@ fn ablate(config: &mut SimConfig) {
     for what in ablate.split(',').filter(|w| !w.is_empty()) {
         match what {
             "drift" => config.operator.drift_force_n = 0.0,
-            "tremor" => config.operator.tremor_amplitude_n = 0.0,
+            "tremor" => config.operator.tremor_rms_m = [0.0, 0.0],
+            "force-noise" => config.operator.force_noise_cv = [0.0, 0.0],
             "coulomb" => config.plant.coulomb_friction_nm = [0.0, 0.0],
             "viscous" => config.plant.extra_viscous_nms = [0.0, 0.0],
             "mismatch" => config.plant.mismatch_fraction = 0.0,
             "encoder" => config.plant.encoder_resolution_rad = 0.0,
-            "offset" => config.operator.start_offset_m = 0.0,
-            "direction" => config.operator.direction_error_deg = 0.0,
+            "offset" => {
+                config.operator.start_offset_m = 0.0;
+                config.operator.drawing_start_offset_m = 0.0;
+            }
+            "direction" => {
+                config.operator.direction_error_deg = 0.0;
+                config.operator.stroke_direction_error_deg = 0.0;
+            }
             "speed" => config.operator.speed_spread = 0.0,
             other => panic!("unknown ablation {other}"),
         }
