@@ -1,5 +1,6 @@
 //! The left panel: the paper seen from above (x right, y away from the base, mm) at equal
-//! scale, with the slave tip path, the ink and what the judge measures against.
+//! scale, with the slave tip path (and the master's, in a demonstration), the ink and what the
+//! judge measures against.
 
 use super::clip::{self, View};
 use super::{font, padded_range, Area, DrawResult, INK};
@@ -246,6 +247,17 @@ pub(super) fn draw(
         }
     }
 
+    // A person held the master: where it went, against where the slave went (the master is
+    // restrained by nothing but the hand and the bilateral coupling).
+    if summary.demonstration.is_some() {
+        let master: Vec<(f64, f64)> = samples
+            .iter()
+            .filter(|r| r.tip_m_x.is_finite() && r.tip_m_y.is_finite())
+            .map(|r| mm((r.tip_m_x, r.tip_m_y)))
+            .collect();
+        line!(master, super::MASTER.stroke_width(1));
+        legend.push(("master tip path", Legend::Line(super::MASTER, 1)));
+    }
     line!(path, PATH.stroke_width(1));
     legend.push(("slave tip path", Legend::Line(PATH, 1)));
     // Pen ink is a bold line; eraser contact is the patch it swept (opaque, drawn every
