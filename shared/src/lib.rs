@@ -2,11 +2,12 @@
 //! Table I parameters, Touch kinematics, the control blocks of the paper (pseudo-differentiation,
 //! DOB, RFOB, 4ch law), task geometry and conditions, and time keeping.
 //!
-//! Nothing here does I/O in a realtime path; `ipc` is set-up only.
+//! Only what a realtime process needs lives here: the dataset files are the `dataset` crate's,
+//! the judges, summaries, plots and reports that read a finished run are the `analysis`
+//! crate's.
 
 pub mod clock;
 pub mod control;
-pub mod dataset;
 pub mod ipc;
 pub mod kinematics;
 pub mod msg;

@@ -3,7 +3,7 @@
 //! (or $ORT_DYLIB_PATH).
 
 use bilateral_tests::{bilateral, repo_file, text};
-use shared::dataset::{read_npy, SampleRecord};
+use dataset::{read_npy, SampleRecord};
 use shared::msg::{ControlMode, FaultFlags};
 
 fn run(model: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Output {

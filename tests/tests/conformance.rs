@@ -4,7 +4,7 @@
 //! state.
 
 use bilateral_tests::{bilateral, bin, text};
-use shared::dataset::{read_npy, SampleRecord};
+use dataset::{read_npy, SampleRecord};
 use std::path::Path;
 
 /// The line of check `name` in a conformance report.

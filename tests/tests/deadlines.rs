@@ -3,7 +3,7 @@
 //! the safe-stop policy stops a controller that keeps missing.
 
 use bilateral_tests::{bilateral, text};
-use shared::dataset::{read_npy, SampleRecord};
+use dataset::{read_npy, SampleRecord};
 use shared::msg::{ControlMode, FaultFlags};
 
 fn teleop(dir: &std::path::Path, config: &str) -> (std::process::Output, std::path::PathBuf) {

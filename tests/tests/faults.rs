@@ -2,7 +2,7 @@
 //! process killed mid-set leaves every finished trial complete and the broken one unfinished.
 
 use bilateral_tests::{bin, text};
-use shared::dataset::{read_npy, SampleRecord};
+use dataset::{read_npy, SampleRecord};
 use shared::ipc::{self, Delivery, Topic};
 use shared::msg::{BilateralState, WorldSample};
 use std::process::{Command, Stdio};

@@ -8,7 +8,7 @@
 //! slave after 5 missing samples and exits after 200.
 
 use bilateral_tests::{bin, repo_file, text};
-use shared::dataset::{read_npy, SampleRecord};
+use dataset::{read_npy, SampleRecord};
 use shared::msg::{ControlMode, FaultFlags};
 use shared::params::SafetyLimits;
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
 //! `bilateral teleop` through the real processes (recorder, controller, sim over iceoryx2).
 
 use bilateral_tests::{bilateral, summary, text};
-use shared::dataset::{read_npy, SampleRecord, TraceRecord};
+use dataset::{read_npy, SampleRecord, TraceRecord};
 
 #[test]
 fn lockstep_runs_are_reproducible_to_the_bit() {

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 const FONT: &str = "sans-serif";
-static FONT_BYTES: &[u8] = include_bytes!("../../bilateral/assets/DejaVuSans.ttf");
+static FONT_BYTES: &[u8] = include_bytes!("../../analysis/assets/DejaVuSans.ttf");
 const OURS: RGBColor = RGBColor(31, 90, 180);
 const BASE: RGBColor = RGBColor(150, 150, 150);
 

@@ -1,15 +1,14 @@
 //! `bilateral eval`: the paper's validation protocol for one task, run for every model given,
 //! in lockstep through the real processes, several trials at a time; then the success table in
 //! the paper's layout (markdown and JSON, the paper's real-robot figures beside ours) and a
-//! picture of what every model drew.
+//! picture of what every model drew, both written by `analysis::eval`.
 
 use crate::binaries::Binaries;
 use crate::trial::{run_trial, ModelRun, TrialPlan};
+use analysis::eval::{EvalTrial, Sweep, SweepModel};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
 use shared::clock::ClockMode;
-use shared::task::judge::Reversal;
 use shared::task::Task;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -37,88 +36,30 @@ pub struct EvalRequest {
     pub config: SystemConfig,
 }
 
-/// One validation trial's outcome.
-#[derive(Debug, Clone, Serialize)]
-pub struct EvalTrial {
-    /// Model name (file stem, e.g. drawing-sm2sm-ar).
-    pub model: String,
-    /// Condition, `key=value`.
-    pub condition: String,
-    /// Seed.
-    pub seed: u64,
-    /// The judge's verdict (false when the run itself failed).
-    pub success: bool,
-    /// Why the run failed, if it did (a refused prediction, a lost process).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub run_error: Option<String>,
-    /// The trial folder.
-    pub dir: PathBuf,
-    /// Taken from an earlier, interrupted or finished run of the same sweep.
-    pub reused: bool,
-    /// Erasing: the eraser never stopped (the paper's "kept running"; false when the run
-    /// itself failed).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub kept_running: Option<bool>,
-    /// Erasing: every reversal the judge found, in time order.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub reversals: Vec<ReversalPoint>,
-    /// Writing: fraction of the ink inside the letter's outline (0 when the run failed).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub ink_inside_outline: Option<f64>,
-}
-
-/// One reversal of an erasing trial, as its summary.json lists it.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct ReversalPoint {
-    /// Time from the trial's start, s.
-    pub t_s: f64,
-    /// Slave tip x, m.
-    pub x_m: f64,
-    /// Inside the success band of its side.
-    pub in_band: bool,
-}
-
-/// The reversals of a summary.json (`reversal_time_s`, `reversal_x_m`). Maxima and minima
-/// alternate (the judge's construction), so a reversal is a right end when it lies right of
-/// its neighbour.
-fn reversals_of(summary: &serde_json::Value) -> Vec<ReversalPoint> {
-    let list = |k: &str| -> Vec<f64> {
-        summary[k]
-            .as_array()
-            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
-            .unwrap_or_default()
-    };
-    let (t, x) = (list("reversal_time_s"), list("reversal_x_m"));
-    let n = t.len().min(x.len());
-    (0..n)
-        .map(|i| {
-            let other = if i + 1 < n {
-                x[i + 1]
-            } else if i > 0 {
-                x[i - 1]
-            } else {
-                0.0
-            };
-            let r = Reversal {
-                cycle: 0,
-                x_m: x[i],
-                right: x[i] > other,
-            };
-            ReversalPoint {
-                t_s: t[i],
-                x_m: x[i],
-                in_band: r.in_band(),
-            }
-        })
-        .collect()
-}
-
 /// A model's name in the sweep: its file stem (e.g. `erasing-2layers-sm2sm-ar`).
-pub(crate) fn model_name(m: &ModelRun) -> String {
-    m.path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "model".into())
+fn model_name(m: &ModelRun) -> String {
+    analysis::eval::file_stem_name(&m.path)
+}
+
+impl EvalRequest {
+    /// The sweep as the analysis describes it (without the processes' configuration).
+    pub fn sweep(&self) -> Sweep {
+        Sweep {
+            task: self.task,
+            models: self
+                .models
+                .iter()
+                .map(|m| SweepModel {
+                    path: m.path.clone(),
+                    contract: m.contract.clone(),
+                })
+                .collect(),
+            trials_per_condition: self.trials_per_condition,
+            seed: self.seed,
+            jobs: self.jobs,
+            out: self.out.clone(),
+        }
+    }
 }
 
 /// Runs the sweep; returns every trial's outcome (also written to `results.json`).
@@ -204,8 +145,7 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     }
     results.sort_by(|a, b| (&a.model, &a.dir).cmp(&(&b.model, &b.dir)));
     let wall_s = t0.elapsed().as_secs_f64();
-    crate::eval_table::write_results(req, &results, wall_s)?;
-    crate::eval_plot::plot(req, &results)?;
+    analysis::eval::write(&req.sweep(), &results, wall_s)?;
     Ok(results)
 }
 
@@ -219,38 +159,15 @@ fn trial_outcome(
     plan: &TrialPlan,
 ) -> Result<EvalTrial> {
     let final_dir = plan.final_dir(dir);
-    let erasing = req.task == Task::Erasing;
-    let writing = req.task == Task::Writing;
-    let done = |success: bool, run_error: Option<String>| EvalTrial {
-        model: name.to_string(),
-        condition: plan.condition.to_string(),
-        seed: plan.seed,
-        success,
-        run_error,
-        dir: final_dir.clone(),
-        reused: false,
-        kept_running: erasing.then_some(false),
-        reversals: Vec::new(),
-        ink_inside_outline: writing.then_some(0.0),
-    };
-    // The verdict as the finished trial wrote it (a resumed sweep and a fresh one read the
-    // same file).
-    let judged = |reused: bool| -> Result<EvalTrial> {
-        let path = final_dir.join("summary.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        let v: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not JSON", path.display()))?;
-        let mut t = done(v["success"].as_bool().unwrap_or(false), None);
-        t.reused = reused;
-        if erasing {
-            t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
-            t.reversals = reversals_of(&v);
-        }
-        if writing {
-            t.ink_inside_outline = Some(v["ink_inside_outline"].as_f64().unwrap_or(0.0));
-        }
-        Ok(t)
+    let judged = |reused: bool| {
+        EvalTrial::judged(
+            req.task,
+            name,
+            plan.condition.to_string(),
+            plan.seed,
+            final_dir.clone(),
+            reused,
+        )
     };
     if final_dir.join("summary.json").is_file() {
         return judged(true);
@@ -258,7 +175,14 @@ fn trial_outcome(
     match run_trial(bins, &req.config, dir, plan) {
         Ok(Some(_)) => judged(false),
         Ok(None) => bail!("interrupted"),
-        Err(e) => Ok(done(false, Some(run_error_reason(&format!("{e:#}"))))),
+        Err(e) => Ok(EvalTrial::failed(
+            req.task,
+            name,
+            plan.condition.to_string(),
+            plan.seed,
+            final_dir,
+            Some(run_error_reason(&format!("{e:#}"))),
+        )),
     }
 }
 

@@ -1,16 +1,16 @@
-//! The `bilateral` command's library: sets of trials through the real processes (`set`,
-//! `trial`), and the post-processing of one recorded trial — the JSON summary (`summary`) and
-//! the at-a-glance PNG (`plot`), both reading the dataset records of `shared::dataset`.
+//! The `bilateral` command's library: the CLI's orchestration of the real processes.
+//!
+//! - [`binaries`]: where the process executables are (beside the running one).
+//! - [`model`]: a model file checked against its contract by `bilateral-inference --check`.
+//! - [`trial`]: one trial through the supervisor (its processes' arguments, its folder).
+//! - [`set`]: a set of trials (`teleop`, `run`), resumable.
+//! - [`eval`]: a validation sweep, several trials at a time.
+//!
+//! What reads a finished run (judges, summaries, plots, reports, tables) is the `analysis`
+//! crate's; the driver-conformance suite is `driver-conformance`'s.
 
 pub mod binaries;
-pub mod conformance;
 pub mod eval;
-pub mod eval_plot;
-pub mod eval_table;
-pub mod jitter;
 pub mod model;
-pub mod plot;
-pub mod reporting;
 pub mod set;
-pub mod summary;
 pub mod trial;

@@ -300,7 +300,7 @@ fn run() -> Result<ExitCode> {
             println!(
                 "\nwritten: {0}/results.md, {0}/results.json, {0}/{1}",
                 req.out.display(),
-                bilateral::eval_plot::picture_name(task)
+                analysis::eval::plot::picture_name(task)
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -320,9 +320,9 @@ fn run() -> Result<ExitCode> {
             })
         }
         Command::Report { run_dir } => {
-            let dirs = bilateral::reporting::run_dirs(&run_dir)?;
+            let dirs = analysis::reporting::run_dirs(&run_dir)?;
             for dir in &dirs {
-                print!("{}", bilateral::reporting::report(dir)?);
+                print!("{}", analysis::reporting::report(dir)?);
                 if dirs.len() > 1 {
                     println!();
                 }
@@ -344,14 +344,14 @@ fn run() -> Result<ExitCode> {
             log_dir,
             driver_args,
         } => {
-            let mut opts = bilateral::conformance::ConformanceOptions::new(driver);
+            let mut opts = driver_conformance::ConformanceOptions::new(driver);
             opts.watchdog_ms = watchdog_ms;
             opts.limit_nm = max_torque_nm;
             opts.probe_nm = probe_torque_nm;
             opts.open_loop = open_loop;
             opts.log_dir = log_dir;
             opts.driver_args = driver_args;
-            let report = bilateral::conformance::run(&opts)?;
+            let report = driver_conformance::run(&opts)?;
             print!("{report}");
             Ok(if report.passed() {
                 ExitCode::SUCCESS

@@ -3,8 +3,8 @@
 //! so an interrupted set is still described.
 
 use crate::binaries::Binaries;
-use crate::summary::TaskMeasure;
 use crate::trial::{run_trial, ModelRun, TrialPlan};
+use analysis::summary::TaskMeasure;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use shared::clock::ClockMode;

@@ -5,12 +5,12 @@
 //! looks finished.
 
 use crate::binaries::Binaries;
-use crate::plot::plot_trial;
-use crate::summary::TrialSummary;
+use analysis::plot::plot_trial;
+use analysis::summary::TrialSummary;
 use anyhow::{bail, Context, Result};
+use dataset::{read_npy, SampleRecord, TraceRecord};
 use shared::clock::ClockMode;
-use shared::dataset::{read_npy, SampleRecord, TraceRecord};
-use shared::task::{judge, Condition};
+use shared::task::{Condition, DEMONSTRATION_LETTERS};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -223,7 +223,7 @@ fn write_report(dir: &Path, record: &RunRecord) {
     let result = EventLog::from_record(record)
         .write(dir)
         .map_err(anyhow::Error::from)
-        .and_then(|_| crate::reporting::report(dir));
+        .and_then(|_| analysis::reporting::report(dir));
     if let Err(e) = result {
         tracing::warn!("the report of {} is incomplete: {e:#}", dir.display());
     }
@@ -295,7 +295,7 @@ pub fn run_trial(
         &plan.condition,
         plan.seed,
         &clock,
-        judge::DEMONSTRATION_LETTERS,
+        DEMONSTRATION_LETTERS,
     )?;
     summary.write_json(partial.join("summary.json"))?;
     plot_trial(
@@ -321,7 +321,7 @@ pub fn run_trial(
     std::fs::rename(&partial, &dir)
         .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;
     // Rewritten under the final name (the report names its folder).
-    crate::reporting::report(&dir)?;
+    analysis::reporting::report(&dir)?;
     Ok(Some(TrialResult {
         summary,
         dir,

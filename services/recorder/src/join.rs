@@ -1,7 +1,7 @@
 //! Joins the controller's state stream with the simulator's world stream by cycle, checking
 //! that each stream is gap-free and in order. Pure: no I/O, testable with hand-made streams.
 
-use shared::dataset::SampleRecord;
+use dataset::SampleRecord;
 use shared::msg::{BilateralState, WorldSample};
 use shared::task::Condition;
 use std::collections::VecDeque;

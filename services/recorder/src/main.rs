@@ -2,9 +2,9 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use dataset::{DatasetWriter, SampleRecord};
 use recorder::join::Joiner;
 use recorder::record::{self, Ports, RecordError, Timeouts};
-use shared::dataset::{DatasetWriter, SampleRecord};
 use shared::task::{Condition, Task};
 use std::path::PathBuf;
 use std::process::ExitCode;

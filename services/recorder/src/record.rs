@@ -1,8 +1,8 @@
 //! Drains the recorded topics and writes records until the expected cycle count is reached.
 
 use crate::join::{JoinError, Joiner};
+use dataset::{DatasetError, DatasetWriter, SampleRecord};
 use iceoryx2::prelude::Node;
-use shared::dataset::{DatasetError, DatasetWriter, SampleRecord};
 use shared::ipc::{self, Ipc, IpcError, Sub, Topic};
 use shared::msg::{BilateralState, WorldSample};
 use shared::process::termination_requested;

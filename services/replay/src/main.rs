@@ -8,8 +8,8 @@
 
 use anyhow::{ensure, Context, Result};
 use clap::Parser;
+use dataset::{read_npy, DatasetWriter, SampleRecord, TraceRecord};
 use driver_kit::{Applied, Device, DeviceError, DriverArgs, Encoders, Torques, TrialArgs};
-use shared::dataset::{read_npy, DatasetWriter, SampleRecord, TraceRecord};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -5,8 +5,8 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use dataset::{DatasetWriter, TraceRecord};
 use driver_kit::DriverArgs;
-use shared::dataset::{DatasetWriter, TraceRecord};
 use shared::task::{Condition, Task};
 use sim::io::SimDevice;
 use sim::{SimConfig, Simulator};

@@ -11,7 +11,7 @@ use rand::Rng;
 use shared::task::geometry::{
     self, Ruler, DRAWING_STROKE_M, ERASING_LINE_Y_M, ERASING_REVERSAL_X_M, WRITING_CENTRE_M,
 };
-use shared::task::judge::DEMONSTRATION_LETTERS;
+use shared::task::DEMONSTRATION_LETTERS;
 use shared::task::{Condition, Letter};
 
 /// How a segment moves the tip.

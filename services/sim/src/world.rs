@@ -12,7 +12,7 @@ use shared::task::Condition;
 
 /// One ink or erase mark: where the tool touched the paper at the end of a cycle (the
 /// dataset's `trace.npy` record, so the judges read the simulator's marks as they are).
-pub type TraceMark = shared::dataset::TraceRecord;
+pub type TraceMark = dataset::TraceRecord;
 
 /// The slave's environment: paper, maybe a ruler, and the tool.
 #[derive(Debug, Clone, Copy, PartialEq)]

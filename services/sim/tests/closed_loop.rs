@@ -5,10 +5,10 @@
 //! Run with `cargo test --release -p bilateral-sim --test closed_loop -- --nocapture` to see
 //! the summary numbers (success per condition, sync RMS, forces, master lead).
 
+use analysis::judge::{judge_drawing, judge_erasing, judge_writing, DEMONSTRATION_LETTERS};
 use controller::core::{BilateralController, ControllerConfig};
 use shared::msg::{BilateralState, WorldSample};
 use shared::task::geometry::Ruler;
-use shared::task::judge::{judge_drawing, judge_erasing, judge_writing, DEMONSTRATION_LETTERS};
 use shared::task::{Condition, Task};
 use sim::{SimConfig, Simulator, TraceMark};
 
@@ -289,7 +289,7 @@ fn seed0() -> u64 {
 /// The inked strokes of a trial, one line each: first cycle, cycles, ink length, start and
 /// end (mm) (`SIM_VERBOSE=2`).
 fn describe_strokes(t: &Trial) -> String {
-    use shared::task::judge::strokes;
+    use analysis::judge::strokes;
     strokes(&t.marks)
         .iter()
         .map(|s| {

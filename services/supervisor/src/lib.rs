@@ -5,13 +5,14 @@
 //! - [`spawn`]: one child process with its log and readiness handshake.
 //! - [`run`]: a set of children started, watched and stopped as one run, its events collected.
 //! - [`config`]: the system's TOML configuration with its defaults.
-//! - [`report`]: the deadline-miss report built from what a run left in its folder.
+//! - [`events`]: what a run's processes reported, written to its folder (`events.json`); the
+//!   deadline-miss report built from it lives in the offline `analysis` crate.
 
 pub mod config;
-pub mod report;
+pub mod events;
 pub mod run;
 pub mod spawn;
 
-pub use report::{EventLog, RunReport};
+pub use events::EventLog;
 pub use run::{ChildExit, Run, RunError, RunOutcome, RunRecord};
 pub use spawn::{Child, ProcessSpec, SpawnError};

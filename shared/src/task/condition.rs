@@ -6,6 +6,11 @@ use crate::params::SafetyLimits;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// Letters in a row a demonstration trial writes (PAPER-NOTES: 4 per trial).
+pub const DEMONSTRATION_LETTERS: usize = 4;
+/// Letters in a row a validation run must write (PAPER-NOTES: 5).
+pub const VALIDATION_LETTERS: usize = 5;
+
 /// The paper's three tasks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

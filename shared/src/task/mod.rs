@@ -1,8 +1,11 @@
-//! The paper's three tasks: conditions (`key=value` syntax shared by every command), the
-//! geometry of the table, and (in `judge`) the automatic success criteria.
+//! The paper's three tasks: conditions (`key=value` syntax shared by every command) and the
+//! geometry of the table. The automatic success criteria (the judges) read finished trials and
+//! live in the offline `analysis` crate.
 
 pub mod condition;
 pub mod geometry;
-pub mod judge;
 
-pub use condition::{Condition, ConditionError, Letter, ReferenceLine, Task};
+pub use condition::{
+    Condition, ConditionError, Letter, ReferenceLine, Task, DEMONSTRATION_LETTERS,
+    VALIDATION_LETTERS,
+};

@@ -3,12 +3,12 @@
 
 use super::clip::{self, View};
 use super::{font, padded_range, Area, DrawResult, INK};
+use crate::judge::{ERASER_HALF_X_M, ERASER_HALF_Y_M, RULER_BAND_M, RULER_BEFORE_PIVOT_M};
 use crate::summary::{TaskMeasure, TrialSummary};
+use dataset::{SampleRecord, TraceRecord};
 use plotters::prelude::*;
-use shared::dataset::{SampleRecord, TraceRecord};
 use shared::kinematics::TouchKinematics;
 use shared::task::geometry::{self, Ruler};
-use shared::task::judge::{ERASER_HALF_X_M, ERASER_HALF_Y_M, RULER_BAND_M, RULER_BEFORE_PIVOT_M};
 use shared::task::Condition;
 
 /// How a legend entry is drawn.

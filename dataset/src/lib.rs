@@ -120,12 +120,12 @@ macro_rules! npy_record {
             $( $(#[$fmeta])* pub $field: $fty ),*
         }
 
-        impl $crate::dataset::NpyRecord for $name {
-            const FIELDS: &'static [(&'static str, $crate::dataset::NpyType)] = &[
-                $( (stringify!($field), <$fty as $crate::dataset::NpyScalar>::TYPE) ),*
+        impl $crate::NpyRecord for $name {
+            const FIELDS: &'static [(&'static str, $crate::NpyType)] = &[
+                $( (stringify!($field), <$fty as $crate::NpyScalar>::TYPE) ),*
             ];
             fn write_le(&self, out: &mut Vec<u8>) {
-                $( $crate::dataset::NpyScalar::put(self.$field, out); )*
+                $( $crate::NpyScalar::put(self.$field, out); )*
             }
             // The last field's cursor update is never read; that is fine.
             #[allow(unused_assignments)]
@@ -133,8 +133,8 @@ macro_rules! npy_record {
                 let mut at = 0usize;
                 Self {
                     $( $field: {
-                        let n = <$fty as $crate::dataset::NpyScalar>::TYPE.size();
-                        let v = <$fty as $crate::dataset::NpyScalar>::get(&bytes[at..at + n]);
+                        let n = <$fty as $crate::NpyScalar>::TYPE.size();
+                        let v = <$fty as $crate::NpyScalar>::get(&bytes[at..at + n]);
                         at += n;
                         v
                     } ),*

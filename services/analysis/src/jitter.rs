@@ -89,7 +89,7 @@ fn panel(
 
 /// Draws the histograms of every `timing-*.json` in `run_dir` into `path`.
 pub fn plot_jitter(path: &Path, run_dir: &Path) -> anyhow::Result<()> {
-    let timings: Vec<TimingSummary> = supervisor::report::read_timings(run_dir)?;
+    let timings: Vec<TimingSummary> = crate::report::read_timings(run_dir)?;
     if timings.is_empty() {
         return Ok(());
     }

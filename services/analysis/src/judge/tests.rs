@@ -1,7 +1,7 @@
 use super::*;
-use crate::task::geometry::{letter_strokes, DRAWING_SUCCESS_LENGTH_M};
-use crate::task::{Letter, ReferenceLine};
 use nalgebra::Vector2;
+use shared::task::geometry::{letter_strokes, DRAWING_SUCCESS_LENGTH_M};
+use shared::task::{Letter, ReferenceLine};
 
 /// Marks every `step_m` from `a` to `b` (both included), in consecutive cycles from `cycle`.
 fn segment(a: Vector2<f64>, b: Vector2<f64>, step_m: f64, cycle: u64) -> Vec<TraceRecord> {

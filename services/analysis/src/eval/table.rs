@@ -6,7 +6,7 @@
 //! paper's five, the group what the paper varies besides (LSTM layers for erasing, training
 //! letters per height for writing). Other names get a row of their own, without a paper figure.
 
-use crate::eval::{EvalRequest, EvalTrial};
+use crate::eval::{EvalTrial, Sweep};
 use anyhow::{Context, Result};
 use serde::Serialize;
 use shared::task::{Condition, ReferenceLine, Task};
@@ -173,7 +173,7 @@ fn percent(ok: usize, n: usize) -> String {
 }
 
 /// The rows, in the paper's variant order, then by group.
-pub fn rows(req: &EvalRequest, results: &[EvalTrial]) -> Vec<ModelRow> {
+pub fn rows(req: &Sweep, results: &[EvalTrial]) -> Vec<ModelRow> {
     let conditions = req.task.validation_conditions();
     let mut rows: Vec<ModelRow> = req
         .models
@@ -271,7 +271,7 @@ fn drawing_breakdown(conditions: &[Condition], count: Counter<'_>) -> Breakdown 
 }
 
 /// Writes `results.json` and `results.md` into the sweep's folder.
-pub fn write_results(req: &EvalRequest, results: &[EvalTrial], wall_s: f64) -> Result<()> {
+pub fn write_results(req: &Sweep, results: &[EvalTrial], wall_s: f64) -> Result<()> {
     let rows = rows(req, results);
     let json = serde_json::json!({
         "task": req.task,
@@ -510,22 +510,20 @@ mod tests {
         );
     }
 
-    fn request(task: Task, models: &[&str]) -> EvalRequest {
-        EvalRequest {
+    fn request(task: Task, models: &[&str]) -> Sweep {
+        Sweep {
             task,
             models: models
                 .iter()
-                .map(|m| crate::trial::ModelRun {
+                .map(|m| crate::eval::SweepModel {
                     path: format!("/models/{m}.onnx").into(),
                     contract: String::new(),
-                    interpolate: false,
                 })
                 .collect(),
             trials_per_condition: 1,
             seed: 1,
             jobs: 1,
             out: "/nowhere".into(),
-            config: Default::default(),
         }
     }
 

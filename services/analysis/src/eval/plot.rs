@@ -8,15 +8,15 @@
 //! - writing, `letters.png`: one row per model, one column per letter, every trial's ink over
 //!   the letter's outline (the template strokes ± the outline half-width).
 
-use crate::eval::{model_name, EvalRequest, EvalTrial};
-use crate::eval_table::ModelId;
+use crate::eval::table::ModelId;
+use crate::eval::{model_name, EvalTrial, Sweep};
+use crate::judge::RULER_BEFORE_PIVOT_M;
 use crate::plot::{register_font, FONT};
+use dataset::{read_npy, TraceRecord};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use shared::dataset::{read_npy, TraceRecord};
 use shared::task::geometry::{self, Ruler};
-use shared::task::judge::RULER_BEFORE_PIVOT_M;
 use shared::task::{Condition, Letter, ReferenceLine, Task};
 use std::path::Path;
 
@@ -95,10 +95,7 @@ pub fn picture_name(task: Task) -> &'static str {
 }
 
 /// Draws the task's picture into the sweep's folder; returns its path (none without models).
-pub fn plot(
-    req: &EvalRequest,
-    results: &[EvalTrial],
-) -> anyhow::Result<Option<std::path::PathBuf>> {
+pub fn plot(req: &Sweep, results: &[EvalTrial]) -> anyhow::Result<Option<std::path::PathBuf>> {
     if req.models.is_empty() {
         return Ok(None);
     }
@@ -113,7 +110,7 @@ pub fn plot(
 }
 
 /// Draws the sweep's ink per model and reference line.
-fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> anyhow::Result<()> {
+fn plot_drawing_lines(path: &Path, req: &Sweep, results: &[EvalTrial]) -> anyhow::Result<()> {
     let lines = [ReferenceLine::A, ReferenceLine::B, ReferenceLine::C];
     let rows = req.models.len() as u32;
     let root = BitMapBackend::new(path, (PANEL_PX.0 * 3, PANEL_PX.1 * rows)).into_drawing_area();
@@ -170,7 +167,7 @@ fn plot_drawing_lines(path: &Path, req: &EvalRequest, results: &[EvalTrial]) -> 
 
 /// Panels of the erasing picture: (model, row, column); rows are the paper's variants (in its
 /// order), columns the groups (LSTM layers), each other model a row of its own.
-fn erasing_grid(req: &EvalRequest) -> (usize, usize, Vec<(String, usize, usize)>) {
+fn erasing_grid(req: &Sweep) -> (usize, usize, Vec<(String, usize, usize)>) {
     let ids: Vec<(String, ModelId)> = req
         .models
         .iter()
@@ -211,11 +208,7 @@ fn erasing_grid(req: &EvalRequest) -> (usize, usize, Vec<(String, usize, usize)>
     (row_keys.len(), groups.len().max(1), cells)
 }
 
-fn plot_erasing_reversals(
-    path: &Path,
-    req: &EvalRequest,
-    results: &[EvalTrial],
-) -> anyhow::Result<()> {
+fn plot_erasing_reversals(path: &Path, req: &Sweep, results: &[EvalTrial]) -> anyhow::Result<()> {
     let (rows, cols, cells) = erasing_grid(req);
     let root = BitMapBackend::new(path, (PANEL_PX.0 * cols as u32, PANEL_PX.1 * rows as u32))
         .into_drawing_area();
@@ -263,11 +256,7 @@ fn plot_erasing_reversals(
     Ok(())
 }
 
-fn plot_writing_letters(
-    path: &Path,
-    req: &EvalRequest,
-    results: &[EvalTrial],
-) -> anyhow::Result<()> {
+fn plot_writing_letters(path: &Path, req: &Sweep, results: &[EvalTrial]) -> anyhow::Result<()> {
     let letters = [Letter::A, Letter::B];
     let mut names: Vec<(Option<usize>, Option<u32>, String)> = req
         .models

@@ -1,10 +1,10 @@
 //! The two record types of a trial: `samples.npy` (one [`SampleRecord`] per 1 ms cycle) and
 //! `trace.npy` (one [`TraceRecord`] per cycle the tool marked the paper).
 
-use crate::msg::{BilateralState, WorldSample};
 use crate::npy_record;
-use crate::task::geometry::{self, DRAWING_LINE_SHIFT_M};
-use crate::task::{Condition, ReferenceLine};
+use shared::msg::{BilateralState, WorldSample};
+use shared::task::geometry::{self, DRAWING_LINE_SHIFT_M};
+use shared::task::{Condition, ReferenceLine};
 
 npy_record! {
     /// Everything recorded in one control cycle. The 18 response values come first in the

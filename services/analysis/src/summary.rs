@@ -1,13 +1,13 @@
 //! The summary of one trial: what happened (synchronisation and force mirroring of the 4ch
 //! law, how far the master leads the slave) and whether the task succeeded by the judges of
-//! `shared::task::judge`. Written as pretty JSON next to the trial's dataset, so a batch of
+//! `analysis::judge`. Written as pretty JSON next to the trial's dataset, so a batch of
 //! trials can be tabulated without reading the samples again.
 
+use crate::judge::{self, CYCLE_S};
+use dataset::{SampleRecord, TraceRecord};
 use serde::{Deserialize, Serialize};
-use shared::dataset::{SampleRecord, TraceRecord};
 use shared::kinematics::TouchKinematics;
 use shared::task::geometry::Ruler;
-use shared::task::judge::{self, CYCLE_S};
 use shared::task::{Condition, Letter, Task};
 use std::path::{Path, PathBuf};
 

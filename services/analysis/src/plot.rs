@@ -10,9 +10,9 @@ mod clip;
 mod paper;
 
 use crate::summary::{TaskMeasure, TrialSummary};
+use dataset::{SampleRecord, TraceRecord};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
-use shared::dataset::{SampleRecord, TraceRecord};
 use shared::task::Condition;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;

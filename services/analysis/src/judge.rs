@@ -5,9 +5,9 @@
 //! traced back to a number a person can argue with. Marks are compared in the paper plane
 //! (x, y); their z only says the tool touched.
 
-use super::geometry::{self, Ruler};
-use crate::dataset::TraceRecord;
+use dataset::TraceRecord;
 use nalgebra::Vector2;
+use shared::task::geometry::{self, Ruler};
 
 /// Length of one control cycle, s (the judges count cycles).
 pub const CYCLE_S: f64 = 0.001;

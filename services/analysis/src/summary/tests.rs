@@ -90,7 +90,7 @@ pub(crate) fn synthetic(c: &Condition, seconds: f64) -> (Vec<SampleRecord>, Vec<
     let kin = TouchKinematics::TOUCH;
     let n = (seconds / CYCLE_S) as usize;
     let (mut samples, mut marks) = (Vec::with_capacity(n), Vec::new());
-    let [paper_height_m, inclination_deg, line_shift_m] = shared::dataset::condition_columns(c);
+    let [paper_height_m, inclination_deg, line_shift_m] = dataset::condition_columns(c);
     for i in 0..n {
         let t = i as f64 * CYCLE_S;
         let (ps, down) = path(c, t);

@@ -2,15 +2,12 @@
 //! required number of times in a row.
 
 use super::{ink_length_m, xy};
-use crate::dataset::TraceRecord;
-use crate::task::geometry::{self, Stroke, LETTER_OUTLINE_HALF_WIDTH_M};
-use crate::task::Letter;
+use dataset::TraceRecord;
 use nalgebra::Vector2;
+use shared::task::geometry::{self, Stroke, LETTER_OUTLINE_HALF_WIDTH_M};
+use shared::task::Letter;
 
-/// Letters in a row a demonstration trial writes (PAPER-NOTES: 4 per trial).
-pub const DEMONSTRATION_LETTERS: usize = 4;
-/// Letters in a row a validation run must write (PAPER-NOTES: 5).
-pub const VALIDATION_LETTERS: usize = 5;
+pub use shared::task::{DEMONSTRATION_LETTERS, VALIDATION_LETTERS};
 /// Strokes with less ink than this are dropped, m: the dot a pen leaves when it touches down
 /// or lifts off is not a stroke of the letter.
 pub const MIN_STROKE_M: f64 = 0.002;

@@ -2,15 +2,15 @@
 //! and text, with the jitter histogram beside it.
 
 use crate::jitter::{plot_jitter, JITTER_PNG};
+use crate::report::RunReport;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
-use supervisor::RunReport;
 
 /// The trial folders under `dir`: `dir` itself if it is a run, else its `trial-*` folders.
 pub fn run_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
     let is_run = |d: &Path| {
-        d.join(supervisor::report::EVENTS_FILE).is_file()
-            || supervisor::report::read_timings(d).is_ok_and(|t| !t.is_empty())
+        d.join(crate::report::EVENTS_FILE).is_file()
+            || crate::report::read_timings(d).is_ok_and(|t| !t.is_empty())
     };
     if is_run(dir) {
         return Ok(vec![dir.to_path_buf()]);

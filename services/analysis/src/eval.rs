@@ -1,0 +1,187 @@
+//! The results of a validation sweep (`bilateral eval`): each trial's verdict read back from
+//! its finished folder, the success tables in the paper's layout ([`table`]) and the picture
+//! of what every model did ([`plot`]). Running the sweep is the CLI's job; everything here
+//! reads what the trials left on disk.
+
+pub mod plot;
+pub mod table;
+
+use crate::judge::Reversal;
+use anyhow::{Context, Result};
+use serde::Serialize;
+use shared::task::Task;
+use std::path::{Path, PathBuf};
+
+/// The sweep the results belong to (what the tables' headers state).
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// The task (its validation protocol).
+    pub task: Task,
+    /// The models, in the order given.
+    pub models: Vec<SweepModel>,
+    /// Trials per validation condition (the paper: 3).
+    pub trials_per_condition: usize,
+    /// Seed of the first trial of each model.
+    pub seed: u64,
+    /// Trials run at once.
+    pub jobs: usize,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// One model of a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepModel {
+    /// The ONNX file.
+    pub path: PathBuf,
+    /// What the file's contract says (kind, training, size).
+    pub contract: String,
+}
+
+/// One validation trial's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalTrial {
+    /// Model name (file stem, e.g. drawing-sm2sm-ar).
+    pub model: String,
+    /// Condition, `key=value`.
+    pub condition: String,
+    /// Seed.
+    pub seed: u64,
+    /// The judge's verdict (false when the run itself failed).
+    pub success: bool,
+    /// Why the run failed, if it did (a refused prediction, a lost process).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub run_error: Option<String>,
+    /// The trial folder.
+    pub dir: PathBuf,
+    /// Taken from an earlier, interrupted or finished run of the same sweep.
+    pub reused: bool,
+    /// Erasing: the eraser never stopped (the paper's "kept running"; false when the run
+    /// itself failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kept_running: Option<bool>,
+    /// Erasing: every reversal the judge found, in time order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reversals: Vec<ReversalPoint>,
+    /// Writing: fraction of the ink inside the letter's outline (0 when the run failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ink_inside_outline: Option<f64>,
+}
+
+/// One reversal of an erasing trial, as its summary.json lists it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ReversalPoint {
+    /// Time from the trial's start, s.
+    pub t_s: f64,
+    /// Slave tip x, m.
+    pub x_m: f64,
+    /// Inside the success band of its side.
+    pub in_band: bool,
+}
+
+/// The reversals of a summary.json (`reversal_time_s`, `reversal_x_m`). Maxima and minima
+/// alternate (the judge's construction), so a reversal is a right end when it lies right of
+/// its neighbour.
+fn reversals_of(summary: &serde_json::Value) -> Vec<ReversalPoint> {
+    let list = |k: &str| -> Vec<f64> {
+        summary[k]
+            .as_array()
+            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+            .unwrap_or_default()
+    };
+    let (t, x) = (list("reversal_time_s"), list("reversal_x_m"));
+    let n = t.len().min(x.len());
+    (0..n)
+        .map(|i| {
+            let other = if i + 1 < n {
+                x[i + 1]
+            } else if i > 0 {
+                x[i - 1]
+            } else {
+                0.0
+            };
+            let r = Reversal {
+                cycle: 0,
+                x_m: x[i],
+                right: x[i] > other,
+            };
+            ReversalPoint {
+                t_s: t[i],
+                x_m: x[i],
+                in_band: r.in_band(),
+            }
+        })
+        .collect()
+}
+
+/// A model's name in the sweep: its file stem (e.g. `erasing-2layers-sm2sm-ar`).
+pub fn model_name(m: &SweepModel) -> String {
+    file_stem_name(&m.path)
+}
+
+/// The sweep name of the model file at `path`: its stem, or `model`.
+pub fn file_stem_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into())
+}
+
+impl EvalTrial {
+    /// A trial of `task` that failed or has not been judged: no success, no reversals, no ink.
+    pub fn failed(
+        task: Task,
+        model: &str,
+        condition: String,
+        seed: u64,
+        dir: PathBuf,
+        run_error: Option<String>,
+    ) -> Self {
+        EvalTrial {
+            model: model.to_string(),
+            condition,
+            seed,
+            success: false,
+            run_error,
+            dir,
+            reused: false,
+            kept_running: (task == Task::Erasing).then_some(false),
+            reversals: Vec::new(),
+            ink_inside_outline: (task == Task::Writing).then_some(0.0),
+        }
+    }
+
+    /// The verdict as the finished trial in `dir` wrote it (its summary.json): a resumed sweep
+    /// and a fresh one read the same file.
+    pub fn judged(
+        task: Task,
+        model: &str,
+        condition: String,
+        seed: u64,
+        dir: PathBuf,
+        reused: bool,
+    ) -> Result<Self> {
+        let path = dir.join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not JSON", path.display()))?;
+        let mut t = Self::failed(task, model, condition, seed, dir, None);
+        t.success = v["success"].as_bool().unwrap_or(false);
+        t.reused = reused;
+        if task == Task::Erasing {
+            t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
+            t.reversals = reversals_of(&v);
+        }
+        if task == Task::Writing {
+            t.ink_inside_outline = Some(v["ink_inside_outline"].as_f64().unwrap_or(0.0));
+        }
+        Ok(t)
+    }
+}
+
+/// Writes the sweep's tables (`results.md`, `results.json`) and its picture into its folder.
+pub fn write(sweep: &Sweep, results: &[EvalTrial], wall_s: f64) -> Result<()> {
+    table::write_results(sweep, results, wall_s)?;
+    plot::plot(sweep, results)?;
+    Ok(())
+}
