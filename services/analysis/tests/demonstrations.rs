@@ -1,15 +1,15 @@
-//! What the simulated person's demonstrations carry, measured by `bilateral::demonstration`
+//! What the simulated person's demonstrations carry, measured by `analysis::demonstration`
 //! on the simulator and the real controller core stepped in one process (as lockstep runs
 //! them): the master leads the slave, and across what holds the slave (paper, ruler) the
 //! master fluctuates clearly more. Seeds the operator was never tuned on.
 //!
-//! `cargo test --release -p bilateral --test demonstrations -- --ignored --nocapture` prints
+//! `cargo test --release -p bilateral-analysis --test demonstrations -- --ignored --nocapture` prints
 //! the ablation table of docs/results/demonstrations.md (each part of the person switched off
 //! in turn, 24 drawing and 15 erasing demonstrations each).
 
-use bilateral::demonstration::{DemonstrationStats, GroupStats};
+use analysis::demonstration::{DemonstrationStats, GroupStats};
 use controller::core::{BilateralController, ControllerConfig};
-use shared::dataset::SampleRecord;
+use dataset::SampleRecord;
 use shared::task::Task;
 use sim::{SimConfig, Simulator};
 

@@ -21,11 +21,13 @@
 //!   along its own motion the slave slides freely and follows the hand, so the whole-vector
 //!   measure mixes in what no restraint can hold.
 
+use crate::summary::TrialSummary;
+use dataset::SampleRecord;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
-use shared::dataset::SampleRecord;
 use shared::task::geometry::Ruler;
 use shared::task::ReferenceLine;
+use std::path::{Path, PathBuf};
 
 /// Step of the fluctuation measure and of the policy, s.
 pub const STEP_S: f64 = 0.02;
@@ -417,6 +419,78 @@ impl GroupStats {
             force
         )
     }
+}
+
+/// Why a set's demonstration statistics could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SetStatisticsError {
+    /// A trial's summary could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The summary.json.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A trial's summary is not a summary.
+    #[error("cannot parse {path}: {source}")]
+    Parse {
+        /// The summary.json.
+        path: PathBuf,
+        /// What serde reported.
+        source: serde_json::Error,
+    },
+    /// demonstrations.json could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+/// What a set's demonstrations carry of the person, per condition and over all, from the
+/// summary.json of each of `trials` (folder names under `out`); written to
+/// `out/demonstrations.json`. Trials without demonstration figures (autonomous runs, real
+/// drivers) are left out; an empty list means none had any.
+pub fn write_set_statistics(
+    out: &Path,
+    trials: &[String],
+) -> Result<Vec<GroupStats>, SetStatisticsError> {
+    let mut by_condition: Vec<(String, Vec<DemonstrationStats>)> = Vec::new();
+    let mut all = Vec::new();
+    for name in trials {
+        let path = out.join(name).join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(|source| SetStatisticsError::Read {
+            path: path.clone(),
+            source,
+        })?;
+        let s: TrialSummary = serde_json::from_str(&text)
+            .map_err(|source| SetStatisticsError::Parse { path, source })?;
+        let Some(d) = s.demonstration else { continue };
+        match by_condition.iter_mut().find(|(c, _)| *c == s.condition) {
+            Some((_, v)) => v.push(d),
+            None => by_condition.push((s.condition.clone(), vec![d])),
+        }
+        all.push(d);
+    }
+    let mut groups: Vec<GroupStats> = by_condition
+        .iter()
+        .map(|(c, v)| GroupStats::of(c, v))
+        .collect();
+    if !all.is_empty() {
+        groups.push(GroupStats::of("all", &all));
+    }
+    let path = out.join("demonstrations.json");
+    let json = serde_json::json!({
+        "what": "per condition and over all trials: the master's lead over the slave (tip velocity cross-correlation), master/slave fluctuation on the paper (RMS of the tip's 20 ms second difference, whole vector and across the restraint, and of its deviation from a centred 100 ms average), the spread of starts and of the paper force; see services/analysis/src/demonstration.rs and docs/results/demonstrations.md",
+        "groups": groups,
+    });
+    let mut text = serde_json::to_string_pretty(&json).unwrap_or_default();
+    text.push('\n');
+    std::fs::write(&path, text).map_err(|source| SetStatisticsError::Write { path, source })?;
+    Ok(groups)
 }
 
 #[cfg(test)]
