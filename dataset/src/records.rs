@@ -117,7 +117,9 @@ npy_record! {
     /// One mark on the paper: a cycle in which the tool (pen, pencil or eraser) touched it
     /// and left (or removed) ink. Saved by the simulator as `trace.npy`; the judges read it.
     pub struct TraceRecord {
-        /// Control cycle of the mark.
+        /// Control cycle of the mark: the instant that ends the period in which the tool
+        /// marked, so the mark joins `samples.npy`'s row of the same `cycle` (its tip and
+        /// `f_paper` are this mark's position and force).
         pub cycle: u64,
         /// Tool-tip position, x, m.
         pub x_m: f64,

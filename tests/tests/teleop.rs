@@ -76,6 +76,17 @@ fn every_sample_is_recorded_and_forces_mirror() {
         assert_eq!(r.cycle, k as u64, "no gap, no reordering");
     }
     assert!(!marks.is_empty(), "the pencil drew");
+    // trace.npy joins samples.npy on `cycle`: each mark is that row's tip and paper force.
+    for m in &marks {
+        let r = &samples[m.cycle as usize];
+        assert_eq!(r.cycle, m.cycle);
+        assert_eq!(
+            (m.x_m, m.y_m, m.normal_force_n),
+            (r.tip_s_x, r.tip_s_y, r.f_paper),
+            "mark of cycle {} against its samples row",
+            m.cycle
+        );
+    }
     // In contact, the master feels what the slave feels: τm ≈ −τs on the pressing joint.
     let contact: Vec<&SampleRecord> = samples.iter().filter(|r| r.f_paper > 0.3).collect();
     assert!(

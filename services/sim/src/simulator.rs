@@ -281,12 +281,18 @@ impl Simulator {
         }
 
         self.cycle += 1;
-        if means.paper_normal_n > self.env.tool.mark_threshold_n {
+        // A mark after the last recorded instant (the step answering the last sample) would
+        // join no row of samples.npy: the trial has ended.
+        if means.paper_normal_n > self.env.tool.mark_threshold_n
+            && self.cycle <= self.duration_cycles
+        {
             let tip = self.kinematics.forward(&self.slave.theta_rad);
             let at = self.env.paper_point(&tip);
             if self.marks.len() < self.marks.capacity() {
+                // Stamped with the instant the period ends, as the world sample that reports
+                // the same tip and paper force is: trace.npy joins samples.npy on `cycle`.
                 self.marks.push(TraceMark {
-                    cycle: self.cycle - 1,
+                    cycle: self.cycle,
                     x_m: at.x,
                     y_m: at.y,
                     z_m: at.z,
