@@ -289,3 +289,62 @@ fn demonstrations_carry_the_lead_and_the_master_fluctuation() {
         "erasing: the master leads by {lead} s"
     );
 }
+
+/// Two runs started into one folder: the second is refused at once, naming the first, and the
+/// first's set is whole (before the run-folder lock, both wrote trials into the same folder and
+/// one exited 0 with the other's files mixed into its trials).
+#[test]
+fn a_second_run_into_the_same_folder_is_refused_naming_the_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let first = std::process::Command::new(bilateral_tests::bin("bilateral"))
+        .args([
+            "teleop", "--task", "drawing", "--trials", "12", "--seed", "3",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The lock file names its holder once the first run has taken it.
+    let lock = out.join(".bilateral.lock");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&lock).map_or(true, |s| s.is_empty()) {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "the first run never took the folder's lock"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let second = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--trials",
+        "6",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let first = first.wait_with_output().unwrap();
+    assert!(first.status.success(), "{}", text(&first));
+    assert!(!second.status.success(), "the second run was let in");
+    let why = text(&second);
+    assert!(why.contains("in use by another run"), "{why}");
+    assert!(why.contains(&format!("pid {}", first_pid(&lock))), "{why}");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("index.json")).unwrap()).unwrap();
+    assert_eq!(index["trials_done"], 12, "{index}");
+}
+
+/// The pid the lock file names.
+fn first_pid(lock: &std::path::Path) -> u32 {
+    let s = std::fs::read_to_string(lock).unwrap();
+    s.trim_start_matches("pid ")
+        .split(',')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("lock file {s:?}"))
+}

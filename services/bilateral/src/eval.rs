@@ -69,6 +69,8 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     let duration_s = req.task.validation_duration_s();
     std::fs::create_dir_all(&req.out)
         .with_context(|| format!("cannot create the output folder {}", req.out.display()))?;
+    // Held until the sweep ends: a second sweep into the same folder is refused at once.
+    let _lock = crate::lock::lock_run_folder(&req.out)?;
     let mut queue = VecDeque::new();
     for (m, model) in req.models.iter().enumerate() {
         let dir = req.out.join(model_name(model));

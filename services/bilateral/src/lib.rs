@@ -5,12 +5,14 @@
 //! - [`trial`]: one trial through the supervisor (its processes' arguments, its folder).
 //! - [`set`]: a set of trials (`teleop`, `run`), resumable.
 //! - [`eval`]: a validation sweep, several trials at a time.
+//! - [`lock`]: one writer per run folder (an advisory lock held for the whole set).
 //!
 //! What reads a finished run (judges, summaries, plots, reports, tables) is the `analysis`
 //! crate's; the driver-conformance suite is `driver-conformance`'s.
 
 pub mod binaries;
 pub mod eval;
+pub mod lock;
 pub mod model;
 pub mod set;
 pub mod trial;

@@ -3,6 +3,7 @@
 //! so an interrupted set is still described.
 
 use crate::binaries::Binaries;
+use crate::lock::{lock_run_folder, RunLock};
 use crate::trial::{run_trial, ModelRun, TrialPlan};
 use analysis::summary::TaskMeasure;
 use anyhow::{bail, Context, Result};
@@ -74,13 +75,14 @@ pub fn plans(req: &SetRequest) -> Vec<TrialPlan> {
         .collect()
 }
 
-fn prepare_out(out: &Path, plans: &[TrialPlan], resume: bool) -> Result<()> {
+fn prepare_out(out: &Path, plans: &[TrialPlan], resume: bool) -> Result<RunLock> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create the output folder {}", out.display()))?;
     let probe = out.join(".write-test");
     std::fs::write(&probe, b"")
         .with_context(|| format!("the output folder {} is not writable", out.display()))?;
     let _ = std::fs::remove_file(&probe);
+    let lock = lock_run_folder(out)?;
     if !resume {
         if let Some(p) = plans.iter().find(|p| p.final_dir(out).exists()) {
             bail!(
@@ -90,7 +92,7 @@ fn prepare_out(out: &Path, plans: &[TrialPlan], resume: bool) -> Result<()> {
             );
         }
     }
-    Ok(())
+    Ok(lock)
 }
 
 fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<()> {
@@ -147,7 +149,8 @@ fn read_summary_success(dir: &Path) -> Option<bool> {
 pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
     let bins = Binaries::beside_current_exe()?;
     let plans = plans(req);
-    prepare_out(&req.out, &plans, req.resume)?;
+    // Held until the set ends: a second run into the same folder is refused at once.
+    let _lock = prepare_out(&req.out, &plans, req.resume)?;
     let mut entries = Vec::with_capacity(plans.len());
     for plan in &plans {
         let final_dir = plan.final_dir(&req.out);
