@@ -177,6 +177,37 @@ fn bad_input_is_a_clear_error_and_leaves_nothing_that_looks_complete() {
     ]);
     assert!(!o.status.success());
     assert!(text(&o).contains("expected A or B"), "{}", text(&o));
+
+    // A key given twice is refused (it used to take the last value silently).
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--condition",
+        "inclination=0,inclination=40",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("given twice"), "{}", text(&o));
+
+    // A trial count no set can hold is refused before anything is planned (it used to abort
+    // on a 481 GB allocation).
+    let o = bilateral(&[
+        "teleop",
+        "--task",
+        "drawing",
+        "--trials",
+        "4294967295",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("--trials 4294967295 must be 1"),
+        "{}",
+        text(&o)
+    );
     assert!(!out.exists(), "nothing was written for rejected arguments");
 
     // An output folder that cannot exist (a path below a regular file).

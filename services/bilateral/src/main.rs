@@ -24,6 +24,10 @@ struct Cli {
     command: Command,
 }
 
+/// Most trials one set or sweep condition may plan (a 100 000-trial drawing set is 83 hours
+/// of robot time; a typo like 4294967295 must not try to plan it).
+const MAX_TRIALS: usize = 100_000;
+
 /// The flags every set of trials shares (`teleop`, `run`).
 #[derive(Debug, clap::Args)]
 struct SetArgs {
@@ -201,8 +205,11 @@ impl SetArgs {
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
             anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
         }
-        if self.trials == 0 {
-            anyhow::bail!("--trials must be at least 1");
+        if !(1..=MAX_TRIALS).contains(&self.trials) {
+            anyhow::bail!(
+                "--trials {} must be 1 … {MAX_TRIALS} (one set's index is kept in memory)",
+                self.trials
+            );
         }
         Ok(SetRequest {
             task,
@@ -268,8 +275,8 @@ fn run() -> Result<ExitCode> {
             out,
         } => {
             let task: Task = task.parse()?;
-            if trials == 0 {
-                anyhow::bail!("--trials must be at least 1");
+            if !(1..=MAX_TRIALS).contains(&trials) {
+                anyhow::bail!("--trials {trials} must be 1 … {MAX_TRIALS} per condition");
             }
             let bins = Binaries::beside_current_exe()?;
             let models = if models.is_empty() {

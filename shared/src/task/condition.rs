@@ -88,6 +88,9 @@ pub enum ConditionError {
         /// Keys the task takes.
         expected: &'static str,
     },
+    /// A key given twice (which one was meant?).
+    #[error("condition key {0:?} is given twice: give each key once")]
+    DuplicateKey(String),
     /// A value that does not parse or is outside its range.
     #[error("{key}={value:?} is invalid: {reason}")]
     BadValue {
@@ -303,11 +306,16 @@ impl Condition {
                 letter: Letter::A,
             },
         };
+        let mut seen: Vec<&str> = Vec::with_capacity(4);
         for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             let (key, value) = part
                 .split_once('=')
                 .ok_or_else(|| ConditionError::Syntax(part.to_string()))?;
             let (key, value) = (key.trim(), value.trim());
+            if seen.contains(&key) {
+                return Err(ConditionError::DuplicateKey(key.to_string()));
+            }
+            seen.push(key);
             match (&mut cond, key) {
                 (
                     Condition::Drawing {
@@ -474,6 +482,12 @@ mod tests {
             Condition::parse(Task::Drawing, "inclination=120"),
             Err(ConditionError::BadValue { .. })
         ));
+        // A key given twice is refused, not silently the last one.
+        let e = Condition::parse(Task::Drawing, "inclination=0,line=A,inclination=40").unwrap_err();
+        assert!(
+            matches!(&e, ConditionError::DuplicateKey(k) if k == "inclination"),
+            "{e}"
+        );
     }
 
     #[test]
