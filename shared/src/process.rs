@@ -12,8 +12,17 @@ extern "C" fn on_terminate(_: libc::c_int) {
     TERMINATE.store(true, Ordering::Relaxed);
 }
 
+/// Environment variable the supervisor sets in every child it starts: its own pid.
+pub const SUPERVISOR_PID_ENV: &str = "BILATERAL_SUPERVISOR_PID";
+
 /// Installs SIGINT/SIGTERM handlers that only set a flag (async-signal-safe); loops poll
 /// [`termination_requested`] and stop in order.
+///
+/// A process started by the supervisor (it finds [`SUPERVISOR_PID_ENV`]) also asks the kernel
+/// for SIGTERM when its parent dies (`PR_SET_PDEATHSIG`), so a `kill -9` of the supervisor
+/// makes every child take its ordered, safe path at once (hardware: zero torque, controller:
+/// stop, recorder: close its file) instead of driving the robot on as an orphan. A parent that
+/// died before the request is caught by comparing the parent's pid.
 pub fn install_termination_handler() -> std::io::Result<()> {
     use nix::sys::signal::{sigaction, SaFlags, SigAction, SigHandler, SigSet, Signal};
     let action = SigAction::new(
@@ -24,6 +33,16 @@ pub fn install_termination_handler() -> std::io::Result<()> {
     for sig in [Signal::SIGINT, Signal::SIGTERM] {
         // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
         unsafe { sigaction(sig, &action) }.map_err(std::io::Error::from)?;
+    }
+    if let Some(supervisor) = std::env::var(SUPERVISOR_PID_ENV)
+        .ok()
+        .and_then(|p| p.parse::<i32>().ok())
+    {
+        nix::sys::prctl::set_pdeathsig(Signal::SIGTERM).map_err(std::io::Error::from)?;
+        if nix::unistd::getppid().as_raw() != supervisor {
+            // The supervisor died between our start and the request.
+            TERMINATE.store(true, Ordering::Relaxed);
+        }
     }
     Ok(())
 }

@@ -298,3 +298,91 @@ fn recorder_killed_the_run_stops_in_order_with_a_report() {
     );
     assert_no_shared_memory_left(k.bilateral_pid);
 }
+
+/// The processes `pid` started.
+fn children_of(pid: u32) -> Vec<i32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid …; comm may hold spaces, so split after the last ')'.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// kill -9 of the supervisor itself: every child learns of it at once (parent-death signal)
+/// and takes its ordered, safe path — none drives the robot on as an orphan to the end of a
+/// long trial (before, the four children ran on under PID 1 for the whole `--duration-s`).
+#[test]
+fn supervisor_killed_every_child_stops_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let model = repo_file("services/inference/tests/fixtures/hold.onnx");
+    let mut child = Command::new(bin("bilateral"))
+        .args(["run", "--model"])
+        .arg(&model)
+        .args([
+            "--task",
+            "drawing",
+            "--clock",
+            "realtime",
+            "--duration-s",
+            "60",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let marker = out.to_string_lossy().to_string();
+    let t0 = Instant::now();
+    while pid_of("bilateral-sim", &marker).is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let children = children_of(child.id());
+    assert!(
+        children.len() >= 4,
+        "recorder, controller, inference and hardware run: {children:?}"
+    );
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let killed = Instant::now();
+    let alive = |p: &i32| {
+        // A zombie re-parented to init is reaped at once; a live orphan keeps running.
+        std::fs::read_to_string(format!("/proc/{p}/stat"))
+            .map(|s| {
+                !s.rsplit_once(')')
+                    .is_some_and(|(_, r)| r.trim_start().starts_with('Z'))
+            })
+            .unwrap_or(false)
+    };
+    while children.iter().any(alive) {
+        assert!(
+            killed.elapsed() < Duration::from_secs(2),
+            "children still running 2 s after the supervisor died: {:?}",
+            children.iter().filter(|p| alive(p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    println!(
+        "all {} children gone {:.0} ms after the supervisor's death",
+        children.len(),
+        killed.elapsed().as_secs_f64() * 1e3
+    );
+}

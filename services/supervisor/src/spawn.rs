@@ -114,6 +114,11 @@ impl Child {
         for (k, v) in env {
             cmd.env(k, v);
         }
+        // The child asks for SIGTERM when we die (shared::process::install_termination_handler).
+        cmd.env(
+            shared::process::SUPERVISOR_PID_ENV,
+            std::process::id().to_string(),
+        );
         let mut process = cmd.spawn().map_err(|source| SpawnError::Exec {
             role: spec.role,
             program: spec.program.clone(),
