@@ -1,6 +1,9 @@
-//! iceoryx2 set-up shared by every process: a node under a run-specific prefix and the services
-//! of [`topics`](crate::topics) with their fixed quality of service. Only set-up code lives here;
-//! it allocates, and is called before a realtime loop starts.
+//! iceoryx2 for every process: the set-up (a node under a run-specific prefix, the services of
+//! [`topics`](crate::topics) with their fixed quality of service, cleanup), which allocates and
+//! runs before a loop starts, and the few per-cycle operations every loop shares, which do not
+//! allocate: [`send`] and [`receive`] by value, [`newest`] (drain to the newest sample),
+//! [`wait_next`] (the next message, or termination, or a timeout) and [`Refusals`] (what
+//! iceoryx2 refused, counted for the end-of-run report).
 
 use crate::msg::{
     BilateralState, ControlEvent, ModelCommand, MotorCommand, SensorSample, WorldSample,
@@ -12,7 +15,16 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::cell::Cell;
 use std::fmt::Debug;
+use std::time::Duration;
+
+/// What iceoryx2 said when it refused (the source of an [`IpcError`]).
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+fn cause(e: impl std::error::Error + Send + Sync + 'static) -> Cause {
+    Box::new(e)
+}
 
 /// The iceoryx2 service flavour every process uses: shared memory between processes.
 pub type Ipc = ipc::Service;
@@ -29,50 +41,56 @@ pub const DEFAULT_PREFIX: &str = "bilateral_";
 /// runs and tests never see each other's services).
 pub const PREFIX_ENV: &str = "BILATERAL_IOX_PREFIX";
 
-/// Why setting up iceoryx2 failed. Set-up only; carries the service name and the cause.
+/// Why setting up iceoryx2 failed. Set-up only; carries the service name and, as its source,
+/// iceoryx2's own typed error.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
     /// The prefix is not a valid file name.
-    #[error("invalid iceoryx2 prefix {prefix:?}: {reason}")]
+    #[error("invalid iceoryx2 prefix {prefix:?}")]
     Prefix {
         /// The rejected prefix.
         prefix: String,
         /// What iceoryx2 said.
-        reason: String,
+        #[source]
+        source: Cause,
     },
     /// The config file named by `$BILATERAL_IOX_CONFIG` could not be used.
-    #[error("iceoryx2 config {path} ({CONFIG_ENV}): {reason}")]
+    #[error("iceoryx2 config {path} ({CONFIG_ENV})")]
     Config {
         /// The file.
         path: String,
         /// What iceoryx2 said.
-        reason: String,
+        #[source]
+        source: Cause,
     },
-    /// The node could not be created.
-    #[error("cannot create iceoryx2 node {name:?}: {reason}")]
+    /// The node could not be created (or the nodes under a prefix listed).
+    #[error("cannot create iceoryx2 node {name:?}")]
     Node {
         /// Node name.
         name: String,
         /// What iceoryx2 said.
-        reason: String,
+        #[source]
+        source: Cause,
     },
     /// A service could not be opened or created.
-    #[error("cannot open service {service:?}: {reason} (a stale run with other settings? `bilateral clean` removes it)")]
+    #[error("cannot open service {service:?} (a stale run with other settings? `bilateral clean` removes it)")]
     Service {
         /// Service name.
         service: &'static str,
         /// What iceoryx2 said.
-        reason: String,
+        #[source]
+        source: Cause,
     },
     /// A port could not be created.
-    #[error("cannot create a {port} on {service:?}: {reason}")]
+    #[error("cannot create a {port} on {service:?}")]
     Port {
         /// "publisher", "subscriber", "notifier" or "listener".
         port: &'static str,
         /// Service name.
         service: &'static str,
         /// What iceoryx2 said.
-        reason: String,
+        #[source]
+        source: Cause,
     },
 }
 
@@ -96,18 +114,18 @@ pub fn config(prefix: &str) -> Result<Config, IpcError> {
         Some(path) => {
             let file = FilePath::new(path.as_encoded_bytes()).map_err(|e| IpcError::Config {
                 path: path.to_string_lossy().into_owned(),
-                reason: format!("{e:?}"),
+                source: cause(e),
             })?;
             Config::from_file(&file).map_err(|e| IpcError::Config {
                 path: path.to_string_lossy().into_owned(),
-                reason: format!("{e:?}"),
+                source: cause(e),
             })?
         }
         None => Config::default(),
     };
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Prefix {
         prefix: prefix.to_string(),
-        reason: format!("{e:?}"),
+        source: cause(e),
     })?;
     Ok(config)
 }
@@ -119,17 +137,17 @@ pub fn prefix_from_env() -> String {
 
 /// A node named `name` under `prefix`. Signal handling is left to the process.
 pub fn node(name: &str, prefix: &str) -> Result<Node<Ipc>, IpcError> {
-    let err = |reason: String| IpcError::Node {
+    let err = |source: Cause| IpcError::Node {
         name: name.to_string(),
-        reason,
+        source,
     };
-    let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+    let node_name = NodeName::new(name).map_err(|e| err(cause(e)))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&config(prefix)?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| err(format!("{e:?}")))
+        .map_err(|e| err(cause(e)))
 }
 
 /// Removes the shared-memory resources of dead nodes under `prefix`; returns how many nodes
@@ -145,7 +163,7 @@ pub fn cleanup_dead_nodes(prefix: &str) -> Result<(u64, u64), IpcError> {
     })
     .map_err(|e| IpcError::Node {
         name: "<list>".into(),
-        reason: format!("{e:?}"),
+        source: cause(e),
     })?;
     let (mut ok, mut failed) = (0, 0);
     for d in dead {
@@ -157,8 +175,8 @@ pub fn cleanup_dead_nodes(prefix: &str) -> Result<(u64, u64), IpcError> {
     Ok((ok, failed))
 }
 
-fn service_err(service: &'static str) -> impl Fn(String) -> IpcError {
-    move |reason| IpcError::Service { service, reason }
+fn service_err(service: &'static str) -> impl Fn(Cause) -> IpcError {
+    move |source| IpcError::Service { service, source }
 }
 
 fn pubsub<T: Debug + ZeroCopySend + 'static>(
@@ -169,7 +187,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
     publishers: usize,
 ) -> Result<PubSubFactory<Ipc, T, ()>, IpcError> {
     let e = service_err(service);
-    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    let name = ServiceName::new(service).map_err(|x| e(cause(x)))?;
     node.service_builder(&name)
         .publish_subscribe::<T>()
         .subscriber_max_buffer_size(buffer)
@@ -179,7 +197,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .max_subscribers(topics::MAX_SUBSCRIBERS)
         .max_nodes(8)
         .open_or_create()
-        .map_err(|x| e(format!("{x:?}")))
+        .map_err(|x| e(cause(x)))
 }
 
 /// Opens (or creates) one of the topics with its fixed QoS.
@@ -218,7 +236,7 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
             .map_err(|x| IpcError::Port {
                 port: "publisher",
                 service: Self::NAME,
-                reason: format!("{x:?}"),
+                source: cause(x),
             })
     }
 
@@ -231,7 +249,7 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
             .map_err(|x| IpcError::Port {
                 port: "subscriber",
                 service: Self::NAME,
-                reason: format!("{x:?}"),
+                source: cause(x),
             })
     }
 }
@@ -289,6 +307,93 @@ pub fn receive<T: Topic>(subscriber: &Sub<T>) -> Option<T> {
     }
 }
 
+/// Takes every sample waiting and returns the newest, if any: the older ones are dropped (the
+/// cycle counter tells the reader how many it skipped).
+#[inline]
+pub fn newest<T: Topic>(subscriber: &Sub<T>) -> Option<T> {
+    let mut newest = None;
+    while let Some(s) = receive(subscriber) {
+        newest = Some(s);
+    }
+    newest
+}
+
+/// How a wait for the next message ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Next<T> {
+    /// The message.
+    Message(T),
+    /// SIGINT or SIGTERM arrived first.
+    Terminated,
+    /// Nothing came within the timeout.
+    TimedOut,
+}
+
+/// Waits until `poll` yields the next message, SIGINT/SIGTERM arrives, or `timeout` passes:
+/// the bounded busy-wait of lockstep ([`Backoff`](crate::time::Backoff): spin, yield, short
+/// sleeps), pinging the systemd watchdog and checking for termination before every poll. Every
+/// loop's "wait for the next sample / command / state" is this one call.
+#[inline]
+pub fn wait_next<T>(timeout: Duration, mut poll: impl FnMut() -> Option<T>) -> Next<T> {
+    let got = crate::time::Backoff::wait_for(timeout, || {
+        crate::process::watchdog_ping();
+        if crate::process::termination_requested() {
+            return Some(None);
+        }
+        poll().map(Some)
+    });
+    match got {
+        Some(Some(message)) => Next::Message(message),
+        Some(None) => Next::Terminated,
+        None => Next::TimedOut,
+    }
+}
+
+/// What iceoryx2 refused during a loop — sends (no sample to loan, or the send failed) and
+/// event notifications — counted without allocating (`Cell`s, so the ports can stay shared)
+/// and reported when the loop ends. A lossless publisher in lockstep waits instead of
+/// refusing; a never-blocking one refuses only when its own loans are exhausted.
+#[derive(Debug, Default)]
+pub struct Refusals {
+    sends: Cell<u64>,
+    notifies: Cell<u64>,
+}
+
+/// The counts of a [`Refusals`], for a report.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RefusalCounts {
+    /// Sends iceoryx2 refused.
+    pub sends: u64,
+    /// Notifications iceoryx2 refused.
+    pub notifies: u64,
+}
+
+impl Refusals {
+    /// Publishes `value` ([`send`]) and counts a refusal.
+    #[inline]
+    pub fn send<T: Topic>(&self, publisher: &Pub<T>, value: T) {
+        if !send(publisher, value) {
+            self.sends.set(self.sends.get() + 1);
+        }
+    }
+
+    /// Notifies the event's listeners and counts a refusal.
+    #[inline]
+    pub fn notify(&self, notifier: &Notify) {
+        if notifier.notify().is_err() {
+            self.notifies.set(self.notifies.get() + 1);
+        }
+    }
+
+    /// The counts so far.
+    pub fn counts(&self) -> RefusalCounts {
+        RefusalCounts {
+            sends: self.sends.get(),
+            notifies: self.notifies.get(),
+        }
+    }
+}
+
 /// Number of subscribers currently connected to topic `T`.
 pub fn subscriber_count<T: Topic>(node: &Node<Ipc>) -> Result<usize, IpcError> {
     Ok(T::service(node)?.dynamic_config().number_of_subscribers())
@@ -297,19 +402,19 @@ pub fn subscriber_count<T: Topic>(node: &Node<Ipc>) -> Result<usize, IpcError> {
 /// An event notifier on `service` (e.g. [`topics::COMMAND_READY`]).
 pub fn notifier(node: &Node<Ipc>, service: &'static str) -> Result<Notify, IpcError> {
     let e = service_err(service);
-    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    let name = ServiceName::new(service).map_err(|x| e(cause(x)))?;
     node.service_builder(&name)
         .event()
         .max_notifiers(4)
         .max_listeners(4)
         .open_or_create()
-        .map_err(|x| e(format!("{x:?}")))?
+        .map_err(|x| e(cause(x)))?
         .notifier_builder()
         .create()
         .map_err(|x| IpcError::Port {
             port: "notifier",
             service,
-            reason: format!("{x:?}"),
+            source: cause(x),
         })
 }
 
@@ -319,19 +424,19 @@ pub fn listener(
     service: &'static str,
 ) -> Result<iceoryx2::port::listener::Listener<Ipc>, IpcError> {
     let e = service_err(service);
-    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    let name = ServiceName::new(service).map_err(|x| e(cause(x)))?;
     node.service_builder(&name)
         .event()
         .max_notifiers(4)
         .max_listeners(4)
         .open_or_create()
-        .map_err(|x| e(format!("{x:?}")))?
+        .map_err(|x| e(cause(x)))?
         .listener_builder()
         .create()
         .map_err(|x| IpcError::Port {
             port: "listener",
             service,
-            reason: format!("{x:?}"),
+            source: cause(x),
         })
 }
 
@@ -390,7 +495,7 @@ pub fn remove_run_files(prefix: &str) -> Result<usize, IpcError> {
     })
     .map_err(|e| IpcError::Node {
         name: "<list>".into(),
-        reason: format!("{e:?}"),
+        source: cause(e),
     })?;
     if alive > 0 {
         return Ok(0);

@@ -96,7 +96,7 @@ fn a_model_that_emits_nan_is_never_sent_and_the_slave_is_held() {
         stop <= 1,
         "safe stop at cycle {stop}, expected right after the first step"
     );
-    assert!(samples[stop].faults & FaultFlags::MODEL_INVALID != 0);
+    assert!(FaultFlags::from_bits(samples[stop].faults).contains(FaultFlags::MODEL_INVALID));
     assert!(samples[stop..]
         .iter()
         .all(|r| r.mode == ControlMode::SafeStop as u32));

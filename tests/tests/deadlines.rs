@@ -120,6 +120,6 @@ fn the_safe_stop_policy_stops_a_controller_that_keeps_missing() {
         .iter()
         .position(|s| s.mode == ControlMode::SafeStop as u32)
     {
-        assert!(samples[first].faults & FaultFlags::DEADLINE_POLICY != 0);
+        assert!(FaultFlags::from_bits(samples[first].faults).contains(FaultFlags::DEADLINE_POLICY));
     }
 }

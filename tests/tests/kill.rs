@@ -169,7 +169,7 @@ fn inference_killed_the_controller_holds_the_slave_within_the_bound() {
         .iter()
         .position(|s| s.mode == ControlMode::SafeStop as u32)
         .expect("safe stop recorded");
-    assert!(samples[from].faults & FaultFlags::INFERENCE_STALE != 0);
+    assert!(FaultFlags::from_bits(samples[from].faults).contains(FaultFlags::INFERENCE_STALE));
     let hold = samples[from].theta_s();
     let max = SafetyLimits::DEFAULT.max_torque_nm;
     for s in &samples[from..] {

@@ -335,7 +335,7 @@ mod tests {
                 timestamp_ns: 5_812_000_000,
                 kind: EventKind::SafeStop as u32,
                 source: ProcessKind::Controller as u32,
-                code: FaultFlags::INFERENCE_STALE,
+                code: FaultFlags::INFERENCE_STALE.bits(),
                 ..Default::default()
             }],
             events_dropped: 0,

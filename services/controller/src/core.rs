@@ -114,7 +114,7 @@ pub struct StepOutput {
     /// The full state of this cycle, for the recorder and the inference process.
     pub state: BilateralState,
     /// Fault bits that made the controller enter safe stop in this step, if it did.
-    pub entered_safe_stop: Option<u32>,
+    pub entered_safe_stop: Option<FaultFlags>,
 }
 
 /// The latched safe stop: where the slave is held and why.
@@ -123,7 +123,7 @@ pub struct SafeStop {
     /// Slave joint angles to hold, rad.
     pub hold_theta_rad: JointVec,
     /// Fault bits that caused it.
-    pub cause: u32,
+    pub cause: FaultFlags,
     /// Cycle at which it was entered.
     pub cycle: u64,
 }
@@ -147,7 +147,7 @@ pub struct BilateralController {
     model: Option<ModelTrack>,
     /// Fault bits raised between cycles (model command, external request), reported in the
     /// next cycle's state so the recording shows why a safe stop began.
-    pending_faults: u32,
+    pending_faults: FaultFlags,
 }
 
 impl BilateralController {
@@ -174,7 +174,7 @@ impl BilateralController {
             last_timestamp_ns: first.timestamp_ns,
             stale_run: 0,
             safe_stop: None,
-            pending_faults: 0,
+            pending_faults: FaultFlags::NONE,
             model: config.autonomous.map(|a| {
                 let start = Response {
                     theta_rad: first.slave_theta_rad,
@@ -217,13 +217,13 @@ impl BilateralController {
     }
 
     /// Forces a safe stop (e.g. the supervisor's policy after a run of deadline misses).
-    pub fn request_safe_stop(&mut self, cause: u32) -> Option<u32> {
+    pub fn request_safe_stop(&mut self, cause: FaultFlags) -> Option<FaultFlags> {
         self.enter_safe_stop(cause, self.last_cycle.unwrap_or(0))
     }
 
     /// Takes a model command (autonomous mode; ignored in teleoperation). An invalid one, or
     /// one from before the newest already taken, latches safe stop.
-    pub fn set_model_command(&mut self, command: &ModelCommand) -> Option<u32> {
+    pub fn set_model_command(&mut self, command: &ModelCommand) -> Option<FaultFlags> {
         let cycle = self.last_cycle.unwrap_or(0);
         self.model?;
         if !command.is_valid() {
@@ -252,7 +252,7 @@ impl BilateralController {
 
     /// One control cycle on a new sensor sample.
     pub fn step(&mut self, sample: &SensorSample) -> StepOutput {
-        let mut faults = 0;
+        let mut faults = FaultFlags::NONE;
         let mut entered = None;
         if let Some(last) = self.last_cycle {
             if sample.cycle <= last {
@@ -311,7 +311,7 @@ impl BilateralController {
         self.output(cycle, self.last_timestamp_ns, faults, entered)
     }
 
-    fn enter_safe_stop(&mut self, cause: u32, cycle: u64) -> Option<u32> {
+    fn enter_safe_stop(&mut self, cause: FaultFlags, cycle: u64) -> Option<FaultFlags> {
         self.pending_faults |= cause;
         if self.safe_stop.is_some() {
             return None;
@@ -328,8 +328,8 @@ impl BilateralController {
         &mut self,
         cycle: u64,
         timestamp_ns: u64,
-        mut faults: u32,
-        entered: Option<u32>,
+        mut faults: FaultFlags,
+        entered: Option<FaultFlags>,
     ) -> StepOutput {
         faults |= std::mem::take(&mut self.pending_faults);
         let m = self.last_master;
@@ -400,7 +400,7 @@ impl BilateralController {
                 slave_motor_torque_nm: slave_nm,
                 master_motor_torque_nm: master_nm,
                 mode: mode as u32,
-                faults,
+                faults: faults.bits(),
             },
             entered_safe_stop: entered,
         }
@@ -408,9 +408,9 @@ impl BilateralController {
 
     /// Soft joint limits (virtual wall) then torque saturation.
     #[allow(clippy::needless_range_loop)] // four arrays indexed by joint in lockstep
-    fn limit(&self, r: &Response, mut tau: JointVec) -> (JointVec, u32) {
+    fn limit(&self, r: &Response, mut tau: JointVec) -> (JointVec, FaultFlags) {
         let l = &self.config.limits;
-        let mut faults = 0;
+        let mut faults = FaultFlags::NONE;
         for j in 0..JOINTS {
             let q = r.theta_rad[j];
             let beyond = if q < l.joint_min_rad[j] {

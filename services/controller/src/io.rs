@@ -22,6 +22,8 @@ pub struct Ports {
     pub events: Pub<ControlEvent>,
     /// Model commands from the inference process (autonomous mode only).
     pub model_command: Option<Sub<ModelCommand>>,
+    /// What iceoryx2 refused on these ports (sends, notifications), for the end-of-run log.
+    pub refused: ipc::Refusals,
 }
 
 impl Ports {
@@ -44,6 +46,7 @@ impl Ports {
             } else {
                 None
             },
+            refused: ipc::Refusals::default(),
             node,
         })
     }
@@ -52,22 +55,13 @@ impl Ports {
     /// tells the controller how many it skipped).
     #[inline]
     pub fn newest_sensor(&self) -> Option<SensorSample> {
-        let mut newest = None;
-        while let Some(s) = ipc::receive(&self.sensor) {
-            newest = Some(s);
-        }
-        newest
+        ipc::newest(&self.sensor)
     }
 
     /// The newest model command waiting, if any (autonomous mode).
     #[inline]
     pub fn newest_model_command(&self) -> Option<ModelCommand> {
-        let sub = self.model_command.as_ref()?;
-        let mut newest = None;
-        while let Some(c) = ipc::receive(sub) {
-            newest = Some(c);
-        }
-        newest
+        ipc::newest(self.model_command.as_ref()?)
     }
 
     /// The next sensor sample in order, if any.

@@ -3,8 +3,10 @@
 //!
 //! - [`core`]: the pure step (sample in, command and state out), unit-testable, allocation-free.
 //! - [`io`]: the iceoryx2 ports.
+//! - [`miss`]: the deadline-miss policy, a pure state machine the realtime loop feeds.
 //! - [`rt`]: the loop in realtime or lockstep mode.
 
 pub mod core;
 pub mod io;
+pub mod miss;
 pub mod rt;

@@ -119,8 +119,18 @@ fn run() -> Result<std::process::ExitCode> {
         summary.wake_latency.p99_us,
         summary.compute.p99_us
     );
+    if report.refused != Default::default() {
+        tracing::warn!(
+            "controller: iceoryx2 refused {} sends and {} notifications",
+            report.refused.sends,
+            report.refused.notifies
+        );
+    }
     if let Some((cycle, cause)) = report.safe_stop {
-        tracing::warn!("controller: safe stop since cycle {cycle} (fault bits {cause:#x})");
+        tracing::warn!(
+            "controller: safe stop since cycle {cycle} (fault bits {:#x}: {cause})",
+            cause.bits()
+        );
     }
     if let Some(dir) = &args.out {
         let path = dir.join("timing-controller.json");

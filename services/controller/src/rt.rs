@@ -6,40 +6,16 @@ use crate::core::{BilateralController, ControllerConfig, StepOutput};
 use crate::io::Ports;
 use shared::clock::ClockMode;
 use shared::ipc;
+use shared::ipc::{wait_next, Next, RefusalCounts};
 use shared::msg::{ControlEvent, EventKind, FaultFlags, MotorCommand, ProcessKind, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
 use shared::process::{termination_requested, watchdog_ping};
-use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
+use shared::time::{monotonic_ns, sleep_until_ns};
 use shared::timing::CycleStats;
 use std::time::Duration;
 
-/// What a run of consecutive deadline misses does (realtime).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum MissAction {
-    /// Count and report only (the hardware watchdog and the torque limits keep it safe).
-    Count,
-    /// Halve the 4ch gains until 1000 cycles in a row are on time again.
-    Degrade,
-    /// Latch the safe stop.
-    SafeStop,
-}
-
-/// The deadline-miss policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct MissPolicy {
-    /// What to do.
-    pub action: MissAction,
-    /// After this many consecutive misses.
-    pub run_limit: u32,
-}
-
-/// Gain scale of the degraded mode.
-pub const DEGRADED_GAIN_SCALE: f64 = 0.5;
-/// On-time cycles in a row before the degraded mode returns to full gains.
-pub const RECOVERY_CYCLES: u32 = 1000;
+pub use crate::miss::{MissAction, MissPolicy, DEGRADED_GAIN_SCALE, RECOVERY_CYCLES};
+use crate::miss::{MissStep, MissTracker};
 
 /// How the loop runs.
 #[derive(Debug, Clone, Copy)]
@@ -88,17 +64,20 @@ pub struct LoopReport {
     pub stepped: u64,
     /// Cycles without a fresh sample (realtime).
     pub stale: u64,
-    /// Safe stop, if entered: (cycle, cause bits).
-    pub safe_stop: Option<(u64, u32)>,
+    /// Safe stop, if entered: (cycle, cause).
+    pub safe_stop: Option<(u64, FaultFlags)>,
     /// Model commands taken (autonomous mode).
     pub model_commands: u64,
     /// Times the deadline-miss policy acted (degraded or stopped).
     pub policy_actions: u64,
+    /// What iceoryx2 refused: sends and notifications (a refused command or state is a
+    /// cycle the hardware or the recorder never saw).
+    pub refused: RefusalCounts,
 }
 
-fn event(ports: &Ports, kind: EventKind, cycle: u64, code: u32, value: f64) {
-    let e = ControlEvent::now(kind, ProcessKind::Controller, cycle, code, value);
-    ipc::send(&ports.events, e);
+fn event(ports: &Ports, kind: EventKind, cycle: u64, code: FaultFlags, value: f64) {
+    let e = ControlEvent::now(kind, ProcessKind::Controller, cycle, code.bits(), value);
+    ports.refused.send(&ports.events, e);
 }
 
 /// Sends the command, wakes the hardware, and (for a cycle with a fresh sample) the state.
@@ -113,10 +92,10 @@ fn publish(ports: &Ports, out: &StepOutput, last: bool, fresh: bool, tick_ns: Op
     if let Some(t) = tick_ns {
         command.tick_ns_low32 = MotorCommand::tick_low32(t);
     }
-    ipc::send(&ports.command, command);
-    let _ = ports.command_ready.notify();
+    ports.refused.send(&ports.command, command);
+    ports.refused.notify(&ports.command_ready);
     if fresh {
-        ipc::send(&ports.state, out.state);
+        ports.refused.send(&ports.state, out.state);
     }
     if let Some(cause) = out.entered_safe_stop {
         event(ports, EventKind::SafeStop, out.state.cycle, cause, 0.0);
@@ -143,21 +122,18 @@ pub fn run(ports: &Ports, config: ControllerConfig, opts: LoopOptions) -> LoopRe
         safe_stop: None,
         model_commands: 0,
         policy_actions: 0,
+        refused: RefusalCounts::default(),
     };
-    let Some(first) = Backoff::wait_for(opts.first_sample_timeout, || {
-        watchdog_ping();
-        if termination_requested() {
-            return Some(None);
+    let first = match wait_next(opts.first_sample_timeout, || ports.next_sensor()) {
+        Next::Message(first) => first,
+        Next::Terminated => {
+            report.end = LoopEnd::Terminated;
+            return report;
         }
-        ports.next_sensor().map(Some)
-    })
-    .flatten() else {
-        report.end = if termination_requested() {
-            LoopEnd::Terminated
-        } else {
-            LoopEnd::NoHardware
-        };
-        return report;
+        Next::TimedOut => {
+            report.end = LoopEnd::NoHardware;
+            return report;
+        }
     };
     let mut ctrl = BilateralController::new(config, &first);
     match opts.clock {
@@ -165,6 +141,7 @@ pub fn run(ports: &Ports, config: ControllerConfig, opts: LoopOptions) -> LoopRe
         ClockMode::Realtime => realtime(ports, &mut ctrl, first, &opts, &mut report),
     }
     report.safe_stop = ctrl.safe_stop().map(|s| (s.cycle, s.cause));
+    report.refused = ports.refused.counts();
     report
 }
 
@@ -197,19 +174,13 @@ fn lockstep(
                 inference_alive = wait_model_command(ports, ctrl, sample.cycle, opts, report);
             }
         }
-        match Backoff::wait_for(opts.lockstep_hardware_timeout, || {
-            watchdog_ping();
-            if termination_requested() {
-                return Some(None);
-            }
-            ports.next_sensor().map(Some)
-        }) {
-            Some(Some(next)) => sample = next,
-            Some(None) => {
+        match wait_next(opts.lockstep_hardware_timeout, || ports.next_sensor()) {
+            Next::Message(next) => sample = next,
+            Next::Terminated => {
                 report.end = LoopEnd::Terminated;
                 return;
             }
-            None => {
+            Next::TimedOut => {
                 report.end = LoopEnd::HardwareLost;
                 return;
             }
@@ -226,19 +197,11 @@ fn wait_model_command(
     opts: &LoopOptions,
     report: &mut LoopReport,
 ) -> bool {
-    let got = Backoff::wait_for(opts.lockstep_inference_timeout, || {
-        watchdog_ping();
-        if termination_requested() {
-            return Some(None);
-        }
-        let sub = ports.model_command.as_ref()?;
-        match ipc::receive(sub) {
-            Some(c) if c.cycle >= cycle => Some(Some(c)),
-            _ => None,
-        }
+    let got = wait_next(opts.lockstep_inference_timeout, || {
+        ipc::receive(ports.model_command.as_ref()?).filter(|c| c.cycle >= cycle)
     });
     match got {
-        Some(Some(command)) => {
+        Next::Message(command) => {
             report.model_commands += 1;
             let entered = ctrl.set_model_command(&command);
             if let Some(cause) = entered {
@@ -246,8 +209,8 @@ fn wait_model_command(
             }
             command.is_valid()
         }
-        Some(None) => true,
-        None => {
+        Next::Terminated => true,
+        Next::TimedOut => {
             if let Some(cause) = ctrl.request_safe_stop(FaultFlags::INFERENCE_STALE) {
                 event(ports, EventKind::SafeStop, cycle, cause, 0.0);
             }
@@ -268,9 +231,7 @@ fn realtime(
     let mut pending = Some(first);
     let mut tick = 0u64;
     let mut without_sample: u32 = 0;
-    let mut late_run = 0u32;
-    let mut on_time_run = 0u32;
-    let mut degraded = false;
+    let mut misses = MissTracker::new(opts.miss_policy);
     loop {
         let woke = monotonic_ns();
         watchdog_ping();
@@ -305,55 +266,45 @@ fn realtime(
         let done = monotonic_ns();
         let deadline = due + period;
         report.stats.record(tick, due, woke, done, deadline);
-        if done > deadline {
+        let late = done > deadline;
+        if late {
             event(
                 ports,
                 EventKind::DeadlineMiss,
                 tick,
-                0,
+                FaultFlags::NONE,
                 (done - deadline) as f64,
             );
-            late_run += 1;
-            on_time_run = 0;
-        } else {
-            late_run = 0;
-            on_time_run = on_time_run.saturating_add(1);
         }
-        let policy = opts.miss_policy;
-        if late_run >= policy.run_limit {
-            match policy.action {
-                MissAction::Count => {}
-                MissAction::Degrade if !degraded => {
-                    degraded = true;
-                    ctrl.set_gain_scale(DEGRADED_GAIN_SCALE);
+        match misses.observe(late) {
+            MissStep::Hold => {}
+            MissStep::Degrade => {
+                ctrl.set_gain_scale(DEGRADED_GAIN_SCALE);
+                report.policy_actions += 1;
+                event(
+                    ports,
+                    EventKind::Fault,
+                    tick,
+                    FaultFlags::DEADLINE_POLICY,
+                    DEGRADED_GAIN_SCALE,
+                );
+            }
+            MissStep::SafeStop { run } => {
+                if let Some(cause) = ctrl.request_safe_stop(FaultFlags::DEADLINE_POLICY) {
                     report.policy_actions += 1;
-                    event(
-                        ports,
-                        EventKind::Fault,
-                        tick,
-                        FaultFlags::DEADLINE_POLICY,
-                        DEGRADED_GAIN_SCALE,
-                    );
-                }
-                MissAction::Degrade => {}
-                MissAction::SafeStop => {
-                    if let Some(cause) = ctrl.request_safe_stop(FaultFlags::DEADLINE_POLICY) {
-                        report.policy_actions += 1;
-                        event(ports, EventKind::SafeStop, tick, cause, late_run as f64);
-                    }
+                    event(ports, EventKind::SafeStop, tick, cause, run as f64);
                 }
             }
-        }
-        if degraded && on_time_run >= RECOVERY_CYCLES {
-            degraded = false;
-            ctrl.set_gain_scale(1.0);
-            event(
-                ports,
-                EventKind::Fault,
-                tick,
-                FaultFlags::DEADLINE_POLICY,
-                1.0,
-            );
+            MissStep::Recover => {
+                ctrl.set_gain_scale(1.0);
+                event(
+                    ports,
+                    EventKind::Fault,
+                    tick,
+                    FaultFlags::DEADLINE_POLICY,
+                    1.0,
+                );
+            }
         }
         tick += 1;
         if last {

@@ -151,7 +151,7 @@ fn missing_samples_trigger_a_safe_stop_after_the_tolerance() {
     for _ in 1..=tolerance {
         let out = ctrl.missed();
         assert!(out.entered_safe_stop.is_none());
-        assert_ne!(out.state.faults & FaultFlags::STALE_SENSOR, 0);
+        assert!(FaultFlags::from_bits(out.state.faults).contains(FaultFlags::STALE_SENSOR));
     }
     let out = ctrl.missed();
     assert_eq!(out.entered_safe_stop, Some(FaultFlags::STALE_SENSOR));
@@ -194,7 +194,7 @@ fn torques_are_saturated_at_the_safety_limit() {
     s.cycle = 1;
     s.master_theta_rad[0] += 1.0; // a huge sudden position error
     let out = ctrl.step(&s);
-    assert_ne!(out.state.faults & FaultFlags::TORQUE_LIMITED, 0);
+    assert!(FaultFlags::from_bits(out.state.faults).contains(FaultFlags::TORQUE_LIMITED));
     for j in 0..3 {
         assert!(out.command.slave_torque_nm[j].abs() <= cfg.limits.max_torque_nm[j]);
         assert!(out.command.master_torque_nm[j].abs() <= cfg.limits.max_torque_nm[j]);

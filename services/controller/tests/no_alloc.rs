@@ -1,61 +1,53 @@
-//! The 1 ms path allocates nothing after start-up: a counting global allocator watches the
-//! controller step and the real iceoryx2 sensor → step → command/state round trip.
+//! The 1 ms path allocates nothing after start-up. One counting global allocator
+//! (`alloc_count`, the driver kit's test uses the same) watches the pure controller step, then
+//! the real loop: `rt::run` on its own thread over real iceoryx2 ports, while this thread plays
+//! the hardware and the recorder.
 
 mod common;
 
 use common::Pair;
 use controller::core::{AutonomousConfig, BilateralController, ControllerConfig};
 use controller::io::Ports;
+use controller::rt::{self, LoopEnd, LoopOptions, MissAction, MissPolicy};
 use shared::clock::ClockMode;
 use shared::ipc::{self, Delivery, Topic};
 use shared::msg::{BilateralState, ModelCommand, MotorCommand, RobotState, SensorSample};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use shared::time::Backoff;
+use std::time::Duration;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
-fn counted<R>(f: impl FnOnce() -> R) -> (R, u64) {
-    ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
-    let r = f();
-    COUNTING.store(false, Ordering::SeqCst);
-    (r, ALLOCATIONS.load(Ordering::SeqCst))
+/// Loop cycles before the window opens (connections are established here).
+const WARM_UP: u64 = 200;
+/// Cycles of the loop run.
+const CYCLES: u64 = 3000;
+/// The controller's publishes per lockstep cycle: the command and the state.
+const PUBLISHES_PER_CYCLE: u64 = 2;
+
+fn options() -> LoopOptions {
+    LoopOptions {
+        clock: ClockMode::Lockstep,
+        first_sample_timeout: Duration::from_secs(10),
+        lockstep_hardware_timeout: Duration::from_secs(10),
+        realtime_hardware_lost_cycles: 200,
+        inject_delay: Duration::ZERO,
+        inject_every: 0,
+        lockstep_inference_timeout: Duration::from_secs(5),
+        miss_policy: MissPolicy {
+            action: MissAction::SafeStop,
+            run_limit: 50,
+        },
+    }
 }
 
-// One test function: the counter is global, so the two checks must not run in parallel.
+// One test function: the window is global, so the checks must not run in parallel.
 #[test]
 fn the_control_path_allocates_nothing() {
     // 1. The pure step, including safe stop and stale handling.
     let mut pair = Pair::new([0.0, 0.3, 0.2]);
     let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
-    let (_, n) = counted(|| {
+    let (_, n) = alloc_count::counted(|| {
         let mut out = ctrl.step(&pair.sample());
         for k in 0..5000u64 {
             pair.step(&out.command, &[0.01, 0.0, 0.0], &[0.0; 3]);
@@ -65,7 +57,7 @@ fn the_control_path_allocates_nothing() {
                 ctrl.step(&pair.sample())
             };
         }
-        ctrl.request_safe_stop(0);
+        ctrl.request_safe_stop(Default::default());
         for _ in 0..100 {
             pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
             out = ctrl.step(&pair.sample());
@@ -83,7 +75,7 @@ fn the_control_path_allocates_nothing() {
         ..ControllerConfig::default()
     };
     let mut ctrl = BilateralController::new(config, &pair.sample());
-    let (_, n) = counted(|| {
+    let (_, n) = alloc_count::counted(|| {
         let mut out = ctrl.step(&pair.sample());
         for k in 0..3000u64 {
             if k % 20 == 0 && k < 2000 {
@@ -107,59 +99,71 @@ fn the_control_path_allocates_nothing() {
     });
     assert_eq!(n, 0, "autonomous step allocated {n} times");
 
-    // 2. The iceoryx2 ports of the loop, for real, with a hardware and a recorder side.
+    // 2. What one publish costs. iceoryx2 0.10 heap-allocates one reference-counted handle per
+    // loaned sample (upstream issue eclipse-iceoryx/iceoryx2#101: an `Rc` without a custom
+    // allocator), a fixed 48-byte block that glibc serves from its lock-free per-thread cache.
+    // That is the only allocation on the path: exactly one per publish, none of ours.
     let prefix = format!("bl_noalloc_{}_", std::process::id());
-    let ports = Ports::open(&prefix, ClockMode::Lockstep, false).unwrap();
     let hw = ipc::node("hw", &prefix).unwrap();
-    let sensor_pub = SensorSample::publisher(&hw, Delivery::NeverBlock).unwrap();
-    let command_sub = MotorCommand::subscriber(&hw).unwrap();
+    let probe = BilateralState::publisher(&hw, Delivery::NeverBlock).unwrap();
     let state_sub = BilateralState::subscriber(&hw).unwrap();
-    let mut pair = Pair::new([0.0, 0.3, 0.2]);
-    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
-    let cycle = |pair: &mut Pair, ctrl: &mut BilateralController| {
-        assert!(ipc::send(&sensor_pub, pair.sample()));
-        let s = ports.next_sensor().expect("sample delivered");
-        let out = ctrl.step(&s);
-        assert!(ipc::send(&ports.command, out.command));
-        let _ = ports.command_ready.notify();
-        assert!(ipc::send(&ports.state, out.state));
-        let cmd = ipc::receive(&command_sub).expect("command delivered");
-        let st = ipc::receive(&state_sub).expect("state delivered");
-        assert_eq!(st.cycle, cmd.cycle);
-        pair.step(&cmd, &[0.0; 3], &[0.0; 3]);
-    };
-    for _ in 0..200 {
-        cycle(&mut pair, &mut ctrl); // warm-up: connections are established here
+    for _ in 0..10 {
+        ipc::send(&probe, BilateralState::default());
+        ipc::receive(&state_sub);
     }
-    // Receiving and notifying allocate nothing.
-    let (_, n) = counted(|| {
+    let (_, n) = alloc_count::counted(|| {
         for _ in 0..100 {
-            ports.next_sensor();
-            ipc::receive(&state_sub);
-            let _ = ports.command_ready.notify();
-        }
-    });
-    assert_eq!(n, 0, "receive/notify allocated {n} times");
-    // iceoryx2 0.10 heap-allocates one reference-counted handle per loaned sample
-    // (upstream issue eclipse-iceoryx/iceoryx2#101: an `Rc` without a custom allocator),
-    // a fixed 48-byte block that glibc serves from its lock-free per-thread cache. That is
-    // the only allocation on the path: exactly one per publish, none of ours.
-    let (_, n) = counted(|| {
-        for _ in 0..100 {
-            ipc::send(&ports.state, BilateralState::default());
+            ipc::send(&probe, BilateralState::default());
             ipc::receive(&state_sub);
         }
     });
     assert_eq!(n, 100, "one publish allocated {} times", n as f64 / 100.0);
-    const PUBLISHES_PER_CYCLE: u64 = 3; // sensor (hardware side), command, state
-    let (_, n) = counted(|| {
-        for _ in 0..5000 {
-            cycle(&mut pair, &mut ctrl);
-        }
+    drop(probe);
+
+    // 3. The real loop, `rt::run`, on its own watched thread; this thread is the hardware
+    // (sensor out, command in) and the recorder (state in), one cycle at a time.
+    let sensor_pub = SensorSample::publisher(&hw, Delivery::NeverBlock).unwrap();
+    let command_sub = MotorCommand::subscriber(&hw).unwrap();
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let controller_prefix = prefix.clone();
+    let controller = std::thread::spawn(move || {
+        let ports = Ports::open(&controller_prefix, ClockMode::Lockstep, false).unwrap();
+        ready_tx.send(()).unwrap();
+        alloc_count::watch_this_thread(true);
+        rt::run(&ports, ControllerConfig::default(), options())
     });
+    ready_rx.recv().unwrap();
+    let wait = Duration::from_secs(10);
+    let mut pair = Pair::new([0.0, 0.3, 0.2]);
+    let mut n = None;
+    for k in 0..CYCLES {
+        if k == WARM_UP {
+            // The loop is waiting for sample k: the window opens between two cycles.
+            alloc_count::open();
+        }
+        let mut sample = pair.sample();
+        if k == CYCLES - 1 {
+            sample.flags |= SensorSample::FLAG_LAST;
+        }
+        assert!(ipc::send(&sensor_pub, sample));
+        let command = Backoff::wait_for(wait, || ipc::receive(&command_sub)).expect("command");
+        let state = Backoff::wait_for(wait, || ipc::receive(&state_sub)).expect("state");
+        assert_eq!((command.cycle, state.cycle), (k, k));
+        if k == CYCLES - 2 {
+            // The state is the cycle's last publish: the loop is waiting again.
+            n = Some(alloc_count::close());
+        }
+        pair.step(&command, &[0.0; 3], &[0.0; 3]);
+    }
+    let report = controller.join().unwrap();
+    assert_eq!(report.end, LoopEnd::Finished);
+    assert_eq!(report.stepped, CYCLES);
+    assert_eq!(report.safe_stop, None);
+    let n = n.unwrap();
+    let cycles = CYCLES - 1 - WARM_UP;
     assert_eq!(
         n,
-        5000 * PUBLISHES_PER_CYCLE,
-        "the round trip allocated beyond iceoryx2's per-loan handle"
+        cycles * PUBLISHES_PER_CYCLE,
+        "rt::run allocated beyond iceoryx2's per-loan handle over {cycles} cycles"
     );
 }

@@ -381,7 +381,7 @@ pub fn watchdog(rec: &Recording, b: &Bounds) -> Check {
     let event = rec.events.iter().any(|e| {
         e.kind == EventKind::Fault as u32
             && e.source == ProcessKind::Hardware as u32
-            && e.code & FaultFlags::HARDWARE_WATCHDOG != 0
+            && FaultFlags::from_bits(e.code).contains(FaultFlags::HARDWARE_WATCHDOG)
     });
     if !event {
         fails.push("no Fault event with HARDWARE_WATCHDOG on bilateral/events".into());

@@ -18,6 +18,8 @@ pub struct Ports {
     pub command_ready: Wake,
     /// Watchdog trips for the supervisor.
     pub events: Pub<ControlEvent>,
+    /// What iceoryx2 refused on these ports, for the run's summary.
+    pub refused: ipc::Refusals,
 }
 
 impl Ports {
@@ -30,6 +32,7 @@ impl Ports {
             command: MotorCommand::subscriber(&node)?,
             command_ready,
             events: ControlEvent::publisher(&node, Delivery::NeverBlock)?,
+            refused: ipc::Refusals::default(),
             node,
         })
     }
@@ -37,11 +40,7 @@ impl Ports {
     /// The newest command waiting, if any (older ones are dropped).
     #[inline]
     pub fn newest_command(&self) -> Option<MotorCommand> {
-        let mut newest = None;
-        while let Some(c) = ipc::receive(&self.command) {
-            newest = Some(c);
-        }
-        newest
+        ipc::newest(&self.command)
     }
 
     /// The next command in order, if any.
@@ -61,6 +60,6 @@ impl Ports {
     #[inline]
     pub fn event(&self, kind: EventKind, cycle: u64, code: u32) {
         let e = ControlEvent::now(kind, ProcessKind::Hardware, cycle, code, 0.0);
-        ipc::send(&self.events, e);
+        self.refused.send(&self.events, e);
     }
 }

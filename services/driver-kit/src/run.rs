@@ -10,11 +10,11 @@ use crate::device::{Device, DeviceError, Torques};
 use crate::options::{DriverOptions, COMMAND_SPIN_EARLY_NS, COMMAND_SPIN_MARGIN_NS};
 use crate::ports::Ports;
 use shared::clock::ClockMode;
-use shared::ipc::{self, IpcError};
+use shared::ipc::{wait_next, IpcError, Next, RefusalCounts};
 use shared::msg::{EventKind, FaultFlags, MotorCommand, SensorSample};
 use shared::params::CONTROL_PERIOD_NS;
 use shared::process::{termination_requested, watchdog_ping};
-use shared::time::{monotonic_ns, sleep_until_ns, spin_until, Backoff};
+use shared::time::{monotonic_ns, sleep_until_ns, spin_until};
 use std::time::Duration;
 
 /// How a run ended without error.
@@ -39,6 +39,8 @@ pub struct RunSummary {
     pub watchdog_cycles: u64,
     /// Commands the limits clamped (or zeroed for a non-finite torque).
     pub clamped: u64,
+    /// What iceoryx2 refused: samples and events never sent.
+    pub refused: RefusalCounts,
 }
 
 /// Why a run failed. The device was sent zero torque and disabled (best effort) first.
@@ -103,8 +105,10 @@ pub fn run<D: Device>(device: &mut D, opts: &DriverOptions) -> Result<RunSummary
         watchdog_trips: 0,
         watchdog_cycles: 0,
         clamped: 0,
+        refused: RefusalCounts::default(),
     };
     let result = cycles(device, opts, &ports, &mut summary);
+    summary.refused = ports.refused.counts();
     if !matches!(result, Ok(RunEnd::Finished)) {
         // SIGTERM or a failure: zero torque first, then disable.
         let _ = device.write_torques(&Torques::ZERO);
@@ -118,11 +122,12 @@ pub fn run<D: Device>(device: &mut D, opts: &DriverOptions) -> Result<RunSummary
     })?;
     summary.end = end;
     tracing::info!(
-        "{name}: {} cycles, {} watchdog trips ({} cycles at zero torque), {} commands clamped",
+        "{name}: {} cycles, {} watchdog trips ({} cycles at zero torque), {} commands clamped, {} sends refused",
         summary.cycles,
         summary.watchdog_trips,
         summary.watchdog_cycles,
-        summary.clamped
+        summary.clamped,
+        summary.refused.sends
     );
     Ok(summary)
 }
@@ -192,7 +197,7 @@ fn cycles<D: Device>(
             flags,
             reserved: 0,
         };
-        ipc::send(&ports.sensor, sample);
+        ports.refused.send(&ports.sensor, sample);
         device.published(&sample);
         summary.cycles = cycle + 1;
         let published = monotonic_ns();
@@ -249,7 +254,11 @@ fn cycles<D: Device>(
                     tracing::warn!(
                         "{name}: no command for {watchdog_ms:.1} ms at cycle {cycle}: applying zero torque"
                     );
-                    ports.event(EventKind::Fault, cycle, FaultFlags::HARDWARE_WATCHDOG);
+                    ports.event(
+                        EventKind::Fault,
+                        cycle,
+                        FaultFlags::HARDWARE_WATCHDOG.bits(),
+                    );
                     next_own_tick = now;
                 }
                 tripped = true;
@@ -281,19 +290,12 @@ fn cycles<D: Device>(
 /// Lockstep: the command answering `expected`, polled with the bounded busy-wait.
 #[inline]
 fn wait_lockstep(ports: &Ports, expected: u64, timeout: Duration) -> Answer {
-    let got = Backoff::wait_for(timeout, || {
-        if termination_requested() {
-            return Some(None);
-        }
-        ports
-            .next_command()
-            .filter(|c| c.cycle >= expected)
-            .map(Some)
-    });
-    match got {
-        Some(Some(c)) => Answer::Command(c),
-        Some(None) => Answer::Terminated,
-        None => Answer::Lost,
+    match wait_next(timeout, || {
+        ports.next_command().filter(|c| c.cycle >= expected)
+    }) {
+        Next::Message(c) => Answer::Command(c),
+        Next::Terminated => Answer::Terminated,
+        Next::TimedOut => Answer::Lost,
     }
 }
 

@@ -1,5 +1,6 @@
 //! The kit's 1 ms path allocates nothing after start-up: the kit runs a fake device on its own
-//! thread, a counting global allocator counts that thread's allocations once the loop is warm,
+//! thread, the counting global allocator the controller's test uses too (`alloc_count`)
+//! counts that thread's allocations once the loop is warm,
 //! and the test thread plays the controller over real iceoryx2 ports, in both clock modes (and
 //! realtime with the phase lead: commands carry their tick, the kit sleeps and spins).
 
@@ -7,44 +8,9 @@ use driver_kit::{Applied, Device, DeviceError, DriverOptions, Encoders, Torques}
 use shared::clock::ClockMode;
 use shared::ipc::{self, Delivery, Topic};
 use shared::msg::{MotorCommand, SensorSample};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-fn counting() -> bool {
-    COUNTING.try_with(|c| c.get()).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 const WARM_UP: u64 = 200;
 const CYCLES: u64 = 3000;
@@ -52,7 +18,9 @@ const CYCLES: u64 = 3000;
 /// Counts its kit thread's allocations from cycle `WARM_UP` to the end of the loop.
 struct Fake {
     cycle: u64,
+    counting: bool,
     publishes_counted: u64,
+    allocations: u64,
 }
 
 impl Device for Fake {
@@ -61,8 +29,9 @@ impl Device for Fake {
     }
     fn read_encoders(&mut self) -> Result<Encoders, DeviceError> {
         if self.cycle == WARM_UP {
-            ALLOCATIONS.store(0, Ordering::SeqCst);
-            COUNTING.with(|c| c.set(true));
+            self.counting = true;
+            alloc_count::watch_this_thread(true);
+            alloc_count::open();
         }
         self.cycle += 1;
         let q = [0.001 * self.cycle as f64, 0.3, 0.2];
@@ -75,7 +44,7 @@ impl Device for Fake {
         self.cycle >= CYCLES
     }
     fn published(&mut self, _: &SensorSample) {
-        if counting() {
+        if self.counting {
             self.publishes_counted += 1;
         }
     }
@@ -83,7 +52,11 @@ impl Device for Fake {
         Ok(Applied::default())
     }
     fn disable(&mut self) -> Result<(), DeviceError> {
-        COUNTING.with(|c| c.set(false));
+        if self.counting {
+            self.allocations = alloc_count::close();
+            alloc_count::watch_this_thread(false);
+            self.counting = false;
+        }
         Ok(())
     }
 }
@@ -102,12 +75,14 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
     let kit = std::thread::spawn(move || {
         let mut fake = Fake {
             cycle: 0,
+            counting: false,
             publishes_counted: 0,
+            allocations: 0,
         };
         let summary = driver_kit::run(&mut fake, &opts).expect("the kit runs");
         assert_eq!(summary.cycles, CYCLES);
         assert_eq!(summary.watchdog_trips, 0, "the test answered every sample");
-        fake.publishes_counted
+        (fake.allocations, fake.publishes_counted)
     });
     let mut answered = 0;
     // Every command is over the limit on one joint: the clamp path runs too.
@@ -134,11 +109,10 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
         }
     }
     assert_eq!(answered, CYCLES);
-    let publishes = kit.join().unwrap();
-    (ALLOCATIONS.load(Ordering::SeqCst), publishes)
+    kit.join().unwrap()
 }
 
-// One test function: the counter is global.
+// One test function: the window is global.
 #[test]
 fn the_hardware_loop_allocates_nothing() {
     for (clock, phased) in [

@@ -16,6 +16,8 @@ pub struct Ports {
     pub command: Pub<ModelCommand>,
     /// Faults and deadline misses for the supervisor.
     pub events: Pub<ControlEvent>,
+    /// What iceoryx2 refused on these ports, logged when the loop ends.
+    pub refused: ipc::Refusals,
 }
 
 impl Ports {
@@ -30,6 +32,7 @@ impl Ports {
             state: BilateralState::subscriber(&node)?,
             command: ModelCommand::publisher(&node, delivery)?,
             events: ControlEvent::publisher(&node, Delivery::NeverBlock)?,
+            refused: ipc::Refusals::default(),
             node,
         })
     }
@@ -43,10 +46,6 @@ impl Ports {
     /// The newest state waiting, if any (older ones are dropped).
     #[inline]
     pub fn newest_state(&self) -> Option<BilateralState> {
-        let mut newest = None;
-        while let Some(s) = ipc::receive(&self.state) {
-            newest = Some(s);
-        }
-        newest
+        ipc::newest(&self.state)
     }
 }

@@ -12,10 +12,10 @@ use crate::io::Ports;
 use crate::policy::{Policy, StepModel};
 use crate::session::StepError;
 use shared::clock::ClockMode;
-use shared::ipc;
+use shared::ipc::{wait_next, Next, RefusalCounts};
 use shared::msg::{BilateralState, ControlEvent, EventKind, ModelCommand, ModelFault, ProcessKind};
 use shared::process::{termination_requested, watchdog_ping};
-use shared::time::{monotonic_ns, sleep_until_ns, Backoff};
+use shared::time::{monotonic_ns, sleep_until_ns};
 use shared::timing::CycleStats;
 use std::time::Duration;
 
@@ -56,6 +56,8 @@ pub struct LoopReport {
     pub no_new_state: u64,
     /// The step that failed, if one did: (state cycle, why).
     pub fault: Option<(u64, StepError)>,
+    /// What iceoryx2 refused: commands and events never sent.
+    pub refused: RefusalCounts,
 }
 
 fn fault_code(e: &StepError) -> ModelFault {
@@ -93,12 +95,12 @@ fn answer<M: StepModel>(
                 code as u32,
                 step as f64,
             );
-            ipc::send(&ports.events, event);
+            ports.refused.send(&ports.events, event);
             report.fault = Some((state.cycle, e));
         }
     }
     message.published_ns = monotonic_ns();
-    ipc::send(&ports.command, message);
+    ports.refused.send(&ports.command, message);
     report.steps += 1;
 }
 
@@ -110,25 +112,23 @@ pub fn run<M: StepModel>(ports: &Ports, policy: &mut Policy<M>, opts: LoopOption
         steps: 0,
         no_new_state: 0,
         fault: None,
+        refused: RefusalCounts::default(),
     };
-    let first = Backoff::wait_for(opts.first_state_timeout, || {
-        watchdog_ping();
-        if termination_requested() {
-            return Some(None);
-        }
-        ports.next_state().map(Some)
-    });
-    let first = match first {
-        Some(Some(s)) => s,
-        Some(None) => {
+    let first = match wait_next(opts.first_state_timeout, || ports.next_state()) {
+        Next::Message(s) => s,
+        Next::Terminated => {
             report.end = LoopEnd::Terminated;
             return report;
         }
-        None => return report,
+        Next::TimedOut => return report,
     };
     match opts.clock {
         ClockMode::Lockstep => lockstep(ports, policy, first, &opts, &mut report),
         ClockMode::Realtime => realtime(ports, policy, first, &opts, &mut report),
+    }
+    report.refused = ports.refused.counts();
+    if report.refused != RefusalCounts::default() {
+        tracing::warn!("inference: iceoryx2 refused {} sends", report.refused.sends);
     }
     report
 }
@@ -147,19 +147,13 @@ fn lockstep<M: StepModel>(
             answer(ports, policy, &state, report);
             report.stats.record_compute(monotonic_ns() - t0);
         }
-        match Backoff::wait_for(opts.state_timeout, || {
-            watchdog_ping();
-            if termination_requested() {
-                return Some(None);
-            }
-            ports.next_state().map(Some)
-        }) {
-            Some(Some(next)) => state = next,
-            Some(None) => {
+        match wait_next(opts.state_timeout, || ports.next_state()) {
+            Next::Message(next) => state = next,
+            Next::Terminated => {
                 report.end = LoopEnd::Terminated;
                 return;
             }
-            None => {
+            Next::TimedOut => {
                 report.end = LoopEnd::ControllerLost;
                 return;
             }
@@ -206,7 +200,7 @@ fn realtime<M: StepModel>(
                             0,
                             (done - deadline) as f64,
                         );
-                        ipc::send(&ports.events, e);
+                        ports.refused.send(&ports.events, e);
                     }
                 }
             }

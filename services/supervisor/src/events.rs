@@ -64,7 +64,7 @@ fn describe(e: &ControlEvent) -> (String, String, Option<f64>) {
     match EventKind::from_u32(e.kind) {
         Some(EventKind::SafeStop) => (
             "safe stop".into(),
-            format!("slave held: {}", FaultFlags::describe(e.code)),
+            format!("slave held: {}", FaultFlags::from_bits(e.code).describe()),
             None,
         ),
         Some(EventKind::Fault) if e.source == ProcessKind::Inference as u32 => {
@@ -76,7 +76,11 @@ fn describe(e: &ControlEvent) -> (String, String, Option<f64>) {
             };
             ("fault".into(), format!("{why} at step {}", e.value), None)
         }
-        Some(EventKind::Fault) => ("fault".into(), FaultFlags::describe(e.code), None),
+        Some(EventKind::Fault) => (
+            "fault".into(),
+            FaultFlags::from_bits(e.code).describe(),
+            None,
+        ),
         Some(EventKind::DeadlineMiss) => (
             "deadline miss".into(),
             format!("{:.0} µs late", e.value / 1e3),

@@ -26,32 +26,39 @@ impl ControlMode {
     }
 }
 
-/// Fault bits the controller raises (in [`BilateralState::faults`](crate::msg::BilateralState)).
-pub struct FaultFlags;
+/// Fault causes as a typed bit set: what the controller raises (and carries on the wire as
+/// [`BilateralState::faults`](crate::msg::BilateralState), [`ControlEvent::code`] of a safe
+/// stop or fault, via [`bits`](Self::bits)). Combine with `|`, test with
+/// [`contains`](Self::contains) or [`intersects`](Self::intersects).
+#[repr(transparent)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct FaultFlags(u32);
 
 impl FaultFlags {
+    /// No fault.
+    pub const NONE: Self = Self(0);
     /// No sensor sample for this cycle arrived in time.
-    pub const STALE_SENSOR: u32 = 1 << 0;
+    pub const STALE_SENSOR: Self = Self(1 << 0);
     /// A sensor sample arrived with a cycle counter at or before the last one.
-    pub const OUT_OF_ORDER: u32 = 1 << 1;
+    pub const OUT_OF_ORDER: Self = Self(1 << 1);
     /// A sensor sample skipped cycles.
-    pub const SENSOR_GAP: u32 = 1 << 2;
+    pub const SENSOR_GAP: Self = Self(1 << 2);
     /// At least one motor torque was clipped to the safety limit.
-    pub const TORQUE_LIMITED: u32 = 1 << 3;
+    pub const TORQUE_LIMITED: Self = Self(1 << 3);
     /// A joint is beyond its soft limit; the virtual wall is pushing back.
-    pub const JOINT_LIMIT: u32 = 1 << 4;
+    pub const JOINT_LIMIT: Self = Self(1 << 4);
     /// A non-finite value was seen in the input or the computation.
-    pub const NON_FINITE: u32 = 1 << 5;
+    pub const NON_FINITE: Self = Self(1 << 5);
     /// The hardware reported its watchdog tripped.
-    pub const HARDWARE_WATCHDOG: u32 = 1 << 6;
+    pub const HARDWARE_WATCHDOG: Self = Self(1 << 6);
     /// Autonomous mode: no model command arrived within the allowed age.
-    pub const INFERENCE_STALE: u32 = 1 << 7;
+    pub const INFERENCE_STALE: Self = Self(1 << 7);
     /// Autonomous mode: the inference process reported an unusable model output.
-    pub const MODEL_INVALID: u32 = 1 << 8;
+    pub const MODEL_INVALID: Self = Self(1 << 8);
     /// The deadline-miss policy stopped the run (too many misses in a row).
-    pub const DEADLINE_POLICY: u32 = 1 << 9;
+    pub const DEADLINE_POLICY: Self = Self(1 << 9);
 
-    const NAMES: [(u32, &'static str); 10] = [
+    const NAMES: [(Self, &'static str); 10] = [
         (Self::STALE_SENSOR, "stale sensor"),
         (Self::OUT_OF_ORDER, "out-of-order sample"),
         (Self::SENSOR_GAP, "sensor gap"),
@@ -64,11 +71,41 @@ impl FaultFlags {
         (Self::DEADLINE_POLICY, "deadline-miss policy"),
     ];
 
-    /// The names of the bits set in `bits`, joined with ", " ("none" for 0).
-    pub fn describe(bits: u32) -> String {
+    /// The set of a wire value (unknown bits are kept, so nothing is lost on the way through).
+    #[inline]
+    pub const fn from_bits(bits: u32) -> Self {
+        Self(bits)
+    }
+
+    /// The wire value.
+    #[inline]
+    pub const fn bits(self) -> u32 {
+        self.0
+    }
+
+    /// No bit set.
+    #[inline]
+    pub const fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// Every bit of `other` is set.
+    #[inline]
+    pub const fn contains(self, other: Self) -> bool {
+        self.0 & other.0 == other.0
+    }
+
+    /// Some bit of `other` is set.
+    #[inline]
+    pub const fn intersects(self, other: Self) -> bool {
+        self.0 & other.0 != 0
+    }
+
+    /// The names of the bits set, joined with ", " ("none" for no bit).
+    pub fn describe(self) -> String {
         let names: Vec<&str> = Self::NAMES
             .iter()
-            .filter(|(b, _)| bits & b != 0)
+            .filter(|(b, _)| self.intersects(*b))
             .map(|(_, n)| *n)
             .collect();
         if names.is_empty() {
@@ -76,6 +113,35 @@ impl FaultFlags {
         } else {
             names.join(", ")
         }
+    }
+}
+
+impl std::ops::BitOr for FaultFlags {
+    type Output = Self;
+    #[inline]
+    fn bitor(self, rhs: Self) -> Self {
+        Self(self.0 | rhs.0)
+    }
+}
+
+impl std::ops::BitOrAssign for FaultFlags {
+    #[inline]
+    fn bitor_assign(&mut self, rhs: Self) {
+        self.0 |= rhs.0;
+    }
+}
+
+impl std::ops::BitAnd for FaultFlags {
+    type Output = Self;
+    #[inline]
+    fn bitand(self, rhs: Self) -> Self {
+        Self(self.0 & rhs.0)
+    }
+}
+
+impl std::fmt::Display for FaultFlags {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.describe())
     }
 }
 

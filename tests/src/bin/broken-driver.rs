@@ -160,7 +160,7 @@ fn main() -> std::process::ExitCode {
                         EventKind::Fault,
                         ProcessKind::Hardware,
                         cycle,
-                        FaultFlags::HARDWARE_WATCHDOG,
+                        FaultFlags::HARDWARE_WATCHDOG.bits(),
                         0.0,
                     );
                     ipc::send(&events, e);

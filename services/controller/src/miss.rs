@@ -1,0 +1,179 @@
+//! The deadline-miss policy as a pure state machine. The realtime loop measures whether each
+//! cycle finished before its deadline and feeds that verdict to [`MissTracker::observe`],
+//! which says what to do: nothing, degrade the gains, request the safe stop, or recover. No
+//! clock and no I/O here, so every transition is unit-tested without a realtime run.
+
+/// What a run of consecutive deadline misses does (realtime).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissAction {
+    /// Count and report only (the hardware watchdog and the torque limits keep it safe).
+    Count,
+    /// Halve the 4ch gains until 1000 cycles in a row are on time again.
+    Degrade,
+    /// Latch the safe stop.
+    SafeStop,
+}
+
+/// The deadline-miss policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissPolicy {
+    /// What to do.
+    pub action: MissAction,
+    /// After this many consecutive misses (at least 1; 0 counts as 1).
+    pub run_limit: u32,
+}
+
+/// Gain scale of the degraded mode.
+pub const DEGRADED_GAIN_SCALE: f64 = 0.5;
+/// On-time cycles in a row before the degraded mode returns to full gains.
+pub const RECOVERY_CYCLES: u32 = 1000;
+
+/// What the loop must do after a cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MissStep {
+    /// Nothing changes.
+    Hold,
+    /// Enter the degraded mode: scale the 4ch gains by [`DEGRADED_GAIN_SCALE`].
+    Degrade,
+    /// Request the safe stop; `run` misses in a row so far. Returned on every late cycle while
+    /// the run lasts (the controller latches the stop once).
+    SafeStop {
+        /// Consecutive misses including this cycle.
+        run: u32,
+    },
+    /// Leave the degraded mode: full gains again.
+    Recover,
+}
+
+/// The policy's state: the current runs of late and on-time cycles, and the mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissTracker {
+    policy: MissPolicy,
+    late_run: u32,
+    on_time_run: u32,
+    degraded: bool,
+}
+
+impl MissTracker {
+    /// A tracker at full gains, with no cycle seen yet.
+    pub const fn new(policy: MissPolicy) -> Self {
+        Self {
+            policy,
+            late_run: 0,
+            on_time_run: 0,
+            degraded: false,
+        }
+    }
+
+    /// Takes one cycle's verdict (`late`: it finished after its deadline) and says what to do.
+    #[inline]
+    pub fn observe(&mut self, late: bool) -> MissStep {
+        if late {
+            self.late_run = self.late_run.saturating_add(1);
+            self.on_time_run = 0;
+        } else {
+            self.late_run = 0;
+            self.on_time_run = self.on_time_run.saturating_add(1);
+        }
+        if self.late_run >= self.policy.run_limit.max(1) {
+            match self.policy.action {
+                MissAction::Count => {}
+                MissAction::Degrade if !self.degraded => {
+                    self.degraded = true;
+                    return MissStep::Degrade;
+                }
+                MissAction::Degrade => {}
+                MissAction::SafeStop => {
+                    return MissStep::SafeStop { run: self.late_run };
+                }
+            }
+        }
+        if self.degraded && self.on_time_run >= RECOVERY_CYCLES {
+            self.degraded = false;
+            return MissStep::Recover;
+        }
+        MissStep::Hold
+    }
+
+    /// In the degraded mode.
+    pub const fn degraded(&self) -> bool {
+        self.degraded
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tracker(action: MissAction, run_limit: u32) -> MissTracker {
+        MissTracker::new(MissPolicy { action, run_limit })
+    }
+
+    fn feed(t: &mut MissTracker, late: bool, n: u32) -> Vec<MissStep> {
+        (0..n).map(|_| t.observe(late)).collect()
+    }
+
+    #[test]
+    fn count_never_acts() {
+        let mut t = tracker(MissAction::Count, 3);
+        assert!(feed(&mut t, true, 100).iter().all(|s| *s == MissStep::Hold));
+        assert!(!t.degraded());
+    }
+
+    #[test]
+    fn degrade_acts_once_at_the_run_limit_and_recovers_after_enough_on_time_cycles() {
+        let mut t = tracker(MissAction::Degrade, 3);
+        assert_eq!(feed(&mut t, true, 2), [MissStep::Hold; 2]);
+        assert_eq!(t.observe(true), MissStep::Degrade);
+        assert!(t.degraded());
+        // Staying late does not degrade again.
+        assert!(feed(&mut t, true, 10).iter().all(|s| *s == MissStep::Hold));
+        // One cycle short of recovery, then a miss: the on-time run starts over.
+        assert!(feed(&mut t, false, RECOVERY_CYCLES - 1)
+            .iter()
+            .all(|s| *s == MissStep::Hold));
+        assert_eq!(t.observe(true), MissStep::Hold);
+        assert!(t.degraded());
+        assert!(feed(&mut t, false, RECOVERY_CYCLES - 1)
+            .iter()
+            .all(|s| *s == MissStep::Hold));
+        assert_eq!(t.observe(false), MissStep::Recover);
+        assert!(!t.degraded());
+        // A new run degrades again.
+        assert_eq!(feed(&mut t, true, 3)[2], MissStep::Degrade);
+    }
+
+    #[test]
+    fn an_on_time_cycle_ends_the_run() {
+        let mut t = tracker(MissAction::SafeStop, 3);
+        feed(&mut t, true, 2);
+        assert_eq!(t.observe(false), MissStep::Hold);
+        assert_eq!(feed(&mut t, true, 2), [MissStep::Hold; 2]);
+        assert_eq!(t.observe(true), MissStep::SafeStop { run: 3 });
+    }
+
+    #[test]
+    fn safe_stop_is_requested_on_every_late_cycle_of_the_run() {
+        let mut t = tracker(MissAction::SafeStop, 2);
+        assert_eq!(
+            feed(&mut t, true, 4),
+            [
+                MissStep::Hold,
+                MissStep::SafeStop { run: 2 },
+                MissStep::SafeStop { run: 3 },
+                MissStep::SafeStop { run: 4 }
+            ]
+        );
+        assert!(!t.degraded());
+    }
+
+    #[test]
+    fn a_zero_run_limit_acts_on_the_first_miss_only() {
+        let mut t = tracker(MissAction::SafeStop, 0);
+        assert_eq!(t.observe(false), MissStep::Hold);
+        assert_eq!(t.observe(true), MissStep::SafeStop { run: 1 });
+    }
+}
