@@ -2,7 +2,7 @@
 //! processes: the fault is detected within its stated bound, the slave stays safe, the report
 //! says what happened and when, and no shared memory is left for the next run.
 //!
-//! Bounds (README, "Faults"): inference lost → the controller's model command goes stale after
+//! Bounds (docs/operations.md, "Faults"): inference lost → the controller's model command goes stale after
 //! 60 cycles (at most 80 ms after the last command); controller lost → the hardware watchdog
 //! applies zero torque after 5 ms without a command; hardware lost → the controller holds the
 //! slave after 5 missing samples and exits after 200.

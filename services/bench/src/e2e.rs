@@ -66,7 +66,7 @@ fn find_prefix(pid: u32) -> Option<String> {
 pub const CONTROLLER_CPU: usize = 0;
 
 /// The hardware watchdog of the measured runs, ms: this VM preempts the controller for 4–5 ms
-/// at times, which past the deployed 5 ms ends the trial with a gap (README, "Status"); the
+/// at times, which past the deployed 5 ms ends the trial with a gap (docs/status.md); the
 /// watchdog is not what is measured here.
 const WATCHDOG_MS: f64 = 200.0;
 

@@ -10,7 +10,7 @@ use shared::realtime::{self, RealtimeRequest};
 use shared::time::{monotonic_ns, sleep_until_ns};
 use std::process::{Child, Command, Stdio};
 
-/// Priority of the controller (README, supervisor defaults) and of cyclictest here.
+/// Priority of the controller (docs/operations.md, supervisor defaults) and of cyclictest here.
 pub const PRIORITY: i32 = 80;
 
 /// Output of the loop child: percentiles and the guarantees it did not get.

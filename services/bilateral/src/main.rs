@@ -122,8 +122,7 @@ enum Command {
         prefix: String,
     },
     /// Check a hardware driver against the hardware contract: timing, cycle counters, units
-    /// and signs, watchdog, torque limits, clean shut-down (README "Running on real
-    /// hardware"). Starts `--driver` with `--clock realtime --watchdog-ms W --max-torque-nm L`
+    /// and signs, watchdog, torque limits, clean shut-down (docs/hardware.md). Starts `--driver` with `--clock realtime --watchdog-ms W --max-torque-nm L`
     /// and the arguments after `--`, plays the controller's side, prints PASS/FAIL per check;
     /// exit status 0 only if the driver conforms.
     Conformance {

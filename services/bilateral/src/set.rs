@@ -101,7 +101,7 @@ fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<(
         trials_planned: req.trials,
         trials_done: entries.len(),
         successes: entries.iter().filter(|e| e.success).count(),
-        format: "each trial-NNN/ holds samples.npy (1 ms records), trace.npy (marks on the paper), summary.json, plot.png, timing-controller.json and logs/; see README, 'Dataset format'",
+        format: "each trial-NNN/ holds samples.npy (1 ms records), trace.npy (marks on the paper), summary.json, plot.png, timing-controller.json and logs/; see docs/demonstrations.md, 'Dataset format'",
         trials: entries,
     };
     let tmp = out.join(".index.json.tmp");

@@ -51,7 +51,7 @@ impl fmt::Display for Check {
     }
 }
 
-/// The bounds the checks use (README, "Running on real hardware").
+/// The bounds the checks use (docs/hardware.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bounds {
     /// A sample must follow the command it answers within this, ns (one cycle).

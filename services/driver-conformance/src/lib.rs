@@ -1,5 +1,5 @@
 //! `bilateral conformance --driver PATH [-- ARGS]`: runs any hardware driver against the
-//! hardware contract (README, "The hardware boundary" and "Running on real hardware").
+//! hardware contract (docs/architecture.md, "The hardware boundary", and docs/hardware.md).
 //!
 //! The suite starts the driver under a private iceoryx2 prefix with `--clock realtime
 //! --watchdog-ms W --max-torque-nm L` before the driver's own arguments, waits for READY,
@@ -10,7 +10,7 @@
 //! SIGTERM. [`checks`] turns the recording into named PASS/FAIL lines.
 //!
 //! On real hardware the pulses move each joint by a few degrees and return it: run it with
-//! the arms free, nothing held, and a low `--max-torque-nm` first (see the README checklist).
+//! the arms free, nothing held, and a low `--max-torque-nm` first (see the checklist in docs/hardware.md).
 
 pub mod checks;
 pub mod record;

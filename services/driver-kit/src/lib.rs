@@ -3,7 +3,7 @@
 //!
 //! A driver implements [`Device`] (read the encoders, write the torques, enable, disable) and
 //! hands it to [`run`] with validated [`DriverOptions`]. The kit then owns the contract of
-//! README "The hardware boundary":
+//! docs/architecture.md "The hardware boundary":
 //!
 //! - the iceoryx2 ports under the run's prefix (`bilateral/hw/sensor` out,
 //!   `bilateral/hw/command` and its ready event in, `bilateral/events` out);

@@ -182,7 +182,7 @@ impl DriverArgs {
     }
 }
 
-/// The trial flags the supervisor passes to every hardware program (README, "Operations").
+/// The trial flags the supervisor passes to every hardware program (docs/operations.md).
 /// A real driver accepts them so it can be named in `[hardware] program`; only
 /// `--duration-s` changes what it does (`FLAG_LAST` at that cycle).
 #[derive(Debug, Clone, clap::Args)]

@@ -2,7 +2,7 @@
 //! the Touch driver uses, declared from the vendor's public documentation. Nothing here is
 //! called unless a backend feature is on: `openhaptics` links the real `libHD`, `stub`
 //! links [`crate::stub`]. Check every value against your installed headers before the first
-//! power-on (the checklist in README "Running on real hardware").
+//! power-on (the checklist in docs/hardware.md).
 
 // The C names, as in the vendor's headers.
 #![allow(

@@ -5,7 +5,7 @@
 //! `--features openhaptics` links `libHD` on a lab PC; `--features stub` links the crate's
 //! own no-op HD symbols so the whole path compiles, links and starts; without either the
 //! binary only says how to build it. Before the first power-on, follow the checklist in
-//! README "Running on real hardware" and pass `bilateral conformance --driver` on it.
+//! docs/hardware.md and pass `bilateral conformance --driver` on it.
 
 #[cfg(all(feature = "openhaptics", feature = "stub"))]
 compile_error!("features `openhaptics` and `stub` are exclusive");
