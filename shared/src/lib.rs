@@ -14,6 +14,7 @@ pub mod msg;
 pub mod params;
 pub mod process;
 pub mod realtime;
+pub mod settings;
 pub mod task;
 pub mod time;
 pub mod timing;

@@ -137,7 +137,7 @@ fn process_specs(
         os("--out"),
         out.clone(),
         os("--miss-policy"),
-        os(&ctl.miss_policy),
+        os(ctl.miss_policy.to_string()),
         os("--miss-run-limit"),
         os(ctl.miss_run_limit.to_string()),
         os("--max-command-age-cycles"),

@@ -51,7 +51,7 @@ impl Default for AutonomousConfig {
         Self {
             model_period_cycles: 20,
             // Three model periods: one late step is jitter, three in a row is a lost process.
-            max_command_age_cycles: 60,
+            max_command_age_cycles: shared::settings::MAX_COMMAND_AGE_CYCLES,
             first_command_timeout_cycles: 2000,
             interpolate: false,
         }

@@ -7,6 +7,7 @@ use controller::io::Ports;
 use controller::rt::{self, LoopEnd, LoopOptions, MissAction, MissPolicy};
 use shared::clock::ClockMode;
 use shared::realtime::{self, RealtimeRequest};
+use shared::settings;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -24,7 +25,7 @@ struct Args {
     #[arg(long)]
     out: Option<PathBuf>,
     /// SCHED_FIFO priority (realtime mode).
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = settings::CONTROLLER_PRIORITY)]
     priority: i32,
     /// CPU core to pin the loop to.
     #[arg(long)]
@@ -40,10 +41,10 @@ struct Args {
     #[arg(long, default_value_t = AutonomousConfig::default().max_command_age_cycles)]
     max_command_age_cycles: u64,
     /// Realtime: what a run of consecutive deadline misses does.
-    #[arg(long, value_enum, default_value_t = MissAction::SafeStop)]
+    #[arg(long, default_value_t = MissPolicy::DEFAULT.action)]
     miss_policy: MissAction,
     /// Realtime: consecutive deadline misses that trigger the policy.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = MissPolicy::DEFAULT.run_limit)]
     miss_run_limit: u32,
     /// Seconds to wait for the hardware's first sample.
     #[arg(long, default_value_t = 10.0)]

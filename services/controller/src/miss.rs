@@ -3,28 +3,7 @@
 //! which says what to do: nothing, degrade the gains, request the safe stop, or recover. No
 //! clock and no I/O here, so every transition is unit-tested without a realtime run.
 
-/// What a run of consecutive deadline misses does (realtime).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum MissAction {
-    /// Count and report only (the hardware watchdog and the torque limits keep it safe).
-    Count,
-    /// Halve the 4ch gains until 1000 cycles in a row are on time again.
-    Degrade,
-    /// Latch the safe stop.
-    SafeStop,
-}
-
-/// The deadline-miss policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct MissPolicy {
-    /// What to do.
-    pub action: MissAction,
-    /// After this many consecutive misses (at least 1; 0 counts as 1).
-    pub run_limit: u32,
-}
+pub use shared::settings::{MissAction, MissPolicy};
 
 /// Gain scale of the degraded mode.
 pub const DEGRADED_GAIN_SCALE: f64 = 0.5;

@@ -107,7 +107,7 @@ pub struct DriverArgs {
     #[arg(long)]
     pub prefix: Option<String>,
     /// Realtime: zero torque if no command arrives for this long, ms.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = shared::settings::HARDWARE_WATCHDOG_MS)]
     pub watchdog_ms: f64,
     /// Lockstep: give up if no command arrives for this long, s.
     #[arg(long, default_value_t = 2.0)]

@@ -52,7 +52,7 @@ struct Args {
     #[arg(long, default_value_t = DEFAULT_RANGE_MARGIN)]
     range_margin: f64,
     /// SCHED_FIFO priority (realtime mode; below the controller's).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = shared::settings::INFERENCE_PRIORITY)]
     priority: i32,
     /// CPU core to pin the loop to.
     #[arg(long)]

@@ -1,5 +1,7 @@
 //! The system configuration: one TOML file, every key optional, defaults that run the demo.
 //! Unknown keys are errors (a typo must not silently fall back to a default).
+//! Settings a process also takes as a flag have their type and default in `shared::settings`
+//! (the miss policy is its enum, not a string), so the file and the process cannot disagree.
 //!
 //! ```toml
 //! [hardware]               # the hardware process: the sim, or a real driver
@@ -39,6 +41,7 @@
 //! Paths: every command takes its output folder (`--out`) and model (`--model`) explicitly.
 
 use serde::{Deserialize, Serialize};
+use shared::settings::{self, MissAction, MissPolicy};
 use std::path::{Path, PathBuf};
 
 /// What the supervisor does when a child dies during a run.
@@ -81,9 +84,9 @@ impl Default for HardwareConfig {
     fn default() -> Self {
         Self {
             program: None,
-            watchdog_ms: 5.0,
+            watchdog_ms: settings::HARDWARE_WATCHDOG_MS,
             phase_lead_us: None,
-            priority: Some(70),
+            priority: Some(settings::HARDWARE_PRIORITY),
             cpu: None,
             on_failure: OnFailure::StopRun,
             args: Vec::new(),
@@ -96,7 +99,7 @@ impl Default for HardwareConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSection {
     /// `count`, `degrade` or `safe-stop`.
-    pub miss_policy: String,
+    pub miss_policy: MissAction,
     /// Consecutive misses that trigger the policy.
     pub miss_run_limit: u32,
     /// Autonomous: model command age that latches safe stop, cycles.
@@ -114,10 +117,10 @@ pub struct ControllerSection {
 impl Default for ControllerSection {
     fn default() -> Self {
         Self {
-            miss_policy: "safe-stop".into(),
-            miss_run_limit: 50,
-            max_command_age_cycles: 60,
-            priority: Some(80),
+            miss_policy: MissPolicy::DEFAULT.action,
+            miss_run_limit: MissPolicy::DEFAULT.run_limit,
+            max_command_age_cycles: settings::MAX_COMMAND_AGE_CYCLES,
+            priority: Some(settings::CONTROLLER_PRIORITY),
             cpu: None,
             on_failure: OnFailure::StopRun,
             args: Vec::new(),
@@ -148,7 +151,7 @@ impl Default for InferenceSection {
         Self {
             intra_threads: 1,
             range_margin: 0.5,
-            priority: Some(60),
+            priority: Some(settings::INFERENCE_PRIORITY),
             cpu: None,
             on_failure: OnFailure::StopRun,
             args: Vec::new(),
@@ -256,16 +259,6 @@ impl SystemConfig {
             value,
             reason,
         };
-        if !matches!(
-            c.controller.miss_policy.as_str(),
-            "count" | "degrade" | "safe-stop"
-        ) {
-            return Err(bad(
-                "controller.miss_policy",
-                c.controller.miss_policy.clone(),
-                "expected count, degrade or safe-stop",
-            ));
-        }
         if c.controller.miss_run_limit == 0 {
             return Err(bad(
                 "controller.miss_run_limit",
@@ -329,7 +322,7 @@ mod tests {
         let c = SystemConfig::parse(Path::new("c.toml"), "").unwrap();
         assert_eq!(c, SystemConfig::default());
         assert_eq!(c.controller.priority, Some(80));
-        assert_eq!(c.controller.miss_policy, "safe-stop");
+        assert_eq!(c.controller.miss_policy, MissAction::SafeStop);
     }
 
     #[test]
@@ -356,7 +349,7 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("expected count, degrade or safe-stop"), "{e}");
+        assert!(e.contains("panic") && e.contains("safe-stop"), "{e}");
         let c = SystemConfig::parse(Path::new("c.toml"), "[hardware]\nphase_lead_us = 0.0\n");
         assert_eq!(c.unwrap().hardware.phase_lead_us, Some(0.0));
         let e = SystemConfig::parse(Path::new("c.toml"), "[hardware]\nphase_lead_us = 900.0\n")

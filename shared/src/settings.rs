@@ -1,0 +1,104 @@
+//! The settings the supervisor's configuration hands to a process and the process takes as
+//! flags: one type and one default each, defined here once, so that neither side spells a
+//! value or a default of its own (the supervisor's TOML, the process's `--help` and
+//! deploy/bilateral.example.toml all read these).
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// What a run of consecutive deadline misses does (realtime controller).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissAction {
+    /// Count and report only (the hardware watchdog and the torque limits keep it safe).
+    Count,
+    /// Halve the 4ch gains until 1000 cycles in a row are on time again.
+    Degrade,
+    /// Latch the safe stop.
+    #[default]
+    SafeStop,
+}
+
+impl MissAction {
+    /// The name in the TOML file and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Count => "count",
+            Self::Degrade => "degrade",
+            Self::SafeStop => "safe-stop",
+        }
+    }
+}
+
+impl fmt::Display for MissAction {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A miss action that is none of `count`, `degrade`, `safe-stop`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown miss policy {0:?}: expected count, degrade or safe-stop")]
+pub struct UnknownMissAction(pub String);
+
+impl FromStr for MissAction {
+    type Err = UnknownMissAction;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [Self::Count, Self::Degrade, Self::SafeStop]
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| UnknownMissAction(s.to_string()))
+    }
+}
+
+/// The deadline-miss policy of the realtime controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissPolicy {
+    /// What to do.
+    pub action: MissAction,
+    /// After this many consecutive misses (at least 1; 0 counts as 1).
+    pub run_limit: u32,
+}
+
+impl MissPolicy {
+    /// The default: safe stop after 50 consecutive misses.
+    pub const DEFAULT: Self = Self {
+        action: MissAction::SafeStop,
+        run_limit: 50,
+    };
+}
+
+impl Default for MissPolicy {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// Autonomous mode: a model command older than this many control cycles latches safe stop.
+pub const MAX_COMMAND_AGE_CYCLES: u64 = 60;
+
+/// SCHED_FIFO priority of the controller in realtime runs (the highest of the three).
+pub const CONTROLLER_PRIORITY: i32 = 80;
+/// SCHED_FIFO priority of the hardware process in realtime runs.
+pub const HARDWARE_PRIORITY: i32 = 70;
+/// SCHED_FIFO priority of the inference process in realtime runs (below the controller's).
+pub const INFERENCE_PRIORITY: i32 = 60;
+
+/// The hardware's watchdog: zero torque after this long without a command, ms.
+pub const HARDWARE_WATCHDOG_MS: f64 = 5.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn miss_actions_read_back_their_names() {
+        for a in [MissAction::Count, MissAction::Degrade, MissAction::SafeStop] {
+            assert_eq!(a.to_string().parse::<MissAction>(), Ok(a));
+        }
+        let e = "panic".parse::<MissAction>().unwrap_err().to_string();
+        assert!(e.contains("expected count, degrade or safe-stop"), "{e}");
+        assert_eq!(MissPolicy::default().action, MissAction::default());
+    }
+}
