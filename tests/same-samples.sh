@@ -4,9 +4,10 @@
 #
 #   bash tests/same-samples.sh REF            # e.g. the commit before the redesign
 #
-# Builds REF in a temporary worktree (sharing this checkout's target/, so dependencies build
-# once), copies its binaries aside, builds the working tree, then runs the same trials with
-# both: teleop of every task and an autonomous drawing run, seed 5. Exits 1 on any difference.
+# Builds the working tree, then REF in a temporary worktree with its own target folder
+# (target/same-samples-ref, kept, so a second check builds incrementally), then runs the same
+# trials with both: teleop of every task and an autonomous drawing run, seed 5. Exits 1 on
+# any difference.
 # Not part of run-all.sh: it compares two commits, and the simulator may change between any
 # two that are not a pure redesign.
 set -euo pipefail
@@ -17,19 +18,16 @@ trap 'git worktree remove --force "$work/ref" >/dev/null 2>&1 || true; rm -rf "$
 export ORT_DYLIB_PATH="${ORT_DYLIB_PATH:-$(bash onnx/ort-dylib.sh)}"
 target="$(pwd)/target"
 packages=(-p bilateral -p bilateral-sim -p bilateral-controller -p bilateral-recorder -p bilateral-inference)
-bins=(bilateral bilateral-sim bilateral-controller bilateral-recorder bilateral-inference)
 
-git worktree add --detach "$work/ref" "$ref" >/dev/null
-(cd "$work/ref" && CARGO_TARGET_DIR="$target" cargo build --release "${packages[@]}")
-mkdir -p "$work/ref-bin"
-for b in "${bins[@]}"; do cp "$target/release/$b" "$work/ref-bin/"; done
 cargo build --release "${packages[@]}"
+git worktree add --detach "$work/ref" "$ref" >/dev/null
+(cd "$work/ref" && CARGO_TARGET_DIR="$target/same-samples-ref" cargo build --release "${packages[@]}")
 
 model="$(pwd)/onnx/models/drawing-sm2sm-ar.onnx"
 differ=0
 for side in ref head; do
     exe="$target/release/bilateral"
-    [[ $side == ref ]] && exe="$work/ref-bin/bilateral"
+    [[ $side == ref ]] && exe="$target/same-samples-ref/release/bilateral"
     for task in drawing erasing writing; do
         "$exe" teleop --task "$task" --trials 1 --seed 5 --out "$work/$side/$task" >/dev/null
     done
