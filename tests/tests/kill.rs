@@ -2,7 +2,7 @@
 //! processes: the fault is detected within its stated bound, the slave stays safe, the report
 //! says what happened and when, and no shared memory is left for the next run.
 //!
-//! Bounds (README, "Faults"): inference lost → the controller's model command goes stale after
+//! Bounds (docs/operations.md, "Faults"): inference lost → the controller's model command goes stale after
 //! 60 cycles (at most 80 ms after the last command); controller lost → the hardware watchdog
 //! applies zero torque after 5 ms without a command; hardware lost → the controller holds the
 //! slave after 5 missing samples and exits after 200.
@@ -169,7 +169,7 @@ fn inference_killed_the_controller_holds_the_slave_within_the_bound() {
         .iter()
         .position(|s| s.mode == ControlMode::SafeStop as u32)
         .expect("safe stop recorded");
-    assert!(samples[from].faults & FaultFlags::INFERENCE_STALE != 0);
+    assert!(FaultFlags::from_bits(samples[from].faults).contains(FaultFlags::INFERENCE_STALE));
     let hold = samples[from].theta_s();
     let max = SafetyLimits::DEFAULT.max_torque_nm;
     for s in &samples[from..] {
