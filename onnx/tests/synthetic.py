@@ -1,4 +1,4 @@
-"""A tiny demonstration folder in the recorder's format (README, "Dataset format"): index.json
+"""A tiny demonstration folder in the recorder's format (docs/demonstrations.md, "Dataset format"): index.json
 and trial-NNN/samples.npy with the 18 values the training reads, plus `cycle` and `time_s`."""
 
 from __future__ import annotations
