@@ -146,7 +146,22 @@ fn inference_killed_the_controller_holds_the_slave_within_the_bound() {
         // free-run (which would cost a sample): this test needs the whole recording.
         "[inference]\non_failure = \"continue\"\n[hardware]\nwatchdog_ms = 200.0\n",
     );
-    assert!(k.output.status.success(), "{}", text(&k.output));
+    // The set ran to its end, one trial in safe stop: exit status 1 ("some trials faulted";
+    // 2 is "could not run"), and the console says when and why.
+    assert_eq!(k.output.status.code(), Some(1), "{}", text(&k.output));
+    let console = text(&k.output);
+    assert!(
+        console.contains("SAFE STOP at") && console.contains("inference stale"),
+        "{console}"
+    );
+    assert!(
+        console.contains("1 of 1 trials ended in safe stop"),
+        "{console}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(k.trial.join("summary.json")).unwrap())
+            .unwrap();
+    assert!(s["safe_stop_s"].as_f64().unwrap() > 0.5, "{s}");
     let r = report(&k.trial);
     let died = exit_time(&r, "inference");
     let (stop, what) = first_fault(&r, "controller", "safe stop").expect("safe stop reported");

@@ -8,6 +8,7 @@ use crate::judge::{self, CYCLE_S};
 use dataset::{SampleRecord, TraceRecord};
 use serde::{Deserialize, Serialize};
 use shared::kinematics::TouchKinematics;
+use shared::msg::{ControlMode, FaultFlags};
 use shared::task::geometry::Ruler;
 use shared::task::{Condition, Letter, Task};
 use std::path::{Path, PathBuf};
@@ -127,6 +128,16 @@ pub struct TrialSummary {
     /// Lag (within ±[`MAX_LEAD_S`]) that best aligns slave tip x with master tip x, s;
     /// positive when the master moves first. `None` if the tip did not move.
     pub master_lead_s: Option<f64>,
+    /// Every fault bit the controller raised during the trial (`FaultFlags`, OR over the
+    /// samples; 0 = none).
+    #[serde(default)]
+    pub faults: u32,
+    /// When the controller entered safe stop, s from the start; `None` if it never did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safe_stop_s: Option<f64>,
+    /// Why, in words: the fault bits of the first safe-stop cycle (`None` without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safe_stop_reason: Option<String>,
     /// What the demonstration carries of the person (master lead, fluctuation on the
     /// paper): teleoperation only, `None` for autonomous runs and real drivers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -231,6 +242,9 @@ impl TrialSummary {
             }),
         };
 
+        let safe_stop = samples
+            .iter()
+            .find(|r| ControlMode::from_u32(r.mode) == Some(ControlMode::SafeStop));
         let tip_x = |q: [f64; 3]| kin.forward(&q).x;
         let xs: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_s())).collect();
         let xm: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_m())).collect();
@@ -296,6 +310,9 @@ impl TrialSummary {
             force_sum_rms_nm,
             force_mirror,
             master_lead_s,
+            faults: samples.iter().fold(0, |acc, r| acc | r.faults),
+            safe_stop_s: safe_stop.map(|r| (r.cycle - first.cycle) as f64 * CYCLE_S),
+            safe_stop_reason: safe_stop.map(|r| FaultFlags::from_bits(r.faults).describe()),
             demonstration: DemonstrationStats::compute(samples),
             success,
             measure,

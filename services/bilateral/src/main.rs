@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use bilateral::binaries::Binaries;
 use bilateral::model::check_model;
-use bilateral::set::{run_set, SetRequest};
+use bilateral::set::{run_set, SetOutcome, SetRequest};
 use clap::{Parser, Subcommand};
 use shared::clock::ClockMode;
 use shared::task::{Condition, Task};
@@ -225,7 +225,18 @@ impl SetArgs {
     }
 }
 
-fn report(req: &SetRequest, (done, ok): (usize, usize)) {
+/// Exit status of a set that ran to its end with at least one trial in safe stop (2 is
+/// "could not run": bad input, a process that failed, an interrupt).
+const EXIT_SOME_TRIALS_FAULTED: u8 = 1;
+
+/// Prints the set's line and picks the exit status: 0 when every trial ran without a safe
+/// stop (the judges' verdicts are in the table, not the status), 1 when some trial faulted.
+fn report(req: &SetRequest, outcome: SetOutcome) -> ExitCode {
+    let SetOutcome {
+        done,
+        successes: ok,
+        safe_stops,
+    } = outcome;
     let what = if req.model.is_some() {
         "autonomous trials"
     } else {
@@ -237,6 +248,12 @@ fn report(req: &SetRequest, (done, ok): (usize, usize)) {
         100.0 * ok as f64 / done.max(1) as f64,
         req.out.display()
     );
+    if safe_stops > 0 {
+        println!("{safe_stops} of {done} trials ended in safe stop (exit status {EXIT_SOME_TRIALS_FAULTED})");
+        ExitCode::from(EXIT_SOME_TRIALS_FAULTED)
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 fn run() -> Result<ExitCode> {
@@ -249,8 +266,7 @@ fn run() -> Result<ExitCode> {
     match cli.command {
         Command::Teleop { set } => {
             let req = set.request(config)?;
-            report(&req, run_set(&req)?);
-            Ok(ExitCode::SUCCESS)
+            Ok(report(&req, run_set(&req)?))
         }
         Command::Run {
             model,
@@ -262,8 +278,7 @@ fn run() -> Result<ExitCode> {
             let model = check_model(&bins, &model, req.task, interpolate)?;
             println!("model {}: {}", model.path.display(), model.contract);
             req.model = Some(model);
-            report(&req, run_set(&req)?);
-            Ok(ExitCode::SUCCESS)
+            Ok(report(&req, run_set(&req)?))
         }
         Command::Eval {
             task,

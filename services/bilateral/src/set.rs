@@ -145,13 +145,32 @@ fn read_summary_success(dir: &Path) -> Option<bool> {
     v.get("success")?.as_bool()
 }
 
-/// Runs the set; returns (done, successes). Stops at the first trial whose recording fails.
-pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
+/// What a finished set did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SetOutcome {
+    /// Trials done (kept ones included).
+    pub done: usize,
+    /// Trials the task's judge passed.
+    pub successes: usize,
+    /// Trials in which the controller entered safe stop (a fault, not a verdict).
+    pub safe_stops: usize,
+}
+
+fn read_summary_safe_stop(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v.get("safe_stop_s").is_some_and(|s| !s.is_null()))
+}
+
+/// Runs the set. Stops at the first trial whose recording fails.
+pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
     let bins = Binaries::beside_current_exe()?;
     let plans = plans(req);
     // Held until the set ends: a second run into the same folder is refused at once.
     let _lock = prepare_out(&req.out, &plans, req.resume)?;
     let mut entries = Vec::with_capacity(plans.len());
+    let mut safe_stops = 0;
     for plan in &plans {
         let final_dir = plan.final_dir(&req.out);
         let name = final_dir
@@ -160,6 +179,7 @@ pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
             .unwrap_or_default();
         if req.resume && final_dir.exists() {
             let success = read_summary_success(&final_dir).unwrap_or(false);
+            safe_stops += usize::from(read_summary_safe_stop(&final_dir));
             println!("{name}  kept from the earlier run");
             entries.push(IndexEntry {
                 trial: name,
@@ -188,8 +208,19 @@ pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
         } else {
             String::new()
         };
+        // A safe stop is a fault, not a verdict: say when and why.
+        let fault = match (s.safe_stop_s, &s.safe_stop_reason) {
+            (Some(t), reason) => {
+                safe_stops += 1;
+                format!(
+                    "  SAFE STOP at {t:.3} s ({})",
+                    reason.as_deref().unwrap_or("cause not recorded")
+                )
+            }
+            (None, _) => String::new(),
+        };
         println!(
-            "{name}  {:<24} seed {:<6} {}  {}{bilateral}  ({:.2} s wall, {:.0}× real time)",
+            "{name}  {:<24} seed {:<6} {}  {}{bilateral}{fault}  ({:.2} s wall, {:.0}× real time)",
             plan.condition.to_string(),
             plan.seed,
             if s.success { "success" } else { "FAILED " },
@@ -219,5 +250,9 @@ pub fn run_set(req: &SetRequest) -> Result<(usize, usize)> {
             }
         }
     }
-    Ok((entries.len(), successes))
+    Ok(SetOutcome {
+        done: entries.len(),
+        successes,
+        safe_stops,
+    })
 }
