@@ -77,6 +77,12 @@ impl Default for MissPolicy {
 
 /// Autonomous mode: a model command older than this many control cycles latches safe stop.
 pub const MAX_COMMAND_AGE_CYCLES: u64 = 60;
+/// Largest model-command age a configuration may allow, cycles: 1 s of the slave following a
+/// command nobody renews is the most any run may tolerate (beyond it the protection is off).
+pub const MAX_COMMAND_AGE_CYCLES_LIMIT: u64 = 1000;
+/// Largest range margin a configuration may allow (fraction of the trained range a prediction
+/// may leave it by): beyond twice the range the out-of-range check protects nothing.
+pub const RANGE_MARGIN_LIMIT: f64 = 2.0;
 
 /// SCHED_FIFO priority of the controller in realtime runs (the highest of the three).
 pub const CONTROLLER_PRIORITY: i32 = 80;

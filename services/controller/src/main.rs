@@ -83,6 +83,13 @@ fn run() -> Result<std::process::ExitCode> {
             tracing::warn!("realtime guarantee missing: {missing}");
         }
     }
+    let limit = shared::settings::MAX_COMMAND_AGE_CYCLES_LIMIT;
+    if !(1..=limit).contains(&args.max_command_age_cycles) {
+        anyhow::bail!(
+            "--max-command-age-cycles {} must be 1 … {limit}: a larger age turns the stale-command safe stop off",
+            args.max_command_age_cycles
+        );
+    }
     let ports = Ports::open(&prefix, args.clock, args.autonomous)
         .context("opening the controller's ports")?;
     let config = ControllerConfig {

@@ -75,6 +75,15 @@ fn main() -> ExitCode {
 
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
+    if !(args.range_margin.is_finite()
+        && (0.0..=shared::settings::RANGE_MARGIN_LIMIT).contains(&args.range_margin))
+    {
+        anyhow::bail!(
+            "--range-margin {} must be 0 … {}: a larger or non-finite margin turns the out-of-range check off",
+            args.range_margin,
+            shared::settings::RANGE_MARGIN_LIMIT
+        );
+    }
     shared::process::install_termination_handler().context("installing signal handlers")?;
     let library = session::find_library(args.ort_library.as_deref()).context(
         "the ONNX Runtime library was not found: run `bash onnx/setup.sh`, or set ORT_DYLIB_PATH / --ort-library",

@@ -266,6 +266,23 @@ impl SystemConfig {
                 "must be at least 1",
             ));
         }
+        // Values that would switch a protection off are refused with the allowed range.
+        let age = c.controller.max_command_age_cycles;
+        if !(1..=settings::MAX_COMMAND_AGE_CYCLES_LIMIT).contains(&age) {
+            return Err(bad(
+                "controller.max_command_age_cycles",
+                age.to_string(),
+                "must be 1 … 1000 cycles (1 s): a larger age turns the stale-command safe stop off",
+            ));
+        }
+        let margin = c.inference.range_margin;
+        if !(margin.is_finite() && (0.0..=settings::RANGE_MARGIN_LIMIT).contains(&margin)) {
+            return Err(bad(
+                "inference.range_margin",
+                margin.to_string(),
+                "must be 0 … 2 (a fraction of the trained range): a larger or non-finite margin turns the out-of-range check off",
+            ));
+        }
         for (key, p) in [
             ("hardware.priority", c.hardware.priority),
             ("controller.priority", c.controller.priority),
@@ -356,5 +373,29 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("hardware.phase_lead_us = 900"), "{e}");
+        // A protection cannot be configured away.
+        for (text, key) in [
+            (
+                "[inference]\nrange_margin = nan\n",
+                "inference.range_margin = NaN",
+            ),
+            (
+                "[inference]\nrange_margin = 1000.0\n",
+                "inference.range_margin = 1000",
+            ),
+            (
+                "[controller]\nmax_command_age_cycles = 100000000\n",
+                "controller.max_command_age_cycles = 100000000",
+            ),
+            (
+                "[controller]\nmax_command_age_cycles = 0\n",
+                "controller.max_command_age_cycles = 0",
+            ),
+        ] {
+            let e = SystemConfig::parse(Path::new("c.toml"), text)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("must be"), "{e}");
+        }
     }
 }
