@@ -10,6 +10,7 @@ refuses any split that shares a condition or a seed with it."""
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import shutil
@@ -226,6 +227,27 @@ def ort_dylib_path() -> str:
     return result.stdout.strip()
 
 
+#: The processes a lockstep `bilateral run` starts, found beside the `bilateral` executable.
+PROCESS_BINARIES = ("bilateral-sim", "bilateral-controller", "bilateral-recorder", "bilateral-inference")
+
+
+def _private_copy(binary: Path) -> Path:
+    """Copies `binary` and the process binaries beside it into a private folder (removed at
+    exit) and returns the copy of `binary`. The system a training run is scored against then
+    stays the same for the whole run, and a `cargo build` meanwhile — which replaces the files
+    in target/release one by one — cannot make a scoring run fail (it did: "cannot start
+    recorder … No such file or directory" ended a two-hour job)."""
+    folder = Path(tempfile.mkdtemp(prefix="bilateral-select-bin-"))
+    atexit.register(shutil.rmtree, folder, True)
+    for name in (binary.name, *PROCESS_BINARIES):
+        source = binary.parent / name
+        if not source.is_file():
+            raise SelectionError(f"{source}: the closed-loop selection needs it beside {binary.name} "
+                                 "(cargo build --release --bins)")
+        shutil.copy2(source, folder / name)
+    return folder / binary.name
+
+
 class BilateralScorer:
     """Scores a model with the real processes: one `bilateral run` (lockstep) per condition of
     the split, `jobs` of them at a time; reads every trial-NNN/summary.json."""
@@ -238,7 +260,8 @@ class BilateralScorer:
             )
         if jobs < 1:
             raise SelectionError(f"--select-jobs must be at least 1, got {jobs}")
-        self.binary, self.jobs, self.keep = binary, jobs, keep
+        self.jobs, self.keep = jobs, keep
+        self.binary = _private_copy(binary)
         self.env = os.environ | {"ORT_DYLIB_PATH": ort_dylib_path()}
 
     def _run(self, model: Path, split: Split, condition: str, out: Path) -> list[dict[str, Any]]:

@@ -290,3 +290,25 @@ def test_a_checkpoint_from_before_selection_and_priming_resumes(dataset: Path, t
     record = training.train(r, tmp_path / "m.onnx", tmp_path / "m.pt", True, "test")
     assert record is not None and record["epochs_used"] == 3 and record["selection"] is None
     assert metadata(tmp_path / "m.onnx")["bilateral.selection"] == "validation-loss"
+
+
+def test_the_scorer_runs_a_private_copy_of_the_system(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A rebuild of target/release during a long training run (cargo replaces the binaries
+    one by one) must not fail a scoring run: the scorer copies the system once, at its start."""
+    release = tmp_path / "release"
+    release.mkdir()
+    for name in ("bilateral", *selection.PROCESS_BINARIES):
+        (release / name).write_text(f"#!/bin/sh\necho {name}\n")
+        (release / name).chmod(0o755)
+    monkeypatch.setattr(selection, "ort_dylib_path", lambda: "/nonexistent/libonnxruntime.so")
+    scorer = selection.BilateralScorer(binary=release / "bilateral", jobs=1)
+    for name in ("bilateral", *selection.PROCESS_BINARIES):
+        (release / name).unlink()  # the rebuild removes them
+    assert scorer.binary.parent != release
+    for name in ("bilateral", *selection.PROCESS_BINARIES):
+        assert (scorer.binary.parent / name).read_text().endswith(f"echo {name}\n")
+    # A missing process binary is named at once.
+    (release / "bilateral").write_text("#!/bin/sh\n")
+    (release / "bilateral").chmod(0o755)
+    with pytest.raises(SelectionError, match="bilateral-sim"):
+        selection.BilateralScorer(binary=release / "bilateral", jobs=1)
