@@ -37,29 +37,25 @@ struct Killed {
     bilateral_pid: u32,
 }
 
-/// Runs a 3 s realtime autonomous trial with `config`, kills `binary` 1 s in.
-fn run_and_kill(dir: &Path, binary: &str, config: &str) -> Killed {
-    let out = dir.join("run");
-    let cfg = dir.join("config.toml");
-    std::fs::write(&cfg, config).unwrap();
+/// Starts a realtime autonomous drawing run of the hold model into `out`, lasting
+/// `duration_s`, with `config` (a TOML file) if given, its output piped; returns once every
+/// process is up.
+fn start_run(out: &Path, duration_s: &str, config: Option<&Path>) -> std::process::Child {
     let model = repo_file("services/inference/tests/fixtures/hold.onnx");
-    let child = Command::new(bin("bilateral"))
-        .args(["--config", cfg.to_str().unwrap(), "run", "--model"])
+    let mut command = Command::new(bin("bilateral"));
+    if let Some(cfg) = config {
+        command.arg("--config").arg(cfg);
+    }
+    let child = command
+        .args(["run", "--model"])
         .arg(&model)
-        .args([
-            "--task",
-            "drawing",
-            "--clock",
-            "realtime",
-            "--duration-s",
-            "3",
-        ])
+        .args(["--task", "drawing", "--clock", "realtime", "--duration-s"])
+        .arg(duration_s)
         .args(["--out", out.to_str().unwrap()])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let bilateral_pid = child.id();
     let marker = out.to_string_lossy().to_string();
     let t0 = Instant::now();
     // The hardware starts last: once it runs, every process is up.
@@ -70,6 +66,17 @@ fn run_and_kill(dir: &Path, binary: &str, config: &str) -> Killed {
         );
         std::thread::sleep(Duration::from_millis(5));
     }
+    child
+}
+
+/// Runs a 3 s realtime autonomous trial with `config`, kills `binary` 1 s in.
+fn run_and_kill(dir: &Path, binary: &str, config: &str) -> Killed {
+    let out = dir.join("run");
+    let cfg = dir.join("config.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let child = start_run(&out, "3", Some(&cfg));
+    let bilateral_pid = child.id();
+    let marker = out.to_string_lossy().to_string();
     std::thread::sleep(Duration::from_secs(1));
     let pid = pid_of(binary, &marker).unwrap_or_else(|| panic!("{binary} is not running"));
     nix::sys::signal::kill(
@@ -343,32 +350,7 @@ fn children_of(pid: u32) -> Vec<i32> {
 fn supervisor_killed_every_child_stops_at_once() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let model = repo_file("services/inference/tests/fixtures/hold.onnx");
-    let mut child = Command::new(bin("bilateral"))
-        .args(["run", "--model"])
-        .arg(&model)
-        .args([
-            "--task",
-            "drawing",
-            "--clock",
-            "realtime",
-            "--duration-s",
-            "60",
-        ])
-        .args(["--out", out.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let marker = out.to_string_lossy().to_string();
-    let t0 = Instant::now();
-    while pid_of("bilateral-sim", &marker).is_none() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut child = start_run(&out, "60", None);
     std::thread::sleep(Duration::from_millis(300));
     let children = children_of(child.id());
     assert!(

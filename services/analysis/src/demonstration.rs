@@ -178,9 +178,15 @@ fn norm2(a: &[f64; 3]) -> f64 {
     a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
 }
 
-/// RMS of `|p(t+h) − 2p(t) + p(t−h)|` over the `t` where the tool is on the paper at all three
-/// instants; `None` when there is no such `t`.
-pub fn second_difference_rms(p: &[[f64; 3]], on: &[bool], h: usize) -> Option<f64> {
+/// RMS of `square(t, d)` over the `t` where the tool is on the paper at `t − h`, `t` and
+/// `t + h`, `d` being the second difference `p(t+h) − 2p(t) + p(t−h)`; `None` when there is
+/// no such `t`.
+fn second_difference_mean_square(
+    p: &[[f64; 3]],
+    on: &[bool],
+    h: usize,
+    square: impl Fn(usize, &[f64; 3]) -> f64,
+) -> Option<f64> {
     let n = p.len().min(on.len());
     if h == 0 || n <= 2 * h {
         return None;
@@ -189,11 +195,17 @@ pub fn second_difference_rms(p: &[[f64; 3]], on: &[bool], h: usize) -> Option<f6
     for t in h..n - h {
         if on[t - h] && on[t] && on[t + h] {
             let d = sub(&sub(&p[t + h], &p[t]), &sub(&p[t], &p[t - h]));
-            sum += norm2(&d);
+            sum += square(t, &d);
             count += 1;
         }
     }
     (count > 0).then(|| (sum / count as f64).sqrt())
+}
+
+/// RMS of `|p(t+h) − 2p(t) + p(t−h)|` over the `t` where the tool is on the paper at all three
+/// instants; `None` when there is no such `t`.
+pub fn second_difference_rms(p: &[[f64; 3]], on: &[bool], h: usize) -> Option<f64> {
+    second_difference_mean_square(p, on, h, |_, d| norm2(d))
 }
 
 /// [`second_difference_rms`] of the components along unit vectors only, each counted where
@@ -205,24 +217,13 @@ pub fn restrained_second_difference_rms(
     h: usize,
     normals: &[([f64; 3], Vec<bool>)],
 ) -> Option<f64> {
-    let n = p.len().min(on.len());
-    if h == 0 || n <= 2 * h {
-        return None;
-    }
-    let (mut sum, mut count) = (0.0, 0usize);
-    for t in h..n - h {
-        if on[t - h] && on[t] && on[t + h] {
-            let d = sub(&sub(&p[t + h], &p[t]), &sub(&p[t], &p[t - h]));
-            let held = normals
-                .iter()
-                .filter(|(_, holds)| holds[t - h] && holds[t] && holds[t + h]);
-            sum += held
-                .map(|(u, _)| (d[0] * u[0] + d[1] * u[1] + d[2] * u[2]).powi(2))
-                .sum::<f64>();
-            count += 1;
-        }
-    }
-    (count > 0).then(|| (sum / count as f64).sqrt())
+    second_difference_mean_square(p, on, h, |t, d| {
+        normals
+            .iter()
+            .filter(|(_, holds)| holds[t - h] && holds[t] && holds[t + h])
+            .map(|(u, _)| (d[0] * u[0] + d[1] * u[1] + d[2] * u[2]).powi(2))
+            .sum()
+    })
 }
 
 /// RMS of `|p(t) − mean(p over t ± w/2)|` over the `t` where the tool is on the paper across

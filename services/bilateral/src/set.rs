@@ -139,10 +139,20 @@ fn headline(m: &TaskMeasure, master_lead_s: Option<f64>) -> String {
     }
 }
 
-fn read_summary_success(dir: &Path) -> Option<bool> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    v.get("success")?.as_bool()
+/// A kept trial's verdict and whether it ended in safe stop, from its summary.json (an
+/// unreadable summary counts as a failed trial without a safe stop).
+fn read_kept_summary(dir: &Path) -> (bool, bool) {
+    let v = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    let success = v
+        .as_ref()
+        .and_then(|v| v.get("success")?.as_bool())
+        .unwrap_or(false);
+    let safe_stop = v
+        .as_ref()
+        .is_some_and(|v| v.get("safe_stop_s").is_some_and(|s| !s.is_null()));
+    (success, safe_stop)
 }
 
 /// What a finished set did.
@@ -154,13 +164,6 @@ pub struct SetOutcome {
     pub successes: usize,
     /// Trials in which the controller entered safe stop (a fault, not a verdict).
     pub safe_stops: usize,
-}
-
-fn read_summary_safe_stop(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v.get("safe_stop_s").is_some_and(|s| !s.is_null()))
 }
 
 /// Runs the set. Stops at the first trial whose recording fails.
@@ -178,8 +181,8 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         if req.resume && final_dir.exists() {
-            let success = read_summary_success(&final_dir).unwrap_or(false);
-            safe_stops += usize::from(read_summary_safe_stop(&final_dir));
+            let (success, safe_stop) = read_kept_summary(&final_dir);
+            safe_stops += usize::from(safe_stop);
             println!("{name}  kept from the earlier run");
             entries.push(IndexEntry {
                 trial: name,
