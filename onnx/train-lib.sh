@@ -8,16 +8,21 @@
 # (or resumes from checkpoints/NAME.pt) with "${common[@]}" ARGS. Run from onnx/.
 # SELECT_JOBS (default 2): closed-loop trials run at once per model; train-all.sh, which runs
 # two models at a time, sets 1 so that no more than 2 trial processes run.
+# MODELS_DIR (default models) and CHECKPOINTS_DIR (default checkpoints), relative to onnx/: where
+# the models and their checkpoints go (a retrain beside the shipped set: MODELS_DIR=retrain).
+# VARIANTS (default all five, in the order the warm starts need): which of five_variants to
+# train, e.g. VARIANTS="sm2sm-wo-ar sm2sm-ar".
 model() {
     local name="$1"
     shift
-    if [[ -f "models/$name.onnx" && -f "models/$name.train.json" ]]; then
-        echo "$name: done already (models/$name.onnx)"
+    local models="${MODELS_DIR:-models}" checkpoints="${CHECKPOINTS_DIR:-checkpoints}"
+    if [[ -f "$models/$name.onnx" && -f "$models/$name.train.json" ]]; then
+        echo "$name: done already ($models/$name.onnx)"
         return
     fi
     local t0=$SECONDS
     ../.venv/bin/python -m bilateral_train train "${common[@]}" "$@" \
-        --select-jobs "${SELECT_JOBS:-2}" --out "models/$name.onnx" --checkpoint "checkpoints/$name.pt" --resume
+        --select-jobs "${SELECT_JOBS:-2}" --out "$models/$name.onnx" --checkpoint "$checkpoints/$name.pt" --resume
     echo "$name: trained in $((SECONDS - t0)) s"
 }
 
@@ -26,10 +31,17 @@ model() {
 # loads the pick where the run selected in closed loop), selected the same way; the S2S
 # variants too. The order is the one the warm starts need.
 five_variants() {
-    local prefix="$1"
-    model "$prefix-s2s-wo-ar" --kind s2s "${tf[@]}" "${select_tf[@]}"
-    model "$prefix-s2m-wo-ar" --kind s2m "${tf[@]}" "${select_tf[@]}"
-    model "$prefix-sm2sm-wo-ar" --kind sm2sm "${tf[@]}" "${select_tf[@]}"
-    model "$prefix-s2s-ar" --kind s2s "${ar[@]}" "${select_ar[@]}" --init-from "checkpoints/$prefix-s2s-wo-ar.pt"
-    model "$prefix-sm2sm-ar" --kind sm2sm "${ar[@]}" "${select_ar[@]}" --init-from "checkpoints/$prefix-sm2sm-wo-ar.pt"
+    local prefix="$1" checkpoints="${CHECKPOINTS_DIR:-checkpoints}" variant
+    for variant in ${VARIANTS:-s2s-wo-ar s2m-wo-ar sm2sm-wo-ar s2s-ar sm2sm-ar}; do
+        case "$variant" in
+            s2s-wo-ar) model "$prefix-s2s-wo-ar" --kind s2s "${tf[@]}" "${select_tf[@]}" ;;
+            s2m-wo-ar) model "$prefix-s2m-wo-ar" --kind s2m "${tf[@]}" "${select_tf[@]}" ;;
+            sm2sm-wo-ar) model "$prefix-sm2sm-wo-ar" --kind sm2sm "${tf[@]}" "${select_tf[@]}" ;;
+            s2s-ar) model "$prefix-s2s-ar" --kind s2s "${ar[@]}" "${select_ar[@]}" \
+                --init-from "$checkpoints/$prefix-s2s-wo-ar.pt" ;;
+            sm2sm-ar) model "$prefix-sm2sm-ar" --kind sm2sm "${ar[@]}" "${select_ar[@]}" \
+                --init-from "$checkpoints/$prefix-sm2sm-wo-ar.pt" ;;
+            *) echo "VARIANTS: unknown variant '$variant'" >&2; return 2 ;;
+        esac
+    done
 }

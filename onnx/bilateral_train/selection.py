@@ -1,7 +1,8 @@
 """Closed-loop model selection (issue 14): a training run's snapshots are scored by running
 them through the real system (`bilateral run`, lockstep) on a *selection split* — conditions and
 seeds disjoint from the reported validation protocol — and the run ships the snapshot with the
-most successful trials (ties: the lower offline validation loss), as the paper chose its epochs
+most successful trials (ties: the higher secondary measure, then the lower offline
+validation loss), as the paper chose its epochs
 "by comparing the performance of the autonomous operation".
 
 The reported protocol (`shared/src/task/condition.rs`, `Task::validation_conditions`, seeds from
@@ -305,10 +306,21 @@ class BilateralScorer:
         return score | {"seconds": time.perf_counter() - started}
 
 
+# Secondary scores closer than this are a tie (they are means of per-trial fractions; a real
+# difference between two snapshots on a 12-trial split is at least ~1e-3).
+SECONDARY_TIE = 1e-6
+
+
 def better(candidate: dict[str, Any], incumbent: dict[str, Any] | None) -> bool:
-    """The selection rule: more successful trials; on a tie, the lower validation loss."""
+    """The selection rule: more successful trials; on a tie, the higher secondary measure (how
+    close the failures came: with no success anywhere, as in early erasing and writing runs,
+    the offline loss alone would pick, and it does not predict closed-loop behaviour); on a tie
+    of both, the lower validation loss."""
     if incumbent is None:
         return True
     if candidate["successes"] != incumbent["successes"]:
         return candidate["successes"] > incumbent["successes"]
+    secondary, incumbent_secondary = candidate.get("secondary"), incumbent.get("secondary")
+    if secondary is not None and incumbent_secondary is not None and abs(secondary - incumbent_secondary) > SECONDARY_TIE:
+        return secondary > incumbent_secondary
     return candidate["val_loss"] < incumbent["val_loss"]

@@ -104,6 +104,19 @@ def test_ties_go_to_the_lower_validation_loss(dataset: Path, tmp_path: Path) -> 
     assert not selection.better({"successes": 3, "val_loss": 0.2}, {"successes": 3, "val_loss": 0.1})
 
 
+def test_ties_in_successes_go_to_the_higher_secondary_measure() -> None:
+    # No snapshot succeeds anywhere (early erasing and writing): how close they came decides,
+    # before the offline loss.
+    closer = {"successes": 0, "secondary": 0.6, "val_loss": 0.3}
+    farther = {"successes": 0, "secondary": 0.2, "val_loss": 0.1}
+    assert selection.better(closer, farther)
+    assert not selection.better(farther, closer)
+    # More successes still win whatever the secondary measure says.
+    assert selection.better({"successes": 1, "secondary": 0.0, "val_loss": 9.0}, closer)
+    # Equal secondary measures fall back to the offline loss.
+    assert selection.better(farther | {"secondary": 0.6}, closer)
+
+
 def test_selection_resumes_with_its_scores(dataset: Path, tmp_path: Path) -> None:
     scores = {GOOD_EPOCH: 5, 4: 9}
     whole = training.train(recipe(dataset), tmp_path / "a.onnx", tmp_path / "a.pt", False, "test",

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The retrain of issue 14 ("Learned policies that work") into onnx/retrain/, beside the shipped
+# set, by the same scripts and procedure as onnx/train-{erasing,writing}.sh, most important
+# models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
+# each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
+# finished model (.onnx + .train.json) is skipped.
+# Usage: onnx/retrain/run.sh erasing|writing   (one job per core: run both side by side, at low
+# priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+onnx="$(dirname "$here")"
+demos="$(dirname "$onnx")/runs/demos"
+export MODELS_DIR=retrain CHECKPOINTS_DIR=retrain SELECT_JOBS=1
+first="sm2sm-wo-ar sm2sm-ar"
+rest="s2m-wo-ar s2s-wo-ar s2s-ar"
+case "${1:-}" in
+    erasing)
+        VARIANTS="$first" bash "$onnx/train-erasing.sh" "$demos/erasing" 2 4
+        VARIANTS="$rest" bash "$onnx/train-erasing.sh" "$demos/erasing" 2 4
+        ;;
+    writing)
+        VARIANTS="$first" bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40
+        VARIANTS="$first" bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 4
+        VARIANTS="$rest" bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40 4
+        ;;
+    *) echo "usage: $0 erasing|writing" >&2; exit 2 ;;
+esac
