@@ -19,5 +19,6 @@ pub mod task;
 pub mod time;
 pub mod timing;
 pub mod topics;
+pub mod trials;
 
 pub use params::{JointVec, JOINTS};

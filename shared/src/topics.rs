@@ -18,6 +18,11 @@ pub const WORLD: &str = "bilateral/sim/world";
 /// Any process → supervisor: [`ControlEvent`](crate::msg::ControlEvent), when something happens.
 pub const EVENTS: &str = "bilateral/events";
 
+/// Supervisor → every process of a set: [`TrialStart`](crate::msg::TrialStart), once a trial.
+pub const TRIAL: &str = "bilateral/set/trial";
+/// Every process of a set → supervisor: [`TrialEnd`](crate::msg::TrialEnd), once a trial each.
+pub const TRIAL_END: &str = "bilateral/set/trial-end";
+
 /// Subscriber buffer of the hardware topics: newest wins, the counter exposes any overwrite.
 pub const HARDWARE_BUFFER: usize = 4;
 /// Subscriber buffer of the recorded topics: 8 s of samples, so a recorder that is briefly

@@ -4,7 +4,7 @@
 //! picture of what every model drew, both written by `analysis::eval`.
 
 use crate::binaries::Binaries;
-use crate::trial::{run_trial, ModelRun, TrialPlan};
+use crate::trial::{ModelRun, TrialPlan, TrialRunner};
 use analysis::eval::{EvalTrial, Sweep, SweepModel};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -109,28 +109,33 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     let t0 = Instant::now();
     std::thread::scope(|s| {
         for _ in 0..req.jobs.max(1) {
-            s.spawn(|| loop {
-                if shared::process::termination_requested() {
-                    return;
-                }
-                let Some((m, plan)) = queue.lock().expect("queue").pop_front() else {
-                    return;
-                };
-                let model = &req.models[m];
-                let name = model_name(model);
-                let dir = req.out.join(&name);
-                let outcome = trial_outcome(&bins, req, &dir, &name, &plan);
-                match outcome {
-                    Ok(t) => {
-                        bar.set_message(format!("{name} {}", t.condition));
-                        results.lock().expect("results").push(t);
+            // Each job runs its trials through one set of processes per model (started again
+            // after a trial whose processes failed).
+            s.spawn(|| {
+                let mut runner = TrialRunner::new(&bins, &req.config);
+                loop {
+                    if shared::process::termination_requested() {
+                        return;
                     }
-                    Err(e) => {
-                        first_error.lock().expect("error").get_or_insert(e);
-                        queue.lock().expect("queue").clear();
+                    let Some((m, plan)) = queue.lock().expect("queue").pop_front() else {
+                        return;
+                    };
+                    let model = &req.models[m];
+                    let name = model_name(model);
+                    let dir = req.out.join(&name);
+                    let outcome = trial_outcome(&mut runner, req, &dir, &name, &plan);
+                    match outcome {
+                        Ok(t) => {
+                            bar.set_message(format!("{name} {}", t.condition));
+                            results.lock().expect("results").push(t);
+                        }
+                        Err(e) => {
+                            first_error.lock().expect("error").get_or_insert(e);
+                            queue.lock().expect("queue").clear();
+                        }
                     }
+                    bar.inc(1);
                 }
-                bar.inc(1);
             });
         }
     });
@@ -154,7 +159,7 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
 /// One trial: reuses a finished folder (resume), else runs it. A run that fails (the model's
 /// prediction refused, a process lost) is the model's failure, recorded with its reason.
 fn trial_outcome(
-    bins: &Binaries,
+    runner: &mut TrialRunner<'_>,
     req: &EvalRequest,
     dir: &Path,
     name: &str,
@@ -174,7 +179,7 @@ fn trial_outcome(
     if final_dir.join("summary.json").is_file() {
         return judged(true);
     }
-    match run_trial(bins, &req.config, dir, plan) {
+    match runner.run(dir, plan) {
         Ok(Some(_)) => judged(false),
         Ok(None) => bail!("interrupted"),
         Err(e) => Ok(EvalTrial::failed(

@@ -230,12 +230,14 @@ impl SetArgs {
 const EXIT_SOME_TRIALS_FAULTED: u8 = 1;
 
 /// Prints the set's line and picks the exit status: 0 when every trial ran without a safe
-/// stop (the judges' verdicts are in the table, not the status), 1 when some trial faulted.
+/// stop (the judges' verdicts are in the table, not the status), 1 when some trial faulted
+/// or was lost.
 fn report(req: &SetRequest, outcome: SetOutcome) -> ExitCode {
     let SetOutcome {
         done,
         successes: ok,
         safe_stops,
+        lost,
     } = outcome;
     let what = if req.model.is_some() {
         "autonomous trials"
@@ -248,8 +250,17 @@ fn report(req: &SetRequest, outcome: SetOutcome) -> ExitCode {
         100.0 * ok as f64 / done.max(1) as f64,
         req.out.display()
     );
+    if lost > 0 {
+        println!(
+            "{lost} of {done} trials were LOST (a process failed; counted as failures, evidence in {}/.trial-NNN.partial, --resume reruns them)",
+            req.out.display()
+        );
+    }
     if safe_stops > 0 {
-        println!("{safe_stops} of {done} trials ended in safe stop (exit status {EXIT_SOME_TRIALS_FAULTED})");
+        println!("{safe_stops} of {done} trials ended in safe stop");
+    }
+    if safe_stops > 0 || lost > 0 {
+        println!("exit status {EXIT_SOME_TRIALS_FAULTED}");
         ExitCode::from(EXIT_SOME_TRIALS_FAULTED)
     } else {
         ExitCode::SUCCESS

@@ -4,7 +4,7 @@
 
 use crate::binaries::Binaries;
 use crate::lock::{lock_run_folder, RunLock};
-use crate::trial::{run_trial, ModelRun, TrialPlan};
+use crate::trial::{is_start_failure, ModelRun, TrialPlan, TrialRunner};
 use analysis::summary::TaskMeasure;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
@@ -44,6 +44,10 @@ struct IndexEntry {
     condition: String,
     seed: u64,
     success: bool,
+    /// Why the trial was lost (a process died, a fault stopped a process): it has no
+    /// finished folder, its evidence is in `.trial-NNN.partial`, and `--resume` reruns it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lost: Option<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -55,6 +59,7 @@ struct Index<'a> {
     trials_planned: usize,
     trials_done: usize,
     successes: usize,
+    lost: usize,
     format: &'a str,
     trials: &'a [IndexEntry],
 }
@@ -103,6 +108,7 @@ fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<(
         trials_planned: req.trials,
         trials_done: entries.len(),
         successes: entries.iter().filter(|e| e.success).count(),
+        lost: entries.iter().filter(|e| e.lost.is_some()).count(),
         format: "each trial-NNN/ holds samples.npy (1 ms records), trace.npy (marks on the paper), summary.json, plot.png, timing-controller.json and logs/; see docs/demonstrations.md, 'Dataset format'",
         trials: entries,
     };
@@ -164,14 +170,19 @@ pub struct SetOutcome {
     pub successes: usize,
     /// Trials in which the controller entered safe stop (a fault, not a verdict).
     pub safe_stops: usize,
+    /// Trials lost (a process died or failed mid-trial): no folder, a failure in the count.
+    pub lost: usize,
 }
 
-/// Runs the set. Stops at the first trial whose recording fails.
+/// Runs the set. A trial whose processes fail is lost alone (reported, its evidence kept in
+/// its `.partial` folder) and the set goes on with fresh processes; processes that cannot
+/// start at all stop the set.
 pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
     let bins = Binaries::beside_current_exe()?;
     let plans = plans(req);
     // Held until the set ends: a second run into the same folder is refused at once.
     let _lock = prepare_out(&req.out, &plans, req.resume)?;
+    let mut runner = TrialRunner::new(&bins, &req.config);
     let mut entries = Vec::with_capacity(plans.len());
     let mut safe_stops = 0;
     for plan in &plans {
@@ -189,10 +200,31 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
                 condition: plan.condition.to_string(),
                 seed: plan.seed,
                 success,
+                lost: None,
             });
             continue;
         }
-        let Some(result) = run_trial(&bins, &req.config, &req.out, plan)? else {
+        let result = match runner.run(&req.out, plan) {
+            Ok(result) => result,
+            Err(e) if is_start_failure(&e) => return Err(e),
+            Err(e) => {
+                println!(
+                    "{name}  {:<24} seed {:<6} LOST: {e:#}",
+                    plan.condition.to_string(),
+                    plan.seed
+                );
+                entries.push(IndexEntry {
+                    trial: name,
+                    condition: plan.condition.to_string(),
+                    seed: plan.seed,
+                    success: false,
+                    lost: Some(format!("{e:#}")),
+                });
+                write_index(&req.out, req, &entries)?;
+                continue;
+            }
+        };
+        let Some(result) = result else {
             write_index(&req.out, req, &entries)?;
             bail!(
                 "interrupted during {name}; {} finished trials are complete in {}",
@@ -236,12 +268,18 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
             condition: plan.condition.to_string(),
             seed: plan.seed,
             success: s.success,
+            lost: None,
         });
         write_index(&req.out, req, &entries)?;
     }
+    runner.finish();
     let successes = entries.iter().filter(|e| e.success).count();
     if req.model.is_none() {
-        let names: Vec<String> = entries.iter().map(|e| e.trial.clone()).collect();
+        let names: Vec<String> = entries
+            .iter()
+            .filter(|e| e.lost.is_none())
+            .map(|e| e.trial.clone())
+            .collect();
         let groups = analysis::demonstration::write_set_statistics(&req.out, &names)?;
         if !groups.is_empty() {
             println!(
@@ -257,5 +295,6 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
         done: entries.len(),
         successes,
         safe_stops,
+        lost: entries.iter().filter(|e| e.lost.is_some()).count(),
     })
 }

@@ -10,6 +10,7 @@ use analysis::summary::TrialSummary;
 use anyhow::{bail, Context, Result};
 use dataset::{read_npy, SampleRecord, TraceRecord};
 use shared::clock::ClockMode;
+use shared::msg::TrialStart;
 use shared::task::{Condition, DEMONSTRATION_LETTERS};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -104,61 +105,70 @@ fn scheduling(
 /// The processes of one trial, in start order: recorder, inference (autonomous runs: it must
 /// be subscribed before the first state exists, and serves until the controller has
 /// finished), controller, hardware (it starts the clock).
+///
+/// `partial: None` starts them to serve trial after trial (`--serve-trials`): what differs
+/// between trials (condition, seed, length, folder) then comes with each trial's announcement.
 fn process_specs(
     bins: &Binaries,
     config: &SystemConfig,
     plan: &TrialPlan,
-    partial: &Path,
+    partial: Option<&Path>,
 ) -> Vec<ProcessSpec> {
     let task = plan.condition.task().to_string();
     let condition = plan.condition.to_string();
     let clock = plan.clock.to_string();
-    let out: OsString = partial.as_os_str().to_owned();
     let (hw, ctl, inf, rec) = (
         &config.hardware,
         &config.controller,
         &config.inference,
         &config.recorder,
     );
-    let mut recorder = vec![
-        os("--out"),
-        out.clone(),
-        os("--cycles"),
-        os(plan.cycles().to_string()),
-        os("--task"),
-        os(&task),
-        os("--condition"),
-        os(&condition),
-    ];
+    // Per trial: its folder (and, for the recorder and the hardware, what the trial is);
+    // serving: the flag that makes the process wait for announcements instead.
+    let out = |v: &mut Vec<OsString>| match partial {
+        Some(dir) => v.extend([os("--out"), dir.as_os_str().to_owned()]),
+        None => v.push(os("--serve-trials")),
+    };
+    let mut recorder = vec![os("--task"), os(&task)];
+    out(&mut recorder);
+    if partial.is_some() {
+        recorder.extend([
+            os("--cycles"),
+            os(plan.cycles().to_string()),
+            os("--condition"),
+            os(&condition),
+        ]);
+    }
     recorder.extend(rec.args.iter().map(os));
-    let mut controller = vec![
-        os("--clock"),
-        os(&clock),
-        os("--out"),
-        out.clone(),
+    let mut controller = vec![os("--clock"), os(&clock)];
+    out(&mut controller);
+    controller.extend([
         os("--miss-policy"),
         os(ctl.miss_policy.to_string()),
         os("--miss-run-limit"),
         os(ctl.miss_run_limit.to_string()),
         os("--max-command-age-cycles"),
         os(ctl.max_command_age_cycles.to_string()),
-    ];
+    ]);
     let mut hardware = vec![
         os("--task"),
         os(&task),
-        os("--condition"),
-        os(&condition),
-        os("--seed"),
-        os(plan.seed.to_string()),
         os("--clock"),
         os(&clock),
-        os("--duration-s"),
-        os(plan.duration_s.to_string()),
         os("--watchdog-ms"),
         os(hw.watchdog_ms.to_string()),
-        os("--out"),
-        out.clone(),
     ];
+    if partial.is_some() {
+        hardware.extend([
+            os("--condition"),
+            os(&condition),
+            os("--seed"),
+            os(plan.seed.to_string()),
+            os("--duration-s"),
+            os(plan.duration_s.to_string()),
+        ]);
+    }
+    out(&mut hardware);
     let mut specs = vec![ProcessSpec {
         role: "recorder",
         program: bins.recorder.clone(),
@@ -178,9 +188,8 @@ fn process_specs(
             os(inf.intra_threads.to_string()),
             os("--range-margin"),
             os(inf.range_margin.to_string()),
-            os("--out"),
-            out.clone(),
         ];
+        out(&mut args);
         args.extend(scheduling(plan.clock, inf.priority, inf.cpu, &inf.args));
         specs.push(ProcessSpec {
             role: "inference",
@@ -229,13 +238,8 @@ fn write_report(dir: &Path, record: &RunRecord) {
     }
 }
 
-/// Runs one trial; `Ok(None)` if it was interrupted by a signal (the partial folder stays).
-pub fn run_trial(
-    bins: &Binaries,
-    config: &SystemConfig,
-    out: &Path,
-    plan: &TrialPlan,
-) -> Result<Option<TrialResult>> {
+/// Creates a fresh `.trial-NNN.partial/logs` for `plan` (an unfinished one is removed).
+fn fresh_partial(out: &Path, plan: &TrialPlan) -> Result<PathBuf> {
     let partial = plan.partial_dir(out);
     if partial.exists() {
         std::fs::remove_dir_all(&partial)
@@ -243,16 +247,27 @@ pub fn run_trial(
     }
     let logs = partial.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    Ok(partial)
+}
+
+/// Runs one trial through processes started for it alone; `Ok(None)` if it was interrupted
+/// by a signal (the partial folder stays).
+pub fn run_trial(
+    bins: &Binaries,
+    config: &SystemConfig,
+    out: &Path,
+    plan: &TrialPlan,
+) -> Result<Option<TrialResult>> {
+    let partial = fresh_partial(out, plan)?;
+    let logs = partial.join("logs");
     let condition = plan.condition.to_string();
-    let clock = plan.clock.to_string();
-    let specs = process_specs(bins, config, plan, &partial);
+    let specs = process_specs(bins, config, plan, Some(&partial));
     let prefix = format!("bl{}t{}g{}_", std::process::id(), plan.index, plan.tag);
-    let limit = Duration::from_secs_f64(plan.duration_s * 3.0 + 30.0);
     let t0 = Instant::now();
     let ready = Duration::from_secs_f64(config.supervisor.ready_timeout_s);
     let run = Run::start(&specs, &prefix, &logs, ready)
         .with_context(|| format!("starting trial {}", plan.index))?;
-    let (outcome, record) = run.wait(limit);
+    let (outcome, record) = run.wait(trial_limit(plan));
     // The report is written whatever happened: a failed run is the one that needs it most.
     write_report(&partial, &record);
     match outcome
@@ -267,7 +282,219 @@ pub fn run_trial(
         RunOutcome::Interrupted => return Ok(None),
     }
     let wall_s = t0.elapsed().as_secs_f64();
+    finish_trial(out, plan, &partial, &prefix, wall_s).map(Some)
+}
 
+/// The longest a trial may take through the processes.
+fn trial_limit(plan: &TrialPlan) -> Duration {
+    Duration::from_secs_f64(plan.duration_s * 3.0 + 30.0)
+}
+
+/// Whether `plan` can run through processes that serve the whole set: lockstep with the
+/// simulator, and no process allowed to die (a set of processes lives and fails as one).
+/// Realtime trials always start fresh processes: a clean start (scheduling, locked memory,
+/// the hardware's enable) matters more there than the 0.1 s it costs.
+pub fn servable(config: &SystemConfig, plan: &TrialPlan) -> bool {
+    plan.clock == ClockMode::Lockstep
+        && !config.supervisor.processes_per_trial
+        && config.hardware.program.is_none()
+        && [
+            &config.hardware.on_failure,
+            &config.controller.on_failure,
+            &config.inference.on_failure,
+            &config.recorder.on_failure,
+        ]
+        .iter()
+        .all(|f| **f != OnFailure::Continue)
+}
+
+/// Whether a trial's error is one of starting the processes (a model refused at its warm-up,
+/// a missing binary, a process that never said READY): the next trial would meet it too.
+pub fn is_start_failure(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<supervisor::RunError>(),
+            Some(supervisor::RunError::Spawn(_))
+        )
+    })
+}
+
+/// The processes of a set that live across its trials.
+struct Live {
+    run: Run,
+    prefix: String,
+    /// Where the processes' own logs go; each trial gets its slice in its `logs/`.
+    logs: PathBuf,
+    /// What the processes were started for: task, model, interpolation.
+    key: String,
+}
+
+/// Runs the trials of a set, each through the set's processes where it can
+/// ([`servable`]), else through processes of its own ([`run_trial`]). After a trial whose
+/// processes failed, the next trial starts fresh ones.
+pub struct TrialRunner<'a> {
+    bins: &'a Binaries,
+    config: &'a SystemConfig,
+    live: Option<Live>,
+    sessions: u64,
+}
+
+fn session_key(plan: &TrialPlan) -> String {
+    format!(
+        "{}|{:?}|{}",
+        plan.condition.task(),
+        plan.model.as_ref().map(|m| &m.path),
+        plan.model.as_ref().is_some_and(|m| m.interpolate)
+    )
+}
+
+/// Copies what each process logged from `from[i]` bytes on into `dir/<role>.log`.
+fn copy_log_slices(logs: &[(&'static str, PathBuf)], from: &[u64], dir: &Path) {
+    for ((role, log), start) in logs.iter().zip(from) {
+        let slice = std::fs::read(log)
+            .map(|bytes| bytes.get(*start as usize..).unwrap_or_default().to_vec())
+            .unwrap_or_default();
+        let path = dir.join(format!("{role}.log"));
+        if let Err(e) = std::fs::write(&path, slice) {
+            tracing::warn!("cannot write {}: {e}", path.display());
+        }
+    }
+}
+
+impl<'a> TrialRunner<'a> {
+    /// A runner with no processes started yet.
+    pub fn new(bins: &'a Binaries, config: &'a SystemConfig) -> Self {
+        Self {
+            bins,
+            config,
+            live: None,
+            sessions: 0,
+        }
+    }
+
+    /// Runs one trial into `out`; `Ok(None)` if it was interrupted by a signal (the partial
+    /// folder stays). An error fails this trial alone; [`is_start_failure`] tells whether
+    /// the processes could not even start.
+    pub fn run(&mut self, out: &Path, plan: &TrialPlan) -> Result<Option<TrialResult>> {
+        if !servable(self.config, plan) {
+            self.finish();
+            return run_trial(self.bins, self.config, out, plan);
+        }
+        let key = session_key(plan);
+        if self.live.as_ref().is_some_and(|l| l.key != key) {
+            self.finish();
+        }
+        let partial = fresh_partial(out, plan)?;
+        if self.live.is_none() {
+            self.live = Some(self.start(out, plan, key)?);
+        }
+        let live = self.live.as_mut().expect("started");
+        let folder = partial
+            .to_str()
+            .with_context(|| format!("{}: the trial folder is not UTF-8", partial.display()))?;
+        let condition = plan.condition.to_string();
+        let message = TrialStart::new(0, plan.seed, plan.duration_s, &condition, folder)?;
+        let logs = live.run.logs();
+        let from: Vec<u64> = logs
+            .iter()
+            .map(|(_, log)| std::fs::metadata(log).map_or(0, |m| m.len()))
+            .collect();
+        let t0 = Instant::now();
+        let (outcome, record) = live.run.trial(&message, trial_limit(plan));
+        let wall_s = t0.elapsed().as_secs_f64();
+        let trial_logs = partial.join("logs");
+        copy_log_slices(&logs, &from, &trial_logs);
+        write_report(&partial, &record);
+        let prefix = live.prefix.clone();
+        let outcome = outcome.map_err(|e| match e {
+            // Point at the trial's own copy of the log: the set's copy goes with the set.
+            supervisor::RunError::ChildFailed {
+                role,
+                status,
+                log_tail,
+                ..
+            } => supervisor::RunError::ChildFailed {
+                role,
+                status,
+                log: trial_logs.join(format!("{role}.log")),
+                log_tail,
+            },
+            other => other,
+        });
+        match outcome {
+            Ok(RunOutcome::Completed) => {}
+            Ok(RunOutcome::CompletedWithFailures(_)) => unreachable!("no process may fail"),
+            Ok(RunOutcome::Interrupted) => {
+                self.finish();
+                return Ok(None);
+            }
+            Err(e) => {
+                // The processes were stopped; the next trial starts fresh ones.
+                self.finish();
+                return Err(anyhow::Error::from(e)).with_context(|| {
+                    format!("trial {} ({condition}, seed {})", plan.index, plan.seed)
+                });
+            }
+        }
+        finish_trial(out, plan, &partial, &prefix, wall_s).map(Some)
+    }
+
+    fn start(&mut self, out: &Path, plan: &TrialPlan, key: String) -> Result<Live> {
+        self.sessions += 1;
+        let prefix = format!("bl{}s{}g{}_", std::process::id(), self.sessions, plan.tag);
+        let logs = out.join(format!(".processes-{prefix}"));
+        std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+        let specs = process_specs(self.bins, self.config, plan, None);
+        let ready = Duration::from_secs_f64(self.config.supervisor.ready_timeout_s);
+        let run = Run::serve(&specs, &prefix, &logs, ready).with_context(|| {
+            format!(
+                "starting the processes for trial {} (and the set's next)",
+                plan.index
+            )
+        });
+        match run {
+            Ok(run) => Ok(Live {
+                run,
+                prefix,
+                logs,
+                key,
+            }),
+            Err(e) => {
+                // The processes' logs are in the error; nothing else stays.
+                let _ = std::fs::remove_dir_all(&logs);
+                Err(e)
+            }
+        }
+    }
+
+    /// Stops the set's processes (they are idle between trials) and removes their logs.
+    pub fn finish(&mut self) {
+        if let Some(live) = self.live.take() {
+            let (result, _) = live.run.finish();
+            if let Err(e) = result {
+                tracing::warn!("a process of the set did not stop cleanly: {e}");
+            }
+            let _ = std::fs::remove_dir_all(&live.logs);
+        }
+    }
+}
+
+impl Drop for TrialRunner<'_> {
+    fn drop(&mut self) {
+        self.finish();
+    }
+}
+
+/// Judges, summarises and plots a trial whose processes completed, and renames its folder.
+fn finish_trial(
+    out: &Path,
+    plan: &TrialPlan,
+    partial: &Path,
+    prefix: &str,
+    wall_s: f64,
+) -> Result<TrialResult> {
+    let t0 = Instant::now();
+    let clock = plan.clock.to_string();
     let samples: Vec<SampleRecord> = read_npy(partial.join("samples.npy"))?;
     // Only a simulator sees the marks on the paper; a real driver leaves no trace.npy, and
     // then the judges see no ink (the recording itself is complete).
@@ -312,7 +539,7 @@ pub fn run_trial(
     let run_json = serde_json::json!({
         "model": plan.model,
         "processes_wall_s": wall_s,
-        "analysis_wall_s": t0.elapsed().as_secs_f64() - wall_s,
+        "analysis_wall_s": t0.elapsed().as_secs_f64(),
         "real_time_factor": plan.duration_s / wall_s,
         "iceoryx2_prefix": prefix,
     });
@@ -322,13 +549,13 @@ pub fn run_trial(
     )
     .with_context(|| format!("writing {}", partial.join("run.json").display()))?;
     let dir = plan.final_dir(out);
-    std::fs::rename(&partial, &dir)
+    std::fs::rename(partial, &dir)
         .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;
     // Rewritten under the final name (the report names its folder).
     analysis::reporting::report(&dir)?;
-    Ok(Some(TrialResult {
+    Ok(TrialResult {
         summary,
         dir,
         wall_s,
-    }))
+    })
 }

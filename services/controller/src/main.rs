@@ -1,14 +1,16 @@
 //! `bilateral-controller`: the 1 kHz controller as a process.
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Parser;
 use controller::core::{AutonomousConfig, ControllerConfig};
 use controller::io::Ports;
 use controller::rt::{self, LoopEnd, LoopOptions, MissAction, MissPolicy};
 use shared::clock::ClockMode;
+use shared::msg::ProcessKind;
 use shared::realtime::{self, RealtimeRequest};
 use shared::settings;
-use std::path::PathBuf;
+use shared::trials::TrialPorts;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// The 4ch bilateral controller (1 ms loop).
@@ -46,6 +48,11 @@ struct Args {
     /// Realtime: consecutive deadline misses that trigger the policy.
     #[arg(long, default_value_t = MissPolicy::DEFAULT.run_limit)]
     miss_run_limit: u32,
+    /// Lockstep sets: serve trial after trial as the supervisor announces them on
+    /// bilateral/set/trial (each with fresh filters, observers and safe-stop latch, and its
+    /// timing file in the trial's folder), until SIGTERM.
+    #[arg(long)]
+    serve_trials: bool,
     /// Seconds to wait for the hardware's first sample.
     #[arg(long, default_value_t = 10.0)]
     first_sample_timeout_s: f64,
@@ -100,7 +107,6 @@ fn run() -> Result<std::process::ExitCode> {
         }),
         ..ControllerConfig::default()
     };
-    shared::process::notify_ready();
     let opts = LoopOptions {
         clock: args.clock,
         first_sample_timeout: Duration::from_secs_f64(args.first_sample_timeout_s),
@@ -114,10 +120,38 @@ fn run() -> Result<std::process::ExitCode> {
             run_limit: args.miss_run_limit.max(1),
         },
     };
+    if args.serve_trials {
+        if args.clock != ClockMode::Lockstep {
+            bail!("--serve-trials serves lockstep sets only: a realtime trial starts with fresh processes");
+        }
+        let trials = TrialPorts::open(&ports.node, ProcessKind::Controller)
+            .context("opening the trial boundary")?;
+        shared::process::notify_ready();
+        while let Some(trial) = trials.next() {
+            // The model's answer to the last state of the previous trial was never taken.
+            let _ = ports.newest_model_command();
+            let report = rt::run(&ports, config, opts);
+            let end = report.end;
+            let code = finish(report, Some(&trial.folder()), args.clock)?;
+            if code != 0 || end != LoopEnd::Finished {
+                return Ok(std::process::ExitCode::from(code));
+            }
+            trials.done(&trial);
+        }
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
+    shared::process::notify_ready();
     let report = rt::run(&ports, config, opts);
+    let code = finish(report, args.out.as_deref(), args.clock)?;
+    Ok(std::process::ExitCode::from(code))
+}
+
+/// Logs what a run (or one trial of a set) did, writes its timing file to `out`, and returns
+/// the exit status it calls for.
+fn finish(report: rt::LoopReport, out: Option<&Path>, clock: ClockMode) -> Result<u8> {
     let summary = report
         .stats
-        .summary("controller", &args.clock.to_string(), 1000.0);
+        .summary("controller", &clock.to_string(), 1000.0);
     tracing::info!(
         "controller: {:?} after {} cycles ({} stale), {} deadline misses, wake-up p99 {:.1} µs, compute p99 {:.1} µs",
         report.end,
@@ -140,22 +174,22 @@ fn run() -> Result<std::process::ExitCode> {
             cause.bits()
         );
     }
-    if let Some(dir) = &args.out {
+    if let Some(dir) = out {
         let path = dir.join("timing-controller.json");
         let json = serde_json::to_string_pretty(&summary)?;
         std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(match report.end {
-        LoopEnd::Finished | LoopEnd::Terminated => std::process::ExitCode::SUCCESS,
+        LoopEnd::Finished | LoopEnd::Terminated => 0,
         LoopEnd::NoHardware => {
             tracing::error!(
                 "controller: no sensor sample arrived: is the hardware process running?"
             );
-            std::process::ExitCode::from(3)
+            3
         }
         LoopEnd::HardwareLost => {
             tracing::error!("controller: sensor samples stopped: hardware lost");
-            std::process::ExitCode::from(4)
+            4
         }
     })
 }

@@ -35,4 +35,4 @@ pub mod run;
 pub use device::{Applied, Device, DeviceError, Encoders, Torques};
 pub use limits::TorqueLimits;
 pub use options::{DriverArgs, DriverOptions, OptionsError, TrialArgs, DEFAULT_PHASE_LEAD_NS};
-pub use run::{run, RunEnd, RunError, RunSummary};
+pub use run::{run, RunEnd, RunError, RunSummary, Session};

@@ -83,53 +83,93 @@ enum Answer {
 /// signal, or an error. Sets up realtime scheduling (realtime clock), opens the ports,
 /// enables the device, prints READY, then loops; disables the device on every way out.
 pub fn run<D: Device>(device: &mut D, opts: &DriverOptions) -> Result<RunSummary, RunError> {
-    let name = device.name();
-    if let Err(e) = shared::process::install_termination_handler() {
-        tracing::warn!("{name}: cannot install the signal handlers: {e}");
-    }
-    if opts.clock == ClockMode::Realtime {
-        let report = shared::realtime::apply(&opts.realtime);
-        report.warn_missing();
-    }
-    let ports = Ports::open(&opts.prefix)?;
-    device.open_ports(&ports.node, opts.clock)?;
-    device.enable().map_err(|source| RunError::Device {
-        op: "enable",
-        cycle: 0,
-        source,
-    })?;
+    let session = Session::open(device, opts)?;
     shared::process::notify_ready();
-    let mut summary = RunSummary {
-        end: RunEnd::Finished,
-        cycles: 0,
-        watchdog_trips: 0,
-        watchdog_cycles: 0,
-        clamped: 0,
-        refused: RefusalCounts::default(),
-    };
-    let result = cycles(device, opts, &ports, &mut summary);
-    summary.refused = ports.refused.counts();
-    if !matches!(result, Ok(RunEnd::Finished)) {
-        // SIGTERM or a failure: zero torque first, then disable.
-        let _ = device.write_torques(&Torques::ZERO);
-    }
-    let disabled = device.disable();
-    let end = result?;
-    disabled.map_err(|source| RunError::Device {
-        op: "disable",
-        cycle: summary.cycles,
-        source,
-    })?;
-    summary.end = end;
-    tracing::info!(
-        "{name}: {} cycles, {} watchdog trips ({} cycles at zero torque), {} commands clamped, {} sends refused",
-        summary.cycles,
-        summary.watchdog_trips,
-        summary.watchdog_cycles,
-        summary.clamped,
-        summary.refused.sends
-    );
+    let result = session.run(device, opts);
+    let closed = session.close(device, result.as_ref().map_or(0, |s| s.cycles));
+    let summary = result?;
+    closed?;
     Ok(summary)
+}
+
+/// The hardware contract set up once — scheduling, ports, the device enabled — for one run or,
+/// in a lockstep set, for run after run ([`run`](Self::run) from cycle 0 each time, with the
+/// device's world reset by the caller in between).
+pub struct Session {
+    ports: Ports,
+}
+
+impl Session {
+    /// Sets up realtime scheduling (realtime clock), opens the ports and the device's own,
+    /// and enables the device. The caller prints READY when its own ports are open too.
+    pub fn open<D: Device>(device: &mut D, opts: &DriverOptions) -> Result<Self, RunError> {
+        let name = device.name();
+        if let Err(e) = shared::process::install_termination_handler() {
+            tracing::warn!("{name}: cannot install the signal handlers: {e}");
+        }
+        if opts.clock == ClockMode::Realtime {
+            let report = shared::realtime::apply(&opts.realtime);
+            report.warn_missing();
+        }
+        let ports = Ports::open(&opts.prefix)?;
+        device.open_ports(&ports.node, opts.clock)?;
+        device.enable().map_err(|source| RunError::Device {
+            op: "enable",
+            cycle: 0,
+            source,
+        })?;
+        Ok(Self { ports })
+    }
+
+    /// The node the ports live on (a process opens its extra ports on it).
+    pub fn node(&self) -> &iceoryx2::prelude::Node<shared::ipc::Ipc> {
+        &self.ports.node
+    }
+
+    /// One run from cycle 0: until the last sample was answered, a signal, or an error (then
+    /// zero torque is written before returning).
+    pub fn run<D: Device>(
+        &self,
+        device: &mut D,
+        opts: &DriverOptions,
+    ) -> Result<RunSummary, RunError> {
+        let name = device.name();
+        // A command left from an earlier run of the session must not answer this one's cycle 0.
+        while self.ports.next_command().is_some() {}
+        let mut summary = RunSummary {
+            end: RunEnd::Finished,
+            cycles: 0,
+            watchdog_trips: 0,
+            watchdog_cycles: 0,
+            clamped: 0,
+            refused: RefusalCounts::default(),
+        };
+        let result = cycles(device, opts, &self.ports, &mut summary);
+        summary.refused = self.ports.refused.counts();
+        if !matches!(result, Ok(RunEnd::Finished)) {
+            // SIGTERM or a failure: zero torque first.
+            let _ = device.write_torques(&Torques::ZERO);
+        }
+        summary.end = result?;
+        tracing::info!(
+            "{name}: {} cycles, {} watchdog trips ({} cycles at zero torque), {} commands clamped, {} sends refused",
+            summary.cycles,
+            summary.watchdog_trips,
+            summary.watchdog_cycles,
+            summary.clamped,
+            summary.refused.sends
+        );
+        Ok(summary)
+    }
+
+    /// Disables the device (`cycle`: where the last run ended, for the error).
+    pub fn close<D: Device>(self, device: &mut D, cycle: u64) -> Result<(), RunError> {
+        device.disable().map_err(|source| RunError::Device {
+            op: "disable",
+            cycle,
+            source,
+        })
+    }
 }
 
 /// The loop proper.

@@ -8,8 +8,10 @@ use inference::policy::Policy;
 use inference::rt::{self, LoopEnd, LoopOptions};
 use inference::session::{self, ModelSession, SessionOptions, DEFAULT_RANGE_MARGIN};
 use shared::clock::ClockMode;
+use shared::msg::ProcessKind;
 use shared::realtime::{self, RealtimeRequest};
-use std::path::PathBuf;
+use shared::trials::TrialPorts;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -57,6 +59,11 @@ struct Args {
     /// CPU core to pin the loop to.
     #[arg(long)]
     cpu: Option<usize>,
+    /// Lockstep sets: serve trial after trial as the supervisor announces them on
+    /// bilateral/set/trial (the LSTM state reset and primed for each, its timing file in the
+    /// trial's folder), until SIGTERM; the model is loaded and warmed up once.
+    #[arg(long)]
+    serve_trials: bool,
     /// Seconds to wait for the controller's first state.
     #[arg(long, default_value_t = 30.0)]
     first_state_timeout_s: f64,
@@ -133,10 +140,12 @@ fn run() -> Result<ExitCode> {
         });
         report.warn_missing();
     }
-    let prefix = args.prefix.unwrap_or_else(shared::ipc::prefix_from_env);
+    let prefix = args
+        .prefix
+        .clone()
+        .unwrap_or_else(shared::ipc::prefix_from_env);
     let ports = Ports::open(&prefix, args.clock).context("opening the inference ports")?;
     tracing::info!("inference: {}", contract.describe());
-    shared::process::notify_ready();
     let mut policy = Policy::new(model);
     let opts = LoopOptions {
         clock: args.clock,
@@ -146,8 +155,40 @@ fn run() -> Result<ExitCode> {
             ClockMode::Lockstep => 10,
             ClockMode::Realtime => 1,
         }),
+        last_cycle: None,
     };
+    if args.serve_trials {
+        if args.clock != ClockMode::Lockstep {
+            bail!("--serve-trials serves lockstep sets only: a realtime trial starts with fresh processes");
+        }
+        let trials = TrialPorts::open(&ports.node, ProcessKind::Inference)
+            .context("opening the trial boundary")?;
+        shared::process::notify_ready();
+        while let Some(trial) = trials.next() {
+            policy.reset();
+            let opts = LoopOptions {
+                last_cycle: Some(trial.cycles.saturating_sub(1)),
+                ..opts
+            };
+            let report = rt::run(&ports, &mut policy, opts);
+            let end = report.end;
+            let code = finish(report, Some(&trial.folder()), &args)?;
+            if code != 0 || end != LoopEnd::Finished {
+                return Ok(ExitCode::from(code));
+            }
+            trials.done(&trial);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    shared::process::notify_ready();
     let report = rt::run(&ports, &mut policy, opts);
+    let code = finish(report, args.out.as_deref(), &args)?;
+    Ok(ExitCode::from(code))
+}
+
+/// Logs what a run (or one trial of a set) did, writes its timing file to `out`, and returns
+/// the exit status it calls for, or the refused step as the error.
+fn finish(report: rt::LoopReport, out: Option<&Path>, args: &Args) -> Result<u8> {
     let summary = report
         .stats
         .summary("inference", &args.clock.to_string(), 20_000.0);
@@ -158,7 +199,7 @@ fn run() -> Result<ExitCode> {
         summary.deadline_misses,
         summary.compute.p99_us
     );
-    if let Some(dir) = &args.out {
+    if let Some(dir) = out {
         let path = dir.join("timing-inference.json");
         std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
             .with_context(|| format!("writing {}", path.display()))?;
@@ -170,14 +211,14 @@ fn run() -> Result<ExitCode> {
         );
     }
     Ok(match report.end {
-        LoopEnd::Terminated => ExitCode::SUCCESS,
+        LoopEnd::Terminated | LoopEnd::Finished => 0,
         LoopEnd::NoController => {
             tracing::error!("inference: no state arrived: is the controller running?");
-            ExitCode::from(3)
+            3
         }
         LoopEnd::ControllerLost => {
             tracing::error!("inference: the controller's states stopped: controller lost");
-            ExitCode::from(4)
+            4
         }
     })
 }

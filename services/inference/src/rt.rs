@@ -30,6 +30,8 @@ pub struct LoopOptions {
     pub first_state_timeout: Duration,
     /// How long without a state before the controller counts as lost.
     pub state_timeout: Duration,
+    /// Lockstep sets: the trial's last state cycle; the loop ends after it (`Finished`).
+    pub last_cycle: Option<u64>,
 }
 
 /// How the loop ended.
@@ -37,6 +39,8 @@ pub struct LoopOptions {
 pub enum LoopEnd {
     /// SIGINT/SIGTERM (the normal end: the supervisor stops inference first).
     Terminated,
+    /// Lockstep sets: the trial's last state was seen.
+    Finished,
     /// No state ever arrived.
     NoController,
     /// States stopped arriving.
@@ -146,6 +150,10 @@ fn lockstep<M: StepModel>(
             let t0 = monotonic_ns();
             answer(ports, policy, &state, report);
             report.stats.record_compute(monotonic_ns() - t0);
+        }
+        if opts.last_cycle.is_some_and(|last| state.cycle >= last) {
+            report.end = LoopEnd::Finished;
+            return;
         }
         match wait_next(opts.state_timeout, || ports.next_state()) {
             Next::Message(next) => state = next,

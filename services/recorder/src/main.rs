@@ -1,12 +1,14 @@
 //! `bilateral-recorder`: writes one trial's 1 ms samples to `DIR/samples.npy`.
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dataset::{DatasetWriter, SampleRecord};
 use recorder::join::Joiner;
 use recorder::record::{self, Ports, RecordError, Timeouts};
+use shared::msg::ProcessKind;
 use shared::task::{Condition, Task};
-use std::path::PathBuf;
+use shared::trials::TrialPorts;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -14,12 +16,16 @@ use std::time::Duration;
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Args {
-    /// Trial folder; the dataset is DIR/samples.npy.
+    /// Trial folder; the dataset is DIR/samples.npy (required unless --serve-trials).
+    #[arg(long, required_unless_present = "serve_trials")]
+    out: Option<PathBuf>,
+    /// Number of 1 ms cycles to record (required unless --serve-trials).
+    #[arg(long, required_unless_present = "serve_trials")]
+    cycles: Option<u64>,
+    /// Lockstep sets: record trial after trial as the supervisor announces them on
+    /// bilateral/set/trial (its folder, cycle count and condition), until SIGTERM.
     #[arg(long)]
-    out: PathBuf,
-    /// Number of 1 ms cycles to record.
-    #[arg(long)]
-    cycles: u64,
+    serve_trials: bool,
     /// Task (for the condition columns).
     #[arg(long)]
     task: Task,
@@ -54,28 +60,73 @@ fn main() -> ExitCode {
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     shared::process::install_termination_handler().context("installing signal handlers")?;
-    let condition = Condition::parse(args.task, &args.condition)?;
-    let prefix = args.prefix.unwrap_or_else(shared::ipc::prefix_from_env);
-    let path = args.out.join("samples.npy");
-    let writer = DatasetWriter::<SampleRecord>::create(&path)?;
+    let prefix = args
+        .prefix
+        .clone()
+        .unwrap_or_else(shared::ipc::prefix_from_env);
     let ports = Ports::open(&prefix, args.world).context("opening the recorder's ports")?;
-    shared::process::notify_ready();
-    let mut joiner = Joiner::new(condition, args.world);
     let timeouts = Timeouts {
         first: Duration::from_secs_f64(args.first_timeout_s),
         between: Duration::from_secs_f64(args.stall_timeout_s),
     };
-    match record::record(&ports, &mut joiner, writer, args.cycles, timeouts) {
+    if args.serve_trials {
+        let trials = TrialPorts::open(&ports.node, ProcessKind::Recorder)
+            .context("opening the trial boundary")?;
+        shared::process::notify_ready();
+        while let Some(trial) = trials.next() {
+            let condition = Condition::parse(args.task, trial.condition())?;
+            let path = trial.folder().join("samples.npy");
+            let writer = DatasetWriter::<SampleRecord>::create(&path)?;
+            let code = record_trial(
+                &ports,
+                &args,
+                condition,
+                writer,
+                &path,
+                trial.cycles,
+                timeouts,
+            )?;
+            if code != 0 {
+                return Ok(ExitCode::from(code));
+            }
+            trials.done(&trial);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let condition = Condition::parse(args.task, &args.condition)?;
+    let (Some(out), Some(cycles)) = (&args.out, args.cycles) else {
+        bail!("--out and --cycles are required unless --serve-trials");
+    };
+    let path = out.join("samples.npy");
+    let writer = DatasetWriter::<SampleRecord>::create(&path)?;
+    shared::process::notify_ready();
+    let code = record_trial(&ports, &args, condition, writer, &path, cycles, timeouts)?;
+    Ok(ExitCode::from(code))
+}
+
+/// Records one trial into `writer` (at `path`); the exit status it calls for (0, or 130 when
+/// interrupted), or the error that broke the recording.
+fn record_trial(
+    ports: &Ports,
+    args: &Args,
+    condition: Condition,
+    writer: DatasetWriter<SampleRecord>,
+    path: &Path,
+    cycles: u64,
+    timeouts: Timeouts,
+) -> Result<u8> {
+    let mut joiner = Joiner::new(condition, args.world);
+    match record::record(ports, &mut joiner, writer, cycles, timeouts) {
         Ok(n) => {
             tracing::info!("recorder: {n} samples, no gap, in {}", path.display());
-            Ok(ExitCode::SUCCESS)
+            Ok(0)
         }
         Err(RecordError::Interrupted { written, expected }) => {
             tracing::warn!(
                 "recorder: interrupted; {} holds the first {written} of {expected} samples",
                 path.display()
             );
-            Ok(ExitCode::from(130))
+            Ok(130)
         }
         Err(e) => Err(e.into()),
     }

@@ -3,14 +3,17 @@
 //! sample of cycle k, wait for the command answering it, integrate 1 ms, repeat) or realtime
 //! (the same, woken by the controller's command event, with the hardware watchdog).
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dataset::{DatasetWriter, TraceRecord};
-use driver_kit::DriverArgs;
+use driver_kit::{DriverArgs, RunEnd, Session};
+use shared::clock::ClockMode;
+use shared::msg::ProcessKind;
 use shared::task::{Condition, Task};
+use shared::trials::TrialPorts;
 use sim::io::SimDevice;
 use sim::{SimConfig, Simulator};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Two simulated Touch arms, the table and the operator.
@@ -35,6 +38,11 @@ struct Args {
     /// Write DIR/trace.npy (the marks on the paper) at the end.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Lockstep sets: run trial after trial as the supervisor announces them on
+    /// bilateral/set/trial (a fresh world and person from each trial's condition and seed, its
+    /// trace.npy in the trial's folder), until SIGTERM.
+    #[arg(long)]
+    serve_trials: bool,
     #[command(flatten)]
     driver: DriverArgs,
 }
@@ -54,25 +62,61 @@ fn run() -> Result<ExitCode> {
     let args = Args::parse();
     shared::process::install_termination_handler().context("installing signal handlers")?;
     let options = args.driver.options()?;
-    let condition = Condition::parse(args.task, &args.condition)?;
-    let mut config = SimConfig::new(condition, args.seed);
-    config.duration_s = args.duration_s;
-    if args.no_operator {
-        config = config.without_operator();
+    let world = |condition: &str, seed: u64, duration_s: Option<f64>| -> Result<Simulator> {
+        let condition = Condition::parse(args.task, condition)?;
+        let mut config = SimConfig::new(condition, seed);
+        config.duration_s = duration_s;
+        if args.no_operator {
+            config = config.without_operator();
+        }
+        Simulator::new(config).context("building the simulated world")
+    };
+    let mut device = SimDevice::new(world(&args.condition, args.seed, args.duration_s)?);
+    if args.serve_trials {
+        if options.clock != ClockMode::Lockstep {
+            bail!("--serve-trials serves lockstep sets only: a realtime trial starts with fresh processes");
+        }
+        let session = Session::open(&mut device, &options)?;
+        let trials = TrialPorts::open(session.node(), ProcessKind::Hardware)
+            .context("opening the trial boundary")?;
+        shared::process::notify_ready();
+        while let Some(trial) = trials.next() {
+            device.sim = world(trial.condition(), trial.seed, Some(trial.duration_s))?;
+            let summary = session.run(&mut device, &options)?;
+            if summary.end != RunEnd::Finished {
+                return Ok(ExitCode::SUCCESS);
+            }
+            write_trace(&device.sim, &trial.folder())?;
+            trials.done(&trial);
+        }
+        session.close(&mut device, 0)?;
+        return Ok(ExitCode::SUCCESS);
     }
-    let sim = Simulator::new(config).context("building the simulated world")?;
+    // Created before the run, so an unwritable folder is refused before READY.
     let trace = match &args.out {
         Some(dir) => Some(DatasetWriter::<TraceRecord>::create(dir.join("trace.npy"))?),
         None => None,
     };
-    let mut device = SimDevice::new(sim);
     driver_kit::run(&mut device, &options)?;
-    if let Some(mut trace) = trace {
-        for m in device.sim.marks() {
-            trace.append(m)?;
-        }
-        let n = trace.finish()?;
-        tracing::info!("sim: {} cycles, {n} marks", device.sim.cycle());
+    if let Some(trace) = trace {
+        finish_trace(&device.sim, trace)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes `dir/trace.npy`: every mark the trial left on the paper.
+fn write_trace(sim: &Simulator, dir: &Path) -> Result<()> {
+    finish_trace(
+        sim,
+        DatasetWriter::<TraceRecord>::create(dir.join("trace.npy"))?,
+    )
+}
+
+fn finish_trace(sim: &Simulator, mut trace: DatasetWriter<TraceRecord>) -> Result<()> {
+    for m in sim.marks() {
+        trace.append(m)?;
+    }
+    let n = trace.finish()?;
+    tracing::info!("sim: {} cycles, {n} marks", sim.cycle());
+    Ok(())
 }

@@ -177,6 +177,10 @@ pub struct SupervisorSection {
     pub ready_timeout_s: f64,
     /// Seconds between SIGTERM and SIGKILL when stopping.
     pub stop_grace_s: f64,
+    /// Lockstep sets start fresh processes for every trial instead of running the set's
+    /// trials through one set of processes (slower; realtime sets always do, see
+    /// docs/operations.md).
+    pub processes_per_trial: bool,
 }
 
 impl Default for SupervisorSection {
@@ -184,6 +188,7 @@ impl Default for SupervisorSection {
         Self {
             ready_timeout_s: 10.0,
             stop_grace_s: 2.0,
+            processes_per_trial: false,
         }
     }
 }

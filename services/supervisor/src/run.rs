@@ -6,9 +6,10 @@ use crate::spawn::{log_tail, Child, ProcessSpec, SpawnError};
 use iceoryx2::prelude::Node;
 use serde::Serialize;
 use shared::ipc::{self, Ipc, Sub, Topic};
-use shared::msg::ControlEvent;
+use shared::msg::{ControlEvent, ProcessKind, TrialStart};
 use shared::process::termination_requested;
 use shared::time::monotonic_ns;
+use shared::trials::TrialAnnouncer;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -72,6 +73,9 @@ pub enum RunError {
         /// Last lines of its log.
         log_tail: String,
     },
+    /// A serving run could not open the trial boundary, or iceoryx2 refused an announcement.
+    #[error("the trial boundary of the set: {0}")]
+    Trials(String),
     /// The run took longer than allowed.
     #[error("the run did not finish within {:.1} s; still running: {still_running}", limit.as_secs_f64())]
     Timeout {
@@ -90,7 +94,38 @@ pub struct Run {
     may_fail: Vec<bool>,
     prefix: String,
     events: Option<(Sub<ControlEvent>, Node<Ipc>)>,
+    serving: Option<Serving>,
+    stopped: bool,
     record: RunRecord,
+}
+
+/// The trial boundary of a run whose processes serve trial after trial ([`Run::serve`]).
+struct Serving {
+    announcer: TrialAnnouncer,
+    /// Who answers each trial, by role.
+    answering: Vec<(&'static str, ProcessKind)>,
+    /// The last trial announced.
+    sequence: u64,
+}
+
+/// The process kind that answers for a role, if the role is one of the system's four.
+impl std::fmt::Debug for Serving {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Serving")
+            .field("answering", &self.answering)
+            .field("sequence", &self.sequence)
+            .finish_non_exhaustive()
+    }
+}
+
+fn role_kind(role: &str) -> Option<ProcessKind> {
+    match role {
+        "hardware" => Some(ProcessKind::Hardware),
+        "controller" => Some(ProcessKind::Controller),
+        "recorder" => Some(ProcessKind::Recorder),
+        "inference" => Some(ProcessKind::Inference),
+        _ => None,
+    }
 }
 
 /// Grace period between SIGTERM and SIGKILL when stopping.
@@ -105,6 +140,29 @@ impl Run {
         log_dir: &Path,
         ready_timeout: Duration,
     ) -> Result<Self, RunError> {
+        Self::launch(specs, prefix, log_dir, ready_timeout, false)
+    }
+
+    /// Like [`start`](Self::start), for processes that serve trial after trial (each started
+    /// with its `--serve-trials` flag): nothing runs until [`trial`](Self::trial) announces
+    /// one, and the processes live until [`finish`](Self::finish). Every role must be one of
+    /// hardware, controller, recorder, inference.
+    pub fn serve(
+        specs: &[ProcessSpec],
+        prefix: &str,
+        log_dir: &Path,
+        ready_timeout: Duration,
+    ) -> Result<Self, RunError> {
+        Self::launch(specs, prefix, log_dir, ready_timeout, true)
+    }
+
+    fn launch(
+        specs: &[ProcessSpec],
+        prefix: &str,
+        log_dir: &Path,
+        ready_timeout: Duration,
+        serve: bool,
+    ) -> Result<Self, RunError> {
         if let Ok((cleaned, _)) = shared::ipc::cleanup_dead_nodes(prefix) {
             if cleaned > 0 {
                 tracing::info!(
@@ -117,12 +175,36 @@ impl Run {
             .and_then(|node| Ok((ControlEvent::subscriber(&node)?, node)))
             .map_err(|e| tracing::warn!("the run's events will not be collected: {e}"))
             .ok();
+        let serving = if serve {
+            let node = events.as_ref().map(|(_, node)| node).ok_or_else(|| {
+                RunError::Trials("the supervisor's iceoryx2 node could not be created".into())
+            })?;
+            let announcer =
+                TrialAnnouncer::open(node).map_err(|e| RunError::Trials(e.to_string()))?;
+            let answering = specs
+                .iter()
+                .map(|s| {
+                    role_kind(s.role)
+                        .map(|k| (s.role, k))
+                        .ok_or_else(|| RunError::Trials(format!("{} cannot serve trials", s.role)))
+                })
+                .collect::<Result<_, _>>()?;
+            Some(Serving {
+                announcer,
+                answering,
+                sequence: 0,
+            })
+        } else {
+            None
+        };
         let mut run = Self {
             children: Vec::with_capacity(specs.len()),
             stop_after: specs.iter().map(|s| s.stop_after).collect(),
             may_fail: specs.iter().map(|s| s.continue_on_failure).collect(),
             prefix: prefix.to_string(),
             events,
+            serving,
+            stopped: false,
             record: RunRecord {
                 started_ns: monotonic_ns(),
                 ..RunRecord::default()
@@ -148,6 +230,137 @@ impl Run {
         let outcome = self.watch(limit);
         self.drain_events();
         (outcome, std::mem::take(&mut self.record))
+    }
+
+    /// Serving runs: announces the next trial (its `sequence` is set here) and waits until
+    /// every process answered it, one of them dies, a signal arrives, or `limit` passes. The
+    /// record holds the events of this trial alone, timed from its announcement, and the exits
+    /// of any process that ended. After an error or an interruption the processes are
+    /// stopped and the run serves no more trials.
+    pub fn trial(
+        &mut self,
+        trial: &TrialStart,
+        limit: Duration,
+    ) -> (Result<RunOutcome, RunError>, RunRecord) {
+        self.drain_events();
+        self.record = RunRecord {
+            started_ns: monotonic_ns(),
+            ..RunRecord::default()
+        };
+        let outcome = self.serve_trial(trial, limit);
+        self.drain_events();
+        (outcome, std::mem::take(&mut self.record))
+    }
+
+    fn serve_trial(&mut self, trial: &TrialStart, limit: Duration) -> Result<RunOutcome, RunError> {
+        if self.stopped {
+            return Err(RunError::Trials(
+                "the processes of this set were stopped".into(),
+            ));
+        }
+        let Some(serving) = self.serving.as_mut() else {
+            return Err(RunError::Trials("this run does not serve trials".into()));
+        };
+        serving.sequence += 1;
+        let mut trial = *trial;
+        trial.sequence = serving.sequence;
+        if !serving.announcer.announce(&trial) {
+            let e = RunError::Trials(format!(
+                "iceoryx2 refused to announce trial {}",
+                trial.sequence
+            ));
+            self.stop();
+            return Err(e);
+        }
+        let mut missing: Vec<(&'static str, ProcessKind)> = serving.answering.clone();
+        let started = Instant::now();
+        let mut backoff = shared::time::Backoff::new();
+        loop {
+            let serving = self.serving.as_ref().expect("serving");
+            while let Some(answer) = serving.announcer.answer() {
+                if answer.sequence == trial.sequence {
+                    missing.retain(|(_, kind)| *kind as u32 != answer.source);
+                }
+            }
+            if missing.is_empty() {
+                return Ok(RunOutcome::Completed);
+            }
+            if termination_requested() {
+                self.stop();
+                return Ok(RunOutcome::Interrupted);
+            }
+            self.drain_events();
+            for i in 0..self.children.len() {
+                if let Ok(Some(status)) = self.children[i].process.try_wait() {
+                    self.note_exit(i, &status, false);
+                    let c = &self.children[i];
+                    let err = RunError::ChildFailed {
+                        role: c.role,
+                        status: status.to_string(),
+                        log: c.log.clone(),
+                        log_tail: log_tail(&c.log, 15),
+                    };
+                    // Let the survivors report what they saw (safe stop, lost peers).
+                    std::thread::sleep(Duration::from_millis(20));
+                    self.stop();
+                    return Err(err);
+                }
+            }
+            if started.elapsed() > limit {
+                let err = RunError::Timeout {
+                    limit,
+                    still_running: missing
+                        .iter()
+                        .map(|(r, _)| *r)
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                };
+                self.stop();
+                return Err(err);
+            }
+            // Spin briefly (a lockstep trial answers within milliseconds), then poll gently.
+            if backoff.snooze() > Duration::from_millis(2) {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        }
+    }
+
+    /// Serving runs: stops the processes in order (they are waiting for the next trial and
+    /// exit 0 on SIGTERM) and returns how each ended. Whether they all ended cleanly is the
+    /// `Result`: a process that did not is named with its status and log.
+    pub fn finish(mut self) -> (Result<(), RunError>, RunRecord) {
+        self.drain_events();
+        self.record = RunRecord {
+            started_ns: monotonic_ns(),
+            ..RunRecord::default()
+        };
+        self.stop();
+        let failed = self
+            .record
+            .exits
+            .iter()
+            .find(|x| !x.success)
+            .and_then(|x| {
+                self.children
+                    .iter()
+                    .find(|c| c.role == x.role)
+                    .map(|c| (x, c))
+            })
+            .map(|(x, c)| RunError::ChildFailed {
+                role: c.role,
+                status: x.status.clone(),
+                log: c.log.clone(),
+                log_tail: log_tail(&c.log, 15),
+            });
+        (failed.map_or(Ok(()), Err), std::mem::take(&mut self.record))
+    }
+
+    /// Each child's role and log file.
+    pub fn logs(&self) -> Vec<(&'static str, PathBuf)> {
+        self.children
+            .iter()
+            .map(|c| (c.role, c.log.clone()))
+            .collect()
     }
 
     fn drain_events(&mut self) {
@@ -268,6 +481,7 @@ impl Run {
     /// watchdog then applies zero torque on its own), the hardware next, the recorder last (it
     /// drains what is queued and closes its file). SIGTERM, then SIGKILL after a grace period.
     fn stop(&mut self) {
+        self.stopped = true;
         let order: Vec<usize> = {
             let mut idx: Vec<usize> = (0..self.children.len()).collect();
             idx.sort_by_key(|&i| match self.children[i].role {
@@ -309,10 +523,25 @@ impl Run {
     fn cleanup(&mut self) {
         self.drain_events();
         // The supervisor's own node goes first: files are removed only once no node lives.
+        self.serving = None;
         self.events = None;
         match shared::ipc::remove_run_files(&self.prefix) {
             Ok(_) => {}
             Err(e) => tracing::warn!("could not remove the run's shared memory: {e}"),
+        }
+    }
+}
+
+impl Drop for Run {
+    /// A run dropped while its processes live (an early return, a panic) stops them in order.
+    fn drop(&mut self) {
+        if !self.stopped
+            && self
+                .children
+                .iter_mut()
+                .any(|c| matches!(c.process.try_wait(), Ok(None)))
+        {
+            self.stop();
         }
     }
 }

@@ -6,6 +6,7 @@ mod model;
 mod motor;
 mod sensor;
 mod state;
+mod trial;
 mod world;
 
 pub use event::{ControlEvent, ControlMode, EventKind, FaultFlags, ProcessKind};
@@ -13,4 +14,5 @@ pub use model::{ModelCommand, ModelFault};
 pub use motor::MotorCommand;
 pub use sensor::SensorSample;
 pub use state::{BilateralState, RobotState};
+pub use trial::{TrialEnd, TrialStart, TrialTooLong, TRIAL_CONDITION_BYTES, TRIAL_FOLDER_BYTES};
 pub use world::WorldSample;
