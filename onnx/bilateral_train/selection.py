@@ -189,10 +189,25 @@ def secondary_measure(task: str, summary: dict[str, Any]) -> float:
 
 
 def read_trials(task: str, folder: Path, expected: int) -> list[dict[str, Any]]:
-    """The trial-NNN/summary.json files `bilateral run` wrote in `folder`."""
+    """The trial-NNN/summary.json files `bilateral run` wrote in `folder`. A trial that
+    `index.json` lists as lost (a process failed during it: `bilateral run` goes on with the
+    next and exits 1) is a failed trial with its reason."""
+    lost: dict[str, str] = {}
+    index_path = folder / "index.json"
+    if index_path.is_file():
+        try:
+            index = json.loads(index_path.read_text())
+            lost = {t["trial"]: t["lost"] for t in index.get("trials", []) if t.get("lost")}
+        except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+            raise SelectionError(f"{index_path}: unreadable ({error})") from error
     trials = []
     for index in range(expected):
-        path = folder / f"trial-{index:03d}" / "summary.json"
+        name = f"trial-{index:03d}"
+        if name in lost:
+            trials.append({"condition": None, "seed": None, "success": False, "secondary": 0.0,
+                           "lost": lost[name]})
+            continue
+        path = folder / name / "summary.json"
         try:
             summary = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as error:
@@ -210,7 +225,8 @@ def read_trials(task: str, folder: Path, expected: int) -> list[dict[str, Any]]:
 
 def score_trials(trials: Sequence[dict[str, Any]], by_condition: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     refused = [t["refused"] for t in trials if t.get("refused")]
-    return ({"refused": refused[0]} if refused else {}) | {
+    lost = [t["lost"] for t in trials if t.get("lost")]
+    return ({"refused": refused[0]} if refused else {}) | ({"lost": lost} if lost else {}) | {
         "successes": sum(t["success"] for t in trials),
         "trials": len(trials),
         "secondary": sum(t["secondary"] for t in trials) / max(len(trials), 1),
@@ -249,9 +265,16 @@ def _private_copy(binary: Path) -> Path:
     return folder / binary.name
 
 
+# `bilateral run`'s exit status when every trial ran but some ended in safe stop or were lost
+# (a process failed during it); the trials are in the folder and count as they are.
+EXIT_SOME_TRIALS_FAULTED = 1
+
+
 class BilateralScorer:
-    """Scores a model with the real processes: one `bilateral run` (lockstep) per condition of
-    the split, `jobs` of them at a time; reads every trial-NNN/summary.json."""
+    """Scores a model with the real processes: the split's conditions in `jobs` groups, one
+    `bilateral run` (lockstep) per group, so each group runs through one set of processes —
+    each condition `split.trials` times with the split's seeds, exactly the trials one run per
+    condition made; reads every trial-NNN/summary.json."""
 
     def __init__(self, binary: Path = DEFAULT_BINARY, jobs: int = 2, keep: Path | None = None) -> None:
         if not binary.is_file() or not os.access(binary, os.X_OK):
@@ -265,44 +288,51 @@ class BilateralScorer:
         self.binary = _private_copy(binary)
         self.env = os.environ | {"ORT_DYLIB_PATH": ort_dylib_path()}
 
-    def _run(self, model: Path, split: Split, condition: str, out: Path) -> list[dict[str, Any]]:
-        command = [str(self.binary), "run", "--model", str(model), "--task", split.task,
-                   "--condition", condition, "--trials", str(split.trials), "--seed", str(split.seed),
-                   "--duration-s", f"{split.duration_s:g}", "--out", str(out)]
-        # A trial costs ~0.1 s of start-up plus its simulated time / 30; allow far more.
-        limit = 120 + 2 * split.trials * split.duration_s
+    def _run(self, model: Path, split: Split, conditions: Sequence[str], out: Path) -> list[dict[str, Any]]:
+        command = [str(self.binary), "run", "--model", str(model), "--task", split.task]
+        for condition in conditions:
+            command += ["--condition", condition]
+        command += ["--trials", str(split.trials), "--seed", str(split.seed),
+                    "--duration-s", f"{split.duration_s:g}", "--out", str(out)]
+        expected = len(conditions) * split.trials
+        # A trial costs ~0.1 s plus its simulated time / 30; allow far more.
+        limit = 120 + 2 * expected * split.duration_s
         try:
             result = subprocess.run(command, env=self.env, capture_output=True, text=True, timeout=limit, check=False)
         except subprocess.TimeoutExpired as error:
             raise SelectionError(f"{' '.join(command)}: no result after {limit:.0f} s") from error
-        if result.returncode != 0:
+        if result.returncode not in (0, EXIT_SOME_TRIALS_FAULTED):
             output = result.stderr + result.stdout
             tail = output.strip().splitlines()[-5:]
             if refused_by_inference(output):
                 reason = next((line.strip() for line in tail if "warming up" in line), tail[-1] if tail else "")
                 return [{"condition": condition, "seed": seed, "success": False, "secondary": 0.0,
-                         "refused": reason} for seed in split.seeds]
+                         "refused": reason} for condition in conditions for seed in split.seeds]
             raise SelectionError(f"{' '.join(command)} exited with {result.returncode}: " + " | ".join(tail))
-        trials = read_trials(split.task, out, split.trials)
-        for trial, seed in zip(trials, split.seeds):
+        trials = read_trials(split.task, out, expected)
+        planned = [(condition, seed) for condition in conditions for seed in split.seeds]
+        for trial, (condition, seed) in zip(trials, planned):
             if trial["seed"] is not None and trial["seed"] != seed:
                 raise SelectionError(f"{out}: a trial ran with seed {trial['seed']}, the split says {seed}")
+            trial["condition"] = condition
         return trials
 
     def __call__(self, model: Path, split: Split) -> dict[str, Any]:
         check_split(split)  # whoever made the split: never a reported condition or seed
         started = time.perf_counter()
         work = Path(tempfile.mkdtemp(prefix="bilateral-select-"))
+        groups = [list(split.conditions[i::self.jobs]) for i in range(min(self.jobs, len(split.conditions)))]
         try:
-            with ThreadPoolExecutor(max_workers=self.jobs) as pool:
-                futures = {c: pool.submit(self._run, model, split, c, work / f"c{i:02d}")
-                           for i, c in enumerate(split.conditions)}
-                by_condition = {c: f.result() for c, f in futures.items()}
+            with ThreadPoolExecutor(max_workers=len(groups)) as pool:
+                futures = [pool.submit(self._run, model, split, group, work / f"g{i:02d}")
+                           for i, group in enumerate(groups)]
+                trials = [t for f in futures for t in f.result()]
             if self.keep is not None:
                 shutil.copytree(work, self.keep / model.stem, dirs_exist_ok=True)
         finally:
             shutil.rmtree(work, ignore_errors=True)
-        score = score_trials([t for ts in by_condition.values() for t in ts], by_condition)
+        by_condition = {c: [t for t in trials if t["condition"] == c] for c in split.conditions}
+        score = score_trials(trials, by_condition)
         return score | {"seconds": time.perf_counter() - started}
 
 

@@ -340,7 +340,7 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
             selection["snapshots"].append(snapshot)
             return snapshot
         score = scorer(path, split)
-    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition", "refused") if k in score}
+    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition", "refused", "lost") if k in score}
     snapshot["seconds"] = float(score.get("seconds", 0.0))
     selection["snapshots"].append(snapshot)
     if better(snapshot, selection["pick"]):

@@ -263,6 +263,26 @@ def test_a_model_the_inference_refuses_scores_zero_other_failures_stop() -> None
     assert (score["successes"], score["trials"], score["refused"]) == (1, 2, "warming up …")
 
 
+def test_a_lost_trial_is_a_failure_with_its_reason(tmp_path: Path) -> None:
+    # `bilateral run` went on after trial 1 lost its inference process (exit status 1): the
+    # lost trial has no folder, index.json says why.
+    (tmp_path / "trial-000").mkdir()
+    (tmp_path / "trial-000" / "summary.json").write_text(json.dumps(
+        {"success": True, "condition": "inclination=-25,line=B", "seed": 10001, "line_along_edge_m": 0.07}))
+    reason = "trial 1 (inclination=-25,line=B, seed 10002): inference failed (signal: 9 (SIGKILL))"
+    (tmp_path / "index.json").write_text(json.dumps({"trials": [
+        {"trial": "trial-000", "success": True}, {"trial": "trial-001", "success": False, "lost": reason}]}))
+    trials = selection.read_trials("drawing", tmp_path, 2)
+    assert [t["success"] for t in trials] == [True, False]
+    assert trials[1]["lost"] == reason and trials[1]["secondary"] == 0.0
+    score = selection.score_trials(trials, {"c": trials})
+    assert (score["successes"], score["lost"]) == (1, [reason])
+    # A trial neither finished nor lost is an error of the system, not a score.
+    (tmp_path / "index.json").write_text(json.dumps({"trials": [{"trial": "trial-000", "success": True}]}))
+    with pytest.raises(SelectionError, match="trial-001"):
+        selection.read_trials("drawing", tmp_path, 2)
+
+
 
 @pytest.mark.skipif(not BINARY.is_file(), reason=f"{BINARY} not built (cargo build --release --bins)")
 def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> None:
@@ -271,7 +291,7 @@ def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> N
                  "--layers", "1", "--units", "4", "--window", "20", "--batch", "4", "--out", str(out)]) == 0
     split = get_split("drawing-one", "drawing")
     score = selection.BilateralScorer(BINARY, jobs=1, keep=tmp_path / "kept")(out, split)
-    summary = json.loads((tmp_path / "kept" / "tiny" / "c00" / "trial-000" / "summary.json").read_text())
+    summary = json.loads((tmp_path / "kept" / "tiny" / "g00" / "trial-000" / "summary.json").read_text())
     assert summary["condition"].startswith("inclination=-25") and summary["seed"] == 10001
     assert (score["successes"], score["trials"]) == (int(summary["success"]), 1)
     assert math.isclose(score["secondary"], min(summary["line_along_edge_m"] / 0.05, 1.0))

@@ -413,20 +413,48 @@ fn throughput_rows(
     rows: &mut Vec<Row>,
     notes: &mut Vec<String>,
 ) -> anyhow::Result<()> {
-    let (procs, single) = throughput::lockstep(bins, if args.quick { 2 } else { 5 })?;
+    let trials = if args.quick { 10 } else { 30 };
+    let set = throughput::lockstep_set(bins, trials, false)?;
+    let fresh = throughput::lockstep_set(bins, trials, true)?;
+    let single = throughput::in_process_median(5)?;
     let t = throughput::TRIAL_S;
+    rows.push(
+        Row::new(
+            "throughput",
+            Entry::value(
+                format!("lockstep drawing set of {trials}: one set of processes over iceoryx2, per trial"),
+                t / set.processes_s,
+            ),
+            Entry::value("same sim + controller in one process, no IPC", t / single),
+            Metric::Higher,
+            "× real time",
+        )
+        .note("issue 18's target: ≥ 200× on this 2-core machine"),
+    );
     rows.push(Row::new(
         "throughput",
         Entry::value(
-            "lockstep, sim + controller + recorder processes over iceoryx2",
-            t / procs,
+            "same set, fresh processes for every trial (processes_per_trial), per trial",
+            t / fresh.processes_s,
         ),
         Entry::value("same sim + controller in one process, no IPC", t / single),
         Metric::Higher,
         "× real time",
     ));
+    rows.push(Row::new(
+        "throughput",
+        Entry::value(
+            format!("the whole `bilateral teleop` of {trials} trials (analysis included), one set of processes"),
+            trials as f64 * t / set.command_s,
+        ),
+        Entry::value("same, fresh processes for every trial", trials as f64 * t / fresh.command_s),
+        Metric::Higher,
+        "× real time",
+    ));
     let root = repo_root();
-    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // What `bilateral eval` does by default: half the cores (each trial's simulator and
+    // controller keep a core busy in lockstep).
+    let jobs = std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1));
     let trials = if args.quick { 1 } else { 3 };
     for task in [Task::Drawing, Task::Erasing, Task::Writing] {
         let Some(model) = throughput::sweep_model(&root.join("onnx/models"), task) else {
@@ -435,7 +463,8 @@ fn throughput_rows(
             ));
             continue;
         };
-        let (wall, simulated) = throughput::eval_sweep(bins, task, &model, trials, jobs)?;
+        let (wall, _) = throughput::eval_sweep(bins, task, &model, trials, jobs, false)?;
+        let (before, _) = throughput::eval_sweep(bins, task, &model, trials, jobs, true)?;
         let name = model.file_stem().unwrap_or_default().to_string_lossy();
         let conditions = task.validation_conditions().len();
         rows.push(
@@ -443,15 +472,15 @@ fn throughput_rows(
                 "throughput",
                 Entry::value(
                     format!(
-                        "bilateral eval --task {task}, {name}: {conditions} conditions × {trials}, {jobs} jobs"
+                        "bilateral eval --task {task}, {name}: {conditions} conditions × {trials}, {jobs} jobs, one set of processes per job"
                     ),
                     wall,
                 ),
-                Entry::value("the same trials on the robot's clock (1× real time)", simulated),
+                Entry::value("same sweep, fresh processes for every trial", before),
                 Metric::Lower,
                 "s per sweep",
             )
-            .note("issue 5's target: well under a minute per model and task"),
+            .note("issue 18's target for drawing: a third of the 22 s before"),
         );
     }
     let data = args.train_data.clone().or_else(|| {

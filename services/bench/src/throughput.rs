@@ -1,6 +1,7 @@
-//! Section 5: lockstep speed of a 3 s drawing trial through the real processes against the same
-//! simulator and controller in one process (the teleop bench's approach), the wall time of one
-//! model's whole validation sweep per task (`bilateral eval`), and training time per epoch from
+//! Section 5: lockstep speed of a drawing set through the real processes — one set of
+//! processes for the set, and fresh processes for every trial as before — against the same
+//! simulator and controller in one process, the wall time of one model's whole validation
+//! sweep per task (`bilateral eval`) both ways, and training time per epoch from
 //! `onnx/bench-train.sh` run now.
 
 use crate::stats::median;
@@ -34,40 +35,73 @@ fn in_process(seed: u64) -> anyhow::Result<f64> {
     Ok(t0.elapsed().as_secs_f64())
 }
 
-/// (processes start to exit, in-process) wall seconds, medians of `trials`.
-pub fn lockstep(bin_dir: &Path, trials: usize) -> anyhow::Result<(f64, f64)> {
+/// `--config` text that makes a lockstep set start fresh processes for every trial (what
+/// every set did before sets ran through one set of processes).
+pub const PER_TRIAL_CONFIG: &str = "[supervisor]\nprocesses_per_trial = true\n";
+
+/// A lockstep drawing set as `bilateral teleop` runs it.
+#[derive(Debug, Clone, Copy)]
+pub struct SetSpeed {
+    /// Median per trial of the processes' wall time (announcement or start to the last
+    /// file written), s.
+    pub processes_s: f64,
+    /// Wall time of the whole command (start-up, trials, analysis, set statistics), s.
+    pub command_s: f64,
+}
+
+/// A `trials`-trial lockstep drawing set, through one set of processes or (`per_trial`)
+/// fresh processes for every trial.
+pub fn lockstep_set(bin_dir: &Path, trials: usize, per_trial: bool) -> anyhow::Result<SetSpeed> {
     let out = tempfile::tempdir()?;
-    let mut procs = Vec::new();
+    let dir = out.path().join("set");
+    let config = out.path().join("per-trial.toml");
+    std::fs::write(&config, PER_TRIAL_CONFIG)?;
+    let mut command = Command::new(bin_dir.join("bilateral"));
+    if per_trial {
+        command.arg("--config").arg(&config);
+    }
+    let t0 = Instant::now();
+    let o = command
+        .args([
+            "teleop",
+            "--task",
+            "drawing",
+            "--condition",
+            "inclination=20",
+        ])
+        .args(["--trials", &trials.to_string(), "--seed", "1"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .context("bilateral teleop")?;
+    let command_s = t0.elapsed().as_secs_f64();
+    if !o.status.success() {
+        bail!("bilateral teleop: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let mut procs = Vec::with_capacity(trials);
     for i in 0..trials {
-        let dir = out.path().join(format!("l{i}"));
-        let o = Command::new(bin_dir.join("bilateral"))
-            .args([
-                "teleop",
-                "--task",
-                "drawing",
-                "--condition",
-                "inclination=20",
-            ])
-            .args(["--seed", &i.to_string()])
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .context("bilateral teleop")?;
-        if !o.status.success() {
-            bail!("bilateral teleop: {}", String::from_utf8_lossy(&o.stderr));
-        }
-        let run: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("trial-000/run.json"))?)?;
+        let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
+            dir.join(format!("trial-{i:03}/run.json")),
+        )?)?;
         procs.push(
             run["processes_wall_s"]
                 .as_f64()
                 .context("processes_wall_s")?,
         );
     }
+    Ok(SetSpeed {
+        processes_s: median(&mut procs),
+        command_s,
+    })
+}
+
+/// Wall seconds of the same 3 s drawing trial stepped in one process (simulator and
+/// controller, no IPC), median of `trials` seeds.
+pub fn in_process_median(trials: usize) -> anyhow::Result<f64> {
     let mut single = (0..trials as u64)
         .map(in_process)
         .collect::<anyhow::Result<Vec<_>>>()?;
-    Ok((median(&mut procs), median(&mut single)))
+    Ok(median(&mut single))
 }
 
 /// (teacher-forcing, autoregressive) training seconds per epoch from `bench-train.sh`.
@@ -100,15 +134,23 @@ pub fn eval_sweep(
     model: &Path,
     trials: usize,
     jobs: usize,
+    per_trial: bool,
 ) -> anyhow::Result<(f64, f64)> {
     let out = tempfile::tempdir()?;
+    let config = out.path().join("per-trial.toml");
+    std::fs::write(&config, PER_TRIAL_CONFIG)?;
+    let mut command = Command::new(bin_dir.join("bilateral"));
+    if per_trial {
+        command.arg("--config").arg(&config);
+    }
+    let sweep = out.path().join("sweep");
     let t0 = Instant::now();
-    let o = Command::new(bin_dir.join("bilateral"))
+    let o = command
         .args(["eval", "--task", &task.to_string(), "--model"])
         .arg(model)
         .args(["--trials", &trials.to_string(), "--jobs", &jobs.to_string()])
         .arg("--out")
-        .arg(out.path())
+        .arg(&sweep)
         .output()
         .context("bilateral eval")?;
     let wall_s = t0.elapsed().as_secs_f64();
@@ -116,7 +158,7 @@ pub fn eval_sweep(
         bail!("bilateral eval: {}", String::from_utf8_lossy(&o.stderr));
     }
     let results: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json"))?)?;
+        serde_json::from_str(&std::fs::read_to_string(sweep.join("results.json"))?)?;
     let n = results["trials"].as_array().map_or(0, Vec::len);
     Ok((wall_s, n as f64 * task.validation_duration_s()))
 }

@@ -35,11 +35,12 @@ struct SetArgs {
     #[arg(long)]
     task: String,
     /// key=value[,key=value]: inclination=DEG,line=A|B|C (drawing); height=MM (erasing);
-    /// height=MM,letter=A|B (writing). Without it, trials cycle through the paper's
-    /// demonstration conditions.
+    /// height=MM,letter=A|B (writing). May be given several times: each condition is then run
+    /// --trials times, with seeds --seed … --seed + trials − 1. Without it, trials cycle
+    /// through the paper's demonstration conditions.
     #[arg(long)]
-    condition: Option<String>,
-    /// Number of trials.
+    condition: Vec<String>,
+    /// Number of trials (per --condition when conditions are given).
     #[arg(long, default_value_t = 1)]
     trials: usize,
     /// Seed of trial 0 (plant variation and operator; trial i uses seed + i).
@@ -97,7 +98,9 @@ enum Command {
         /// Seed of each model's first trial (every model meets the same plants).
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Trials run at once (default: the number of cores).
+        /// Trials run at once (default: half the cores, at least 1 — in lockstep the simulator
+        /// and the controller of a trial each keep a core busy; more jobs than that slow the
+        /// sweep down).
         #[arg(long)]
         jobs: Option<usize>,
         /// Output folder.
@@ -194,25 +197,28 @@ impl SetArgs {
     /// Validates the flags into a request (no process starts before this succeeds).
     fn request(self, config: SystemConfig) -> Result<SetRequest> {
         let task: Task = self.task.parse()?;
-        let condition = self
+        let conditions = self
             .condition
-            .map(|c| Condition::parse(task, &c))
-            .transpose()?;
+            .iter()
+            .map(|c| Condition::parse(task, c))
+            .collect::<Result<Vec<_>, _>>()?;
         let duration_s = self
             .duration_s
             .unwrap_or_else(|| task.demonstration_duration_s());
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
             anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
         }
-        if !(1..=MAX_TRIALS).contains(&self.trials) {
+        let per = MAX_TRIALS / conditions.len().max(1);
+        if !(1..=per).contains(&self.trials) {
             anyhow::bail!(
-                "--trials {} must be 1 … {MAX_TRIALS} (one set's index is kept in memory)",
-                self.trials
+                "--trials {} must be 1 … {per} with {} condition(s) (at most {MAX_TRIALS} trials a set: its index is kept in memory)",
+                self.trials,
+                conditions.len().max(1)
             );
         }
         Ok(SetRequest {
             task,
-            condition,
+            conditions,
             trials: self.trials,
             seed: self.seed,
             clock: self.clock,
@@ -313,8 +319,9 @@ fn run() -> Result<ExitCode> {
                 .iter()
                 .map(|m| check_model(&bins, m, task, false))
                 .collect::<Result<Vec<_>>>()?;
-            let jobs =
-                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let jobs = jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1))
+            });
             let req = bilateral::eval::EvalRequest {
                 task,
                 models,

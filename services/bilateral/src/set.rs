@@ -18,9 +18,10 @@ use supervisor::config::SystemConfig;
 pub struct SetRequest {
     /// Task.
     pub task: Task,
-    /// Fixed condition, or `None` to cycle through the paper's demonstration conditions.
-    pub condition: Option<Condition>,
-    /// Number of trials.
+    /// The conditions, each run `trials` times; empty: `trials` trials cycling through the
+    /// paper's demonstration conditions.
+    pub conditions: Vec<Condition>,
+    /// Number of trials (per condition when `conditions` are given).
     pub trials: usize,
     /// Seed of trial 0; trial i uses seed + i.
     pub seed: u64,
@@ -64,14 +65,28 @@ struct Index<'a> {
     trials: &'a [IndexEntry],
 }
 
-/// The plans of every trial of `req`.
+/// The plans of every trial of `req`: without conditions, trial i runs demonstration
+/// condition i (cycling) with seed + i; with conditions, each condition in turn is run
+/// `trials` times with seeds seed … seed + trials − 1 (every condition meets the same plants
+/// and persons), trial folders numbered through.
 pub fn plans(req: &SetRequest) -> Vec<TrialPlan> {
     let cycle = req.task.demonstration_conditions();
-    (0..req.trials)
-        .map(|i| TrialPlan {
+    let runs: Vec<(Condition, u64)> = if req.conditions.is_empty() {
+        (0..req.trials)
+            .map(|i| (cycle[i % cycle.len()], i as u64))
+            .collect()
+    } else {
+        req.conditions
+            .iter()
+            .flat_map(|c| (0..req.trials as u64).map(move |j| (*c, j)))
+            .collect()
+    };
+    runs.into_iter()
+        .enumerate()
+        .map(|(i, (condition, offset))| TrialPlan {
             index: i,
-            condition: req.condition.unwrap_or(cycle[i % cycle.len()]),
-            seed: req.seed.wrapping_add(i as u64),
+            condition,
+            seed: req.seed.wrapping_add(offset),
             clock: req.clock,
             duration_s: req.duration_s,
             model: req.model.clone(),
@@ -105,7 +120,7 @@ fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<(
         task: req.task,
         model: req.model.as_ref(),
         clock: req.clock.to_string(),
-        trials_planned: req.trials,
+        trials_planned: req.trials * req.conditions.len().max(1),
         trials_done: entries.len(),
         successes: entries.iter().filter(|e| e.success).count(),
         lost: entries.iter().filter(|e| e.lost.is_some()).count(),
@@ -297,4 +312,60 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
         safe_stops,
         lost: entries.iter().filter(|e| e.lost.is_some()).count(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request(conditions: &[&str], trials: usize) -> SetRequest {
+        SetRequest {
+            task: Task::Drawing,
+            conditions: conditions
+                .iter()
+                .map(|c| Condition::parse(Task::Drawing, c).unwrap())
+                .collect(),
+            trials,
+            seed: 10001,
+            clock: ClockMode::Lockstep,
+            out: PathBuf::from("/nonexistent"),
+            duration_s: 3.0,
+            resume: false,
+            model: None,
+            config: SystemConfig::default(),
+        }
+    }
+
+    #[test]
+    fn several_conditions_each_meet_the_same_seeds_in_turn() {
+        let plans = plans(&request(
+            &["inclination=-25,line=A", "inclination=75,line=C"],
+            2,
+        ));
+        let got: Vec<(usize, String, u64)> = plans
+            .iter()
+            .map(|p| (p.index, p.condition.to_string(), p.seed))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (0, "inclination=-25,line=A".to_string(), 10001),
+                (1, "inclination=-25,line=A".to_string(), 10002),
+                (2, "inclination=75,line=C".to_string(), 10001),
+                (3, "inclination=75,line=C".to_string(), 10002),
+            ]
+        );
+    }
+
+    #[test]
+    fn without_conditions_trials_cycle_through_the_demonstration_conditions() {
+        let plans = plans(&request(&[], 4));
+        let cycle = Task::Drawing.demonstration_conditions();
+        for (i, p) in plans.iter().enumerate() {
+            assert_eq!(
+                (p.condition, p.seed),
+                (cycle[i % cycle.len()], 10001 + i as u64)
+            );
+        }
+    }
 }

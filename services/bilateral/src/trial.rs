@@ -227,13 +227,18 @@ fn process_specs(
     specs
 }
 
-/// Writes the run's event log, its deadline-miss report and the jitter histogram.
-fn write_report(dir: &Path, record: &RunRecord) {
-    let result = EventLog::from_record(record)
-        .write(dir)
-        .map_err(anyhow::Error::from)
-        .and_then(|_| analysis::reporting::report(dir));
-    if let Err(e) = result {
+/// Writes the run's event log (`events.json`).
+fn write_events(dir: &Path, record: &RunRecord) {
+    if let Err(e) = EventLog::from_record(record).write(dir) {
+        tracing::warn!("the event log of {} is incomplete: {e}", dir.display());
+    }
+}
+
+/// Writes the deadline-miss report and the jitter histogram into a trial folder that stays
+/// partial (a failed trial is the one whose report is needed most); a finished trial gets
+/// them once, under its final name.
+fn report_partial(dir: &Path) {
+    if let Err(e) = analysis::reporting::report(dir) {
         tracing::warn!("the report of {} is incomplete: {e:#}", dir.display());
     }
 }
@@ -268,21 +273,29 @@ pub fn run_trial(
     let run = Run::start(&specs, &prefix, &logs, ready)
         .with_context(|| format!("starting trial {}", plan.index))?;
     let (outcome, record) = run.wait(trial_limit(plan));
-    // The report is written whatever happened: a failed run is the one that needs it most.
-    write_report(&partial, &record);
-    match outcome
-        .with_context(|| format!("trial {} ({condition}, seed {})", plan.index, plan.seed))?
-    {
-        RunOutcome::Completed => {}
-        RunOutcome::CompletedWithFailures(roles) => tracing::warn!(
+    write_events(&partial, &record);
+    let outcome =
+        outcome.with_context(|| format!("trial {} ({condition}, seed {})", plan.index, plan.seed));
+    match outcome {
+        Ok(RunOutcome::Completed) => {}
+        Ok(RunOutcome::CompletedWithFailures(roles)) => tracing::warn!(
             "trial {}: {} died during the run (allowed by the config); see report.txt",
             plan.index,
             roles.join(", ")
         ),
-        RunOutcome::Interrupted => return Ok(None),
+        Ok(RunOutcome::Interrupted) => {
+            report_partial(&partial);
+            return Ok(None);
+        }
+        Err(e) => {
+            report_partial(&partial);
+            return Err(e);
+        }
     }
     let wall_s = t0.elapsed().as_secs_f64();
-    finish_trial(out, plan, &partial, &prefix, wall_s).map(Some)
+    finish_trial(out, plan, &partial, &prefix, wall_s)
+        .inspect_err(|_| report_partial(&partial))
+        .map(Some)
 }
 
 /// The longest a trial may take through the processes.
@@ -404,7 +417,7 @@ impl<'a> TrialRunner<'a> {
         let wall_s = t0.elapsed().as_secs_f64();
         let trial_logs = partial.join("logs");
         copy_log_slices(&logs, &from, &trial_logs);
-        write_report(&partial, &record);
+        write_events(&partial, &record);
         let prefix = live.prefix.clone();
         let outcome = outcome.map_err(|e| match e {
             // Point at the trial's own copy of the log: the set's copy goes with the set.
@@ -425,10 +438,12 @@ impl<'a> TrialRunner<'a> {
             Ok(RunOutcome::Completed) => {}
             Ok(RunOutcome::CompletedWithFailures(_)) => unreachable!("no process may fail"),
             Ok(RunOutcome::Interrupted) => {
+                report_partial(&partial);
                 self.finish();
                 return Ok(None);
             }
             Err(e) => {
+                report_partial(&partial);
                 // The processes were stopped; the next trial starts fresh ones.
                 self.finish();
                 return Err(anyhow::Error::from(e)).with_context(|| {
@@ -436,7 +451,9 @@ impl<'a> TrialRunner<'a> {
                 });
             }
         }
-        finish_trial(out, plan, &partial, &prefix, wall_s).map(Some)
+        finish_trial(out, plan, &partial, &prefix, wall_s)
+            .inspect_err(|_| report_partial(&partial))
+            .map(Some)
     }
 
     fn start(&mut self, out: &Path, plan: &TrialPlan, key: String) -> Result<Live> {

@@ -142,7 +142,7 @@ pub fn record(
                     idle_s: idle.as_secs_f64(),
                 });
             }
-            std::thread::sleep(Duration::from_micros(500));
+            std::thread::sleep(Duration::from_millis(2));
         }
     };
     writer.finish()?;

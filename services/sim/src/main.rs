@@ -82,6 +82,13 @@ fn run() -> Result<ExitCode> {
         shared::process::notify_ready();
         while let Some(trial) = trials.next() {
             device.sim = world(trial.condition(), trial.seed, Some(trial.duration_s))?;
+            tracing::info!(
+                "sim: trial {} of the set: {}, seed {}, {} s",
+                trial.sequence,
+                trial.condition(),
+                trial.seed,
+                trial.duration_s
+            );
             let summary = session.run(&mut device, &options)?;
             if summary.end != RunEnd::Finished {
                 return Ok(ExitCode::SUCCESS);

@@ -274,7 +274,6 @@ impl Run {
         }
         let mut missing: Vec<(&'static str, ProcessKind)> = serving.answering.clone();
         let started = Instant::now();
-        let mut backoff = shared::time::Backoff::new();
         loop {
             let serving = self.serving.as_ref().expect("serving");
             while let Some(answer) = serving.announcer.answer() {
@@ -318,10 +317,7 @@ impl Run {
                 self.stop();
                 return Err(err);
             }
-            // Spin briefly (a lockstep trial answers within milliseconds), then poll gently.
-            if backoff.snooze() > Duration::from_millis(2) {
-                std::thread::sleep(Duration::from_micros(200));
-            }
+            std::thread::sleep(Duration::from_millis(1));
         }
     }
 
