@@ -277,35 +277,7 @@ pub fn velocity_lead_cycles(
             .map(|t| sub(&p[t + half], &p[t - half]))
             .collect()
     };
-    let (vm, vs) = (velocity(master), velocity(slave));
-    let m = vm.len();
-    let max_lag = max_lag.min(m.saturating_sub(2)) as i64;
-    let mut best: Option<(i64, f64)> = None;
-    for lag in -max_lag..=max_lag {
-        let (a, b) = if lag >= 0 {
-            (&vm[..m - lag as usize], &vs[lag as usize..])
-        } else {
-            (&vm[(-lag) as usize..], &vs[..m - (-lag) as usize])
-        };
-        let len = a.len() as f64;
-        let mean = |v: &[[f64; 3]]| [0, 1, 2].map(|k| v.iter().map(|x| x[k]).sum::<f64>() / len);
-        let (ma, mb) = (mean(a), mean(b));
-        let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-        for (x, y) in a.iter().zip(b) {
-            let (dx, dy) = (sub(x, &ma), sub(y, &mb));
-            ab += dx[0] * dy[0] + dx[1] * dy[1] + dx[2] * dy[2];
-            aa += norm2(&dx);
-            bb += norm2(&dy);
-        }
-        let d = (aa * bb).sqrt();
-        if d > 1e-300 && d.is_finite() {
-            let c = ab / d;
-            if best.is_none_or(|(_, b)| c > b) {
-                best = Some((lag, c));
-            }
-        }
-    }
-    best.map(|(lag, _)| lag)
+    crate::summary::best_lag(&velocity(master), &velocity(slave), max_lag)
 }
 
 /// Median of the finite values; `None` when there are none.

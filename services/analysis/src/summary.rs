@@ -185,16 +185,57 @@ fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
 /// Lag in cycles (|lag| ≤ `max_lag`) maximising corr(master[t], slave[t + lag]); positive
 /// means the slave follows the master. `None` when a signal is flat.
 pub fn lead_cycles(master: &[f64], slave: &[f64], max_lag: usize) -> Option<i64> {
-    let n = master.len().min(slave.len());
+    let as_rows = |v: &[f64]| v.iter().map(|x| [*x]).collect::<Vec<[f64; 1]>>();
+    best_lag(&as_rows(master), &as_rows(slave), max_lag)
+}
+
+/// Lag in cycles (|lag| ≤ `max_lag`) maximising the Pearson correlation of `a[t]` and
+/// `b[t + lag]` over their overlap, the `D` components pooled (centred on each component's
+/// own mean over the overlap); the first of equal maxima wins. `None` when no lag has a
+/// non-flat overlap. The means and squares of every overlap come from prefix sums, so each lag
+/// costs one pass of products (this runs for every trial of every set).
+pub fn best_lag<const D: usize>(a: &[[f64; D]], b: &[[f64; D]], max_lag: usize) -> Option<i64> {
+    let n = a.len().min(b.len());
     let max_lag = max_lag.min(n.saturating_sub(2)) as i64;
+    // prefix[i][k] = Σ_{t<i} x_t[k], and of the squares.
+    let prefix = |x: &[[f64; D]]| {
+        let mut sum = vec![[0.0; D]; n + 1];
+        let mut sq = vec![[0.0; D]; n + 1];
+        for t in 0..n {
+            for k in 0..D {
+                sum[t + 1][k] = sum[t][k] + x[t][k];
+                sq[t + 1][k] = sq[t][k] + x[t][k] * x[t][k];
+            }
+        }
+        (sum, sq)
+    };
+    let ((sa, qa), (sb, qb)) = (prefix(&a[..n]), prefix(&b[..n]));
     let mut best: Option<(i64, f64)> = None;
     for lag in -max_lag..=max_lag {
-        let (m, s) = if lag >= 0 {
-            (&master[..n - lag as usize], &slave[lag as usize..n])
+        // a[i0 .. i0 + len] against b[j0 .. j0 + len].
+        let (i0, j0) = if lag >= 0 {
+            (0, lag as usize)
         } else {
-            (&master[(-lag) as usize..n], &slave[..n - (-lag) as usize])
+            ((-lag) as usize, 0)
         };
-        if let Some(c) = correlation(m, s) {
+        let len = n - lag.unsigned_abs() as usize;
+        let l = len as f64;
+        let mut products = [0.0; D];
+        for (x, y) in a[i0..i0 + len].iter().zip(&b[j0..j0 + len]) {
+            for k in 0..D {
+                products[k] += x[k] * y[k];
+            }
+        }
+        let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+        for k in 0..D {
+            let (suma, sumb) = (sa[i0 + len][k] - sa[i0][k], sb[j0 + len][k] - sb[j0][k]);
+            ab += products[k] - suma * sumb / l;
+            aa += (qa[i0 + len][k] - qa[i0][k]) - suma * suma / l;
+            bb += (qb[j0 + len][k] - qb[j0][k]) - sumb * sumb / l;
+        }
+        let d = (aa.max(0.0) * bb.max(0.0)).sqrt();
+        if d > 1e-300 && d.is_finite() {
+            let c = ab / d;
             if best.is_none_or(|(_, b)| c > b) {
                 best = Some((lag, c));
             }

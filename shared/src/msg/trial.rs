@@ -117,6 +117,10 @@ pub struct TrialEnd {
     pub reserved: u32,
 }
 
+// The wire layout docs/architecture.md gives.
+const _: () = assert!(core::mem::size_of::<TrialStart>() == 1192);
+const _: () = assert!(core::mem::size_of::<TrialEnd>() == 16);
+
 #[cfg(test)]
 mod tests {
     use super::*;
