@@ -133,10 +133,13 @@ fn a_crash_mid_set_leaves_every_finished_trial_readable() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let o = child.wait_with_output().unwrap();
-    assert!(!o.status.success(), "the set must fail: {}", text(&o));
+    // The set ran to its end with trial 2 lost: exit status 1, and its line says why.
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(
-        text(&o).contains("trial 2"),
-        "the error names the trial: {}",
+        text(&o).contains("trial-002")
+            && text(&o).contains("LOST")
+            && text(&o).contains("hardware failed"),
+        "the console names the lost trial and the process: {}",
         text(&o)
     );
     for t in ["trial-000", "trial-001"] {
@@ -154,7 +157,14 @@ fn a_crash_mid_set_leaves_every_finished_trial_readable() {
     );
     let index: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("index.json")).unwrap()).unwrap();
-    assert_eq!(index["trials_done"], 2);
+    assert_eq!(index["trials_done"], 3);
+    assert_eq!(index["lost"], 1);
+    assert!(
+        index["trials"][2]["lost"]
+            .as_str()
+            .is_some_and(|r| r.contains("hardware failed")),
+        "{index}"
+    );
     assert!(
         pids_of("bilateral-", &out_s).is_empty(),
         "no process of the set is left running"
