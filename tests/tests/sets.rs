@@ -284,3 +284,68 @@ fn a_killed_process_loses_its_trial_alone_and_resume_reruns_it() {
         assert_same_files(&clean, &out, 3);
     }
 }
+
+/// Ctrl-C (SIGINT to `bilateral`) in the middle of a set: the set's processes stop in order
+/// and leave no shared memory, the finished trials stay complete and the interrupted one
+/// partial, the exit status is 2 — and `--resume` finishes the set as an undisturbed run would.
+#[test]
+fn an_interrupted_set_stops_its_processes_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = dir.path().join("clean");
+    run_ok(autonomous_set(&clean, &[]));
+    let out = dir.path().join("interrupted");
+    let child = autonomous_set(&out, &[])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let t0 = Instant::now();
+    while !out.join(".trial-001.partial").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "trial 1 never started"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(30));
+    let children: Vec<i32> = children_of(pid).into_iter().map(|(p, _)| p).collect();
+    assert!(children.len() >= 4, "the set's processes run: {children:?}");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let output = child.wait_with_output().unwrap();
+    let console = text(&output);
+    assert_eq!(output.status.code(), Some(2), "{console}");
+    assert!(
+        console.contains("interrupted during trial-001"),
+        "{console}"
+    );
+    for p in children {
+        assert!(
+            !Path::new(&format!("/proc/{p}")).exists()
+                || std::fs::read_to_string(format!("/proc/{p}/stat"))
+                    .is_ok_and(|s| s.contains(") Z ")),
+            "process {p} of the set outlived it"
+        );
+    }
+    let prefix = format!("bl{pid}");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "shared memory left: {left:?}");
+    assert!(out.join("trial-000/summary.json").is_file());
+    assert!(out.join(".trial-001.partial").is_dir() && !out.join("trial-001").exists());
+    let resumed = text(&run_ok(autonomous_set(&out, &["--resume"])));
+    assert_eq!(
+        resumed.matches("kept from the earlier run").count(),
+        1,
+        "{resumed}"
+    );
+    assert_same_files(&clean, &out, 3);
+}
