@@ -53,8 +53,9 @@ REQUIRED_KEYS = (
     "bilateral.dataset",
     "bilateral.seed",
 )
-# Optional keys the runtime reads; absent means the default (bilateral.prime_steps: 0).
-OPTIONAL_RUNTIME_KEYS = ("bilateral.prime_steps",)
+# Optional keys the runtime reads; absent means the default (bilateral.prime_steps: 0;
+# bilateral.conditions: every condition of the task).
+OPTIONAL_RUNTIME_KEYS = ("bilateral.prime_steps", "bilateral.conditions")
 # Written by this package on top of the required keys; informative, the runtime needs none
 # (bilateral.init_from only for a warm-started run; the selection_* keys only where the run
 # selected in closed loop).
@@ -131,6 +132,11 @@ def check_metadata(meta: Mapping[str, str], source: str) -> None:
             problems.append(f"bilateral.ar_reset_steps = {reset} for teacher forcing, expected 0")
         if meta["bilateral.training"] == "autoregressive" and reset < 1:
             problems.append(f"bilateral.ar_reset_steps = {reset} for autoregressive, expected >= 1")
+    if "bilateral.conditions" in meta:
+        for pair in meta["bilateral.conditions"].split(","):
+            key, _, value = pair.partition("=")
+            if not key.strip() or not value.strip():
+                problems.append(f"bilateral.conditions: {pair!r} is not key=value")
     if "bilateral.prime_steps" in meta:
         prime = expect_int("bilateral.prime_steps")
         if prime is not None and not 0 <= prime <= MAX_PRIME_STEPS:

@@ -85,7 +85,8 @@ def metadata_for(checkpoint: dict[str, Any], snapshot: dict[str, Any] | None = N
         "bilateral.best_epoch": str(snapshot["epoch"]),
         "bilateral.val_loss": f"{snapshot['val_loss']:.6g}",
         "bilateral.prime_steps": str(recipe.get("prime_steps", 0)),
-    } | ({"bilateral.init_from": checkpoint["init_from"]} if checkpoint["init_from"] else {}) \
+    } | ({"bilateral.conditions": ",".join(recipe["where"])} if recipe.get("where") else {}) \
+      | ({"bilateral.init_from": checkpoint["init_from"]} if checkpoint["init_from"] else {}) \
       | selection_metadata(checkpoint)
 
 

@@ -345,3 +345,17 @@ def test_the_scorer_runs_a_private_copy_of_the_system(tmp_path: Path, monkeypatc
     (release / "bilateral").chmod(0o755)
     with pytest.raises(SelectionError, match="bilateral-sim"):
         selection.BilateralScorer(binary=release / "bilateral", jobs=1)
+
+
+def test_a_model_trained_on_some_conditions_declares_them(dataset: Path, tmp_path: Path) -> None:
+    # A per-letter writing model is trained with --where letter=A; the synthetic dataset's
+    # conditions carry a `phase` key instead.
+    out = tmp_path / "phase1.onnx"
+    assert main(["train", "--data", str(dataset), "--kind", "s2m", "--training", "teacher-forcing", "--epochs", "1",
+                 "--layers", "1", "--units", "4", "--window", "20", "--batch", "4", "--where", "phase=1",
+                 "--out", str(out)]) == 0
+    meta = contract.check_file(out)  # the whole contract, the new key included
+    assert meta["bilateral.conditions"] == "phase=1"
+    bad = dict(meta) | {"bilateral.conditions": "phase"}
+    with pytest.raises(Exception, match="not key=value"):
+        contract.check_metadata(bad, "test")

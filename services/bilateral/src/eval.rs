@@ -76,7 +76,9 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
         let dir = req.out.join(model_name(model));
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut index = 0;
-        for condition in &conditions {
+        // A model trained for some conditions only (a per-letter writing model) is validated
+        // on those; the table pools the models of one variant.
+        for condition in conditions.iter().filter(|c| model.trained_for(c)) {
             for _ in 0..req.trials_per_condition {
                 queue.push_back((
                     m,

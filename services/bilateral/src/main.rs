@@ -293,6 +293,19 @@ fn run() -> Result<ExitCode> {
             let mut req = set.request(config)?;
             let bins = Binaries::beside_current_exe()?;
             let model = check_model(&bins, &model, req.task, interpolate)?;
+            if !model.conditions.is_empty() {
+                let planned = bilateral::set::plans(&req);
+                if let Some(p) = planned.iter().find(|p| !model.trained_for(&p.condition)) {
+                    anyhow::bail!(
+                        "model {} was trained for {} only; trial {} would run {} (pass --condition with {})",
+                        model.path.display(),
+                        model.conditions.join(","),
+                        p.index,
+                        p.condition,
+                        model.conditions.join(",")
+                    );
+                }
+            }
             println!("model {}: {}", model.path.display(), model.contract);
             req.model = Some(model);
             Ok(report(&req, run_set(&req)?))

@@ -44,9 +44,15 @@ pub fn check_model(
         .next()
         .and_then(|l| l.split_once(": ").map(|(_, d)| d.trim().to_string()))
         .unwrap_or_default();
+    let conditions = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("conditions: "))
+        .map(|c| c.split(',').map(|p| p.trim().to_string()).collect())
+        .unwrap_or_default();
     Ok(ModelRun {
         path,
         contract,
         interpolate,
+        conditions,
     })
 }

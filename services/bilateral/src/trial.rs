@@ -48,6 +48,19 @@ pub struct ModelRun {
     pub contract: String,
     /// Ramp between model commands instead of holding them.
     pub interpolate: bool,
+    /// The conditions the model was trained for (`key=value`, its contract's
+    /// `bilateral.conditions`); empty: every condition of its task.
+    pub conditions: Vec<String>,
+}
+
+impl ModelRun {
+    /// Whether the model was trained for `condition` (it has every `key=value` the model's
+    /// contract names).
+    pub fn trained_for(&self, condition: &Condition) -> bool {
+        let text = condition.to_string();
+        let pairs: Vec<&str> = text.split(',').collect();
+        self.conditions.iter().all(|c| pairs.contains(&c.as_str()))
+    }
 }
 
 impl TrialPlan {

@@ -150,6 +150,9 @@ pub struct ModelContract {
     /// Times a trial's first input is fed before the step whose output is the first command
     /// (`bilateral.prime_steps`, optional, 0 when absent; onnx/CONTRACT.md, "Priming").
     pub prime_steps: u32,
+    /// The conditions it was trained for, `key=value` pairs (`bilateral.conditions`, optional:
+    /// e.g. `letter=A` for a per-letter writing model; empty: every condition of its task).
+    pub conditions: Vec<String>,
     /// Task it was trained on.
     pub task: String,
     /// LSTM layers.
@@ -182,12 +185,17 @@ impl ModelContract {
     /// One line for logs and reports.
     pub fn describe(&self) -> String {
         format!(
-            "{} ({}, {} × {} LSTM, trained on {}{})",
+            "{} ({}, {} × {} LSTM, trained on {}{}{})",
             self.kind,
             self.training.name(),
             self.layers,
             self.units,
             self.task,
+            if self.conditions.is_empty() {
+                String::new()
+            } else {
+                format!(" {}", self.conditions.join(","))
+            },
             self.epochs
                 .map(|e| format!(", {e} epochs"))
                 .unwrap_or_default()
@@ -389,6 +397,27 @@ pub fn parse_metadata(
             format!("at most {MAX_PRIME_STEPS} priming steps"),
         ));
     }
+    let conditions: Vec<String> = match meta.get("bilateral.conditions") {
+        None => Vec::new(),
+        Some(text) => {
+            let pairs: Vec<String> = text
+                .split(',')
+                .map(|p| p.trim().to_string())
+                .filter(|p| !p.is_empty())
+                .collect();
+            if let Some(bad) = pairs.iter().find(|p| {
+                p.split_once('=')
+                    .is_none_or(|(k, v)| k.trim().is_empty() || v.trim().is_empty())
+            }) {
+                return Err(r.bad(
+                    "bilateral.conditions",
+                    text.as_str(),
+                    format!("{bad:?} is not key=value (e.g. letter=A)"),
+                ));
+            }
+            pairs
+        }
+    };
     let task = r.required("bilateral.task")?.trim().to_string();
     if !matches!(task.as_str(), "drawing" | "erasing" | "writing") {
         return Err(r.bad(
@@ -442,6 +471,7 @@ pub fn parse_metadata(
         training,
         ar_reset_steps,
         prime_steps,
+        conditions,
         task,
         layers,
         units,

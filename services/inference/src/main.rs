@@ -127,6 +127,10 @@ fn run() -> Result<ExitCode> {
     }
     if args.check {
         println!("{}: {}", args.model.display(), contract.describe());
+        if !contract.conditions.is_empty() {
+            // Read by `bilateral` to run such a model only where it was trained.
+            println!("conditions: {}", contract.conditions.join(","));
+        }
         return Ok(ExitCode::SUCCESS);
     }
     model

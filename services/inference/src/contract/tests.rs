@@ -94,6 +94,27 @@ fn prime_steps_are_read_and_bounded() {
 }
 
 #[test]
+fn trained_conditions_are_read_and_checked() {
+    let mut m = good(ModelKind::Sm2sm);
+    assert!(
+        parse(&m).unwrap().conditions.is_empty(),
+        "absent: every condition"
+    );
+    m.insert("bilateral.conditions".into(), "letter=A".into());
+    let c = parse(&m).unwrap();
+    assert_eq!(c.conditions, ["letter=A"]);
+    assert!(c.describe().contains("letter=A"), "{}", c.describe());
+    for bad in ["letter", "=A", "letter=A,height"] {
+        m.insert("bilateral.conditions".into(), bad.into());
+        let e = parse(&m).unwrap_err().to_string();
+        assert!(
+            e.contains("bilateral.conditions") && e.contains("key=value"),
+            "{bad}: {e}"
+        );
+    }
+}
+
+#[test]
 fn a_missing_key_is_named() {
     let mut m = good(ModelKind::Sm2sm);
     m.remove("bilateral.output_max");
