@@ -104,6 +104,54 @@ fn a_model_that_emits_nan_is_never_sent_and_the_slave_is_held() {
     assert!(motion < 0.01, "slave moved {motion} rad in safe stop");
 }
 
+/// The hardening issue's case: a model that declares ranges of ±1000 and predicts 500 rad and
+/// 500 N·m — inside its own range, so the inference process sends it — is refused by the
+/// controller against the robot's limits: safe stop at the first command, the slave held,
+/// exit status 1 with the cause on the console, and a report that is not clean.
+#[test]
+fn a_model_beyond_the_robots_limits_is_stopped_and_never_reported_clean() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("huge");
+    let o = run(
+        "services/inference/tests/fixtures/huge-range.onnx",
+        &out,
+        &[],
+    );
+    let msg = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{msg}");
+    assert!(
+        msg.contains("SAFE STOP at") && msg.contains("invalid model output"),
+        "{msg}"
+    );
+    let samples: Vec<SampleRecord> = read_npy(out.join("trial-000/samples.npy")).unwrap();
+    let stop = samples
+        .iter()
+        .position(|r| r.mode == ControlMode::SafeStop as u32)
+        .expect("safe stop entered");
+    assert!(
+        stop <= 1,
+        "safe stop at cycle {stop}: the first command is refused"
+    );
+    let limits = shared::params::SafetyLimits::DEFAULT;
+    for r in &samples {
+        for j in 0..3 {
+            assert!(
+                (limits.joint_min_rad[j]..=limits.joint_max_rad[j]).contains(&r.theta_s()[j]),
+                "θs{} = {} beyond its soft limit",
+                j + 1,
+                r.theta_s()[j]
+            );
+        }
+        assert!(!FaultFlags::from_bits(r.faults).contains(FaultFlags::JOINT_LIMIT));
+    }
+    assert!(max_motion(&samples, stop) < 0.01, "the slave is held");
+    let report = std::fs::read_to_string(out.join("trial-000/report.txt")).unwrap();
+    assert!(
+        report.contains("NOT CLEAN") && report.contains("invalid model output"),
+        "{report}"
+    );
+}
+
 #[test]
 fn a_model_that_always_emits_nan_fails_its_warm_up() {
     let dir = tempfile::tempdir().unwrap();

@@ -4,6 +4,7 @@
 //! process, `events.json` written by the supervisor), so it can be rebuilt at any time.
 
 use serde::{Deserialize, Serialize};
+use shared::msg::FaultFlags;
 use shared::timing::{Percentiles, TimingSummary};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -93,6 +94,18 @@ pub struct RunReport {
     pub misses_not_listed: u64,
     /// How each process ended.
     pub exits: Vec<ExitEntry>,
+    /// Every fault bit the controller raised in the recording (summary.json `faults`), in
+    /// words; absent when none was, or the trial has no summary yet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded_faults: Option<String>,
+}
+
+/// The fault bits of the trial's recording (summary.json `faults`), if it has a summary.
+fn recorded_fault_bits(dir: &Path) -> Option<FaultFlags> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let bits = v.get("faults")?.as_u64()?;
+    (bits != 0).then(|| FaultFlags::from_bits(bits as u32))
 }
 
 /// Why a report could not be built.
@@ -169,7 +182,8 @@ impl RunReport {
             .map(|e| (*e).clone())
             .collect();
         let misses_not_listed = (all_misses.len() - misses.len()) as u64 + log.events_dropped;
-        let verdict = verdict(&processes, &faults, &log.exits);
+        let recorded = recorded_fault_bits(dir);
+        let verdict = verdict(&processes, &faults, &log.exits, recorded);
         Ok(Self {
             run: dir.to_path_buf(),
             verdict,
@@ -178,6 +192,7 @@ impl RunReport {
             misses,
             misses_not_listed,
             exits: log.exits,
+            recorded_faults: recorded.map(|f| f.describe()),
         })
     }
 
@@ -270,7 +285,12 @@ impl RunReport {
     }
 }
 
-fn verdict(processes: &[ProcessTiming], faults: &[EventEntry], exits: &[ExitEntry]) -> String {
+fn verdict(
+    processes: &[ProcessTiming],
+    faults: &[EventEntry],
+    exits: &[ExitEntry],
+    recorded: Option<FaultFlags>,
+) -> String {
     let mut parts = Vec::new();
     for p in processes {
         if p.deadline_misses > 0 {
@@ -299,6 +319,11 @@ fn verdict(processes: &[ProcessTiming], faults: &[EventEntry], exits: &[ExitEntr
     {
         parts.push(format!("{} died at {:.3} s ({})", x.role, x.t_s, x.status));
     }
+    if let Some(bits) = recorded {
+        // Raised cycle by cycle in the recording (a joint at its soft limit, a torque
+        // saturated), whether or not it led to a safe stop.
+        parts.push(format!("fault bits in the recording: {}", bits.describe()));
+    }
     if parts.is_empty() {
         "CLEAN: no deadline miss, no fault, every process finished".into()
     } else {
@@ -312,6 +337,40 @@ mod tests {
     use shared::msg::{ControlEvent, EventKind, FaultFlags, ProcessKind};
     use shared::timing::CycleStats;
     use supervisor::{ChildExit, RunRecord};
+
+    #[test]
+    fn fault_bits_in_the_recording_are_never_clean() {
+        // No event, no miss, every process finished — but the slave spent the run at its
+        // joint limit with its torque saturated (a model that declares huge ranges).
+        let dir = tempfile::tempdir().unwrap();
+        let summary = CycleStats::new().summary("controller", "lockstep", 1000.0);
+        std::fs::write(
+            dir.path().join("timing-controller.json"),
+            serde_json::to_string(&summary).unwrap(),
+        )
+        .unwrap();
+        EventLog::from_record(&RunRecord::default())
+            .write(dir.path())
+            .unwrap();
+        let clean = RunReport::build(dir.path()).unwrap();
+        assert!(clean.verdict.starts_with("CLEAN"), "{}", clean.verdict);
+        let bits = (FaultFlags::JOINT_LIMIT | FaultFlags::TORQUE_LIMITED).bits();
+        std::fs::write(
+            dir.path().join("summary.json"),
+            format!("{{\"faults\": {bits}}}"),
+        )
+        .unwrap();
+        let r = RunReport::build(dir.path()).unwrap();
+        assert!(
+            r.verdict.starts_with("NOT CLEAN") && r.verdict.contains("joint limit"),
+            "{}",
+            r.verdict
+        );
+        assert!(r
+            .recorded_faults
+            .as_deref()
+            .is_some_and(|f| f.contains("torque limited")));
+    }
 
     #[test]
     fn misses_faults_and_deaths_reach_the_verdict_and_the_text() {

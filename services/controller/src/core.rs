@@ -32,7 +32,7 @@ pub struct ControllerConfig {
 }
 
 /// How model commands are used in autonomous mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AutonomousConfig {
     /// Model step period, control cycles (20 = 20 ms).
     pub model_period_cycles: u64,
@@ -44,6 +44,17 @@ pub struct AutonomousConfig {
     /// Ramp linearly from the previous command to the new one over one model period instead
     /// of holding each command until the next (adds one period of delay, removes the steps).
     pub interpolate: bool,
+    /// The slave beyond a soft joint limit this many cycles in a row latches safe stop: a
+    /// model holding it against the virtual wall is not doing the task (0.1 s).
+    pub max_joint_limit_cycles: u64,
+    /// A slave torque saturated this many cycles in a row latches safe stop (0.5 s; no
+    /// autonomous trial of a trained model saturates at all, a pressing demonstration for up
+    /// to 0.2 s).
+    pub max_saturated_cycles: u64,
+    /// A model's force command beyond this multiple of the motor limit is implausible (the
+    /// motors cannot follow it) and latches safe stop, as does a position command beyond the
+    /// soft joint limits.
+    pub max_force_command_ratio: f64,
 }
 
 impl Default for AutonomousConfig {
@@ -54,6 +65,9 @@ impl Default for AutonomousConfig {
             max_command_age_cycles: shared::settings::MAX_COMMAND_AGE_CYCLES,
             first_command_timeout_cycles: 2000,
             interpolate: false,
+            max_joint_limit_cycles: 100,
+            max_saturated_cycles: 500,
+            max_force_command_ratio: 1.5,
         }
     }
 }
@@ -148,6 +162,10 @@ pub struct BilateralController {
     /// Fault bits raised between cycles (model command, external request), reported in the
     /// next cycle's state so the recording shows why a safe stop began.
     pending_faults: FaultFlags,
+    /// Autonomous mode: consecutive cycles with the slave beyond a soft limit, and with a
+    /// slave torque saturated.
+    joint_limit_run: u64,
+    saturated_run: u64,
 }
 
 impl BilateralController {
@@ -175,6 +193,8 @@ impl BilateralController {
             stale_run: 0,
             safe_stop: None,
             pending_faults: FaultFlags::NONE,
+            joint_limit_run: 0,
+            saturated_run: 0,
             model: config.autonomous.map(|a| {
                 let start = Response {
                     theta_rad: first.slave_theta_rad,
@@ -226,7 +246,7 @@ impl BilateralController {
     pub fn set_model_command(&mut self, command: &ModelCommand) -> Option<FaultFlags> {
         let cycle = self.last_cycle.unwrap_or(0);
         self.model?;
-        if !command.is_valid() {
+        if !command.is_valid() || !self.plausible(command) {
             return self.enter_safe_stop(FaultFlags::MODEL_INVALID, cycle);
         }
         let track = self.model.as_mut()?;
@@ -238,6 +258,25 @@ impl BilateralController {
         }
         track.current = Some((command.command.into(), command.cycle));
         None
+    }
+
+    /// Whether a model command is one the slave can follow: finite, its position inside the
+    /// soft joint limits, its force within `max_force_command_ratio` of the motor limit. (The
+    /// inference process checks it against the model's own trained range; this checks it
+    /// against the robot, whatever range a model file declares.)
+    fn plausible(&self, command: &ModelCommand) -> bool {
+        let Some(a) = self.config.autonomous else {
+            return true;
+        };
+        let l = &self.config.limits;
+        let c = &command.command;
+        (0..JOINTS).all(|j| {
+            c.theta_rad[j].is_finite()
+                && c.dtheta_rad_s[j].is_finite()
+                && c.tau_nm[j].is_finite()
+                && (l.joint_min_rad[j]..=l.joint_max_rad[j]).contains(&c.theta_rad[j])
+                && c.tau_nm[j].abs() <= a.max_force_command_ratio * l.max_torque_nm[j]
+        })
     }
 
     /// The autonomous-mode settings, `None` in teleoperation.
@@ -280,7 +319,8 @@ impl BilateralController {
             self.last_cycle = Some(sample.cycle);
             return self.output(sample.cycle, sample.timestamp_ns, faults, entered);
         }
-        if self.model.is_some_and(|m| m.stale(sample.cycle)) {
+        // Once latched, the model's commands are no longer taken: their age says nothing.
+        if self.safe_stop.is_none() && self.model.is_some_and(|m| m.stale(sample.cycle)) {
             faults |= FaultFlags::INFERENCE_STALE;
             entered = entered.or(self.enter_safe_stop(faults, sample.cycle));
         }
@@ -366,6 +406,7 @@ impl BilateralController {
         let (master_nm, fm) = self.limit(&m.response, add(&master_ref, &master_dob));
         let (slave_nm, fs) = self.limit(&s.response, add(&slave_ref, &s.disturbance_nm));
         faults |= fm | fs;
+        let entered = entered.or_else(|| self.sustained_limits(fs, cycle));
         let (master_nm, slave_nm) = if master_nm
             .iter()
             .chain(slave_nm.iter())
@@ -403,6 +444,35 @@ impl BilateralController {
                 faults: faults.bits(),
             },
             entered_safe_stop: entered,
+        }
+    }
+
+    /// Autonomous mode: counts the cycles in a row the slave spends against a soft limit and
+    /// saturated, and latches safe stop when either run is too long (a model that drives the
+    /// slave into its limits must not run on, nor its trial pass as clean).
+    fn sustained_limits(&mut self, slave_faults: FaultFlags, cycle: u64) -> Option<FaultFlags> {
+        let a = self.config.autonomous?;
+        if self.safe_stop.is_some() {
+            return None;
+        }
+        let run = |n: &mut u64, on: bool| {
+            *n = if on { *n + 1 } else { 0 };
+            *n
+        };
+        let limit = run(
+            &mut self.joint_limit_run,
+            slave_faults.contains(FaultFlags::JOINT_LIMIT),
+        );
+        let saturated = run(
+            &mut self.saturated_run,
+            slave_faults.contains(FaultFlags::TORQUE_LIMITED),
+        );
+        if limit >= a.max_joint_limit_cycles {
+            self.enter_safe_stop(FaultFlags::JOINT_LIMIT, cycle)
+        } else if saturated >= a.max_saturated_cycles {
+            self.enter_safe_stop(FaultFlags::TORQUE_LIMITED, cycle)
+        } else {
+            None
         }
     }
 

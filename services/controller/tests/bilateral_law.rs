@@ -200,3 +200,100 @@ fn torques_are_saturated_at_the_safety_limit() {
         assert!(out.command.master_torque_nm[j].abs() <= cfg.limits.max_torque_nm[j]);
     }
 }
+
+fn autonomous() -> ControllerConfig {
+    ControllerConfig {
+        autonomous: Some(controller::core::AutonomousConfig::default()),
+        ..ControllerConfig::default()
+    }
+}
+
+fn model_command(cycle: u64, theta: [f64; 3], tau: [f64; 3]) -> shared::msg::ModelCommand {
+    shared::msg::ModelCommand {
+        cycle,
+        command: shared::msg::RobotState {
+            theta_rad: theta,
+            dtheta_rad_s: [0.0; 3],
+            tau_nm: tau,
+        },
+        ..Default::default()
+    }
+}
+
+fn held_sample(cycle: u64, slave: [f64; 3]) -> SensorSample {
+    SensorSample {
+        cycle,
+        timestamp_ns: cycle * 1_000_000,
+        master_theta_rad: THETA0,
+        slave_theta_rad: slave,
+        flags: 0,
+        reserved: 0,
+    }
+}
+
+#[test]
+fn a_model_command_the_robot_cannot_follow_latches_a_safe_stop() {
+    // Whatever range a model file declares (the inference process checks only that), a
+    // position beyond the soft joint limits or a force beyond 1.5× the motor limit (0.6 N·m)
+    // is refused by the controller itself.
+    let plausible = model_command(0, THETA0, [0.05, -0.1, 0.0]);
+    for (what, bad) in [
+        ("500 rad", model_command(20, [500.0, 0.3, 0.2], [0.0; 3])),
+        (
+            "below the lower soft limit",
+            model_command(20, [0.0, -0.5, 0.2], [0.0; 3]),
+        ),
+        ("0.7 N·m", model_command(20, THETA0, [0.0, 0.7, 0.0])),
+        ("NaN", model_command(20, [f64::NAN, 0.3, 0.2], [0.0; 3])),
+    ] {
+        let mut ctrl = BilateralController::new(autonomous(), &held_sample(0, THETA0));
+        ctrl.step(&held_sample(0, THETA0));
+        assert_eq!(
+            ctrl.set_model_command(&plausible),
+            None,
+            "a plausible command is taken"
+        );
+        for k in 1..=20 {
+            ctrl.step(&held_sample(k, THETA0));
+        }
+        assert_eq!(
+            ctrl.set_model_command(&bad),
+            Some(FaultFlags::MODEL_INVALID),
+            "{what}"
+        );
+        let out = ctrl.step(&held_sample(21, THETA0));
+        assert_eq!(out.state.mode, ControlMode::SafeStop as u32, "{what}");
+    }
+}
+
+#[test]
+fn a_slave_held_against_its_soft_limit_latches_a_safe_stop_after_a_tenth_of_a_second() {
+    // The slave's joint 1 is beyond its upper soft limit (1.0 rad) and stays there (held by
+    // something the model drove it into), while the model keeps commanding a plausible pose:
+    // the virtual wall pushes, JOINT_LIMIT is raised every cycle, and after 100 cycles in a
+    // row the controller stops it — a model holding the robot against its limits must not
+    // run on, nor its trial pass as clean.
+    let beyond = [1.2, 0.3, 0.2];
+    let mut ctrl = BilateralController::new(autonomous(), &held_sample(0, beyond));
+    let mut stopped_at = None;
+    for k in 0..300u64 {
+        if k % 20 == 0 && stopped_at.is_none() {
+            assert_eq!(
+                ctrl.set_model_command(&model_command(k, [0.9, 0.3, 0.2], [0.0; 3])),
+                None
+            );
+        }
+        let out = ctrl.step(&held_sample(k, beyond));
+        assert!(FaultFlags::from_bits(out.state.faults).contains(FaultFlags::JOINT_LIMIT));
+        if let Some(cause) = out.entered_safe_stop {
+            assert_eq!(cause, FaultFlags::JOINT_LIMIT);
+            stopped_at.get_or_insert(k);
+        }
+    }
+    assert_eq!(stopped_at, Some(99), "100 cycles in a row beyond the limit");
+    // In teleoperation the person decides: the same cycles only raise the flag.
+    let mut teleop = BilateralController::new(ControllerConfig::default(), &held_sample(0, beyond));
+    for k in 0..300u64 {
+        assert_eq!(teleop.step(&held_sample(k, beyond)).entered_safe_stop, None);
+    }
+}
