@@ -512,3 +512,71 @@ pub fn remove_run_files(prefix: &str) -> Result<usize, IpcError> {
     }
     Ok(removed)
 }
+
+/// The run prefix a shared-memory file name starts with, and the supervisor's pid in it:
+/// `bl<pid>t<trial>g<n>_` (processes of one trial) or `bl<pid>s<set>g<n>_` (processes of a
+/// set), as `bilateral` names them.
+pub fn run_prefix_of(file_name: &str) -> Option<(&str, u32)> {
+    let rest = file_name.strip_prefix("bl")?;
+    let digits = |s: &str| s.len() - s.trim_start_matches(|c: char| c.is_ascii_digit()).len();
+    let n = digits(rest);
+    let pid: u32 = rest[..n].parse().ok()?;
+    let rest = &rest[n..];
+    let rest = rest.strip_prefix('t').or_else(|| rest.strip_prefix('s'))?;
+    let m = digits(rest);
+    let rest = rest[m..].strip_prefix('g').filter(|_| m > 0)?;
+    let k = digits(rest);
+    if k == 0 || !rest[k..].starts_with('_') {
+        return None;
+    }
+    let len = file_name.len() - rest.len() + k + 1;
+    Some((&file_name[..len], pid))
+}
+
+/// The run prefixes in /dev/shm whose supervisor is no longer alive (a run whose `bilateral`
+/// was killed or lost power): each once, sorted.
+pub fn dead_run_prefixes() -> Vec<String> {
+    let mut found: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|entries| {
+            entries
+                .flatten()
+                .filter_map(|e| {
+                    let name = e.file_name().to_string_lossy().to_string();
+                    let (prefix, pid) = run_prefix_of(&name)?;
+                    let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
+                    (!alive).then(|| prefix.to_string())
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    found.sort();
+    found.dedup();
+    found
+}
+
+#[cfg(test)]
+mod run_prefix_tests {
+    use super::run_prefix_of;
+
+    #[test]
+    fn run_prefixes_are_read_from_file_names() {
+        assert_eq!(
+            run_prefix_of("bl1234t0g0_iox2_abc"),
+            Some(("bl1234t0g0_", 1234))
+        );
+        assert_eq!(
+            run_prefix_of("bl77s3g100012_x"),
+            Some(("bl77s3g100012_", 77))
+        );
+        for other in [
+            "bilateral_iox2",
+            "bl12x0g0_",
+            "bl12t0g_",
+            "bl12t0g0",
+            "blt0g0_",
+            "iox2_bl1t0g0_",
+        ] {
+            assert_eq!(run_prefix_of(other), None, "{other}");
+        }
+    }
+}

@@ -383,3 +383,31 @@ fn supervisor_killed_every_child_stops_at_once() {
         killed.elapsed().as_secs_f64() * 1e3
     );
 }
+
+/// After a run whose `bilateral` died (kill -9, power loss), a plain `bilateral clean` finds
+/// its shared memory by the supervisor's pid in the prefix and removes it, and leaves alone
+/// the files of a run whose supervisor lives.
+#[test]
+fn plain_clean_removes_the_shared_memory_of_dead_runs_only() {
+    let dead = Command::new("true").spawn().unwrap();
+    let dead_pid = dead.id();
+    let _ = { dead }.wait();
+    let dead_file = PathBuf::from(format!("/dev/shm/bl{dead_pid}s1g0_test_leftover"));
+    let live_file = PathBuf::from(format!("/dev/shm/bl{}t0g0_test_live", std::process::id()));
+    std::fs::write(&dead_file, b"x").unwrap();
+    std::fs::write(&live_file, b"x").unwrap();
+    let o = Command::new(bin("bilateral"))
+        .arg("clean")
+        .output()
+        .unwrap();
+    let console = text(&o);
+    let live_kept = live_file.exists();
+    let _ = std::fs::remove_file(&live_file);
+    assert!(o.status.success(), "{console}");
+    assert!(
+        !dead_file.exists(),
+        "the dead run's file is removed: {console}"
+    );
+    assert!(console.contains(&format!("bl{dead_pid}s1g0_")), "{console}");
+    assert!(live_kept, "a live run's file is kept: {console}");
+}

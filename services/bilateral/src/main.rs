@@ -124,9 +124,10 @@ enum Command {
     },
     /// Remove shared-memory files left by runs whose processes died (kill -9, power loss).
     Clean {
-        /// iceoryx2 prefix to clean (default: the deployment's).
-        #[arg(long, default_value = shared::ipc::DEFAULT_PREFIX)]
-        prefix: String,
+        /// iceoryx2 prefix to clean (default: the deployment's, and every run whose
+        /// `bilateral` is no longer alive: `bl<pid>…_` in /dev/shm with no such pid).
+        #[arg(long)]
+        prefix: Option<String>,
     },
     /// Check a hardware driver against the hardware contract: timing, cycle counters, units
     /// and signs, watchdog, torque limits, clean shut-down (docs/hardware.md). Starts `--driver` with `--clock realtime --watchdog-ms W --max-torque-nm L`
@@ -382,9 +383,17 @@ fn run() -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Clean { prefix } => {
-            let (ok, failed) = shared::ipc::cleanup_dead_nodes(&prefix)?;
-            let files = shared::ipc::remove_run_files(&prefix)?;
-            println!("removed {ok} dead nodes ({failed} could not be removed) and {files} files under {prefix}");
+            let prefixes = match prefix {
+                Some(p) => vec![p],
+                None => std::iter::once(shared::ipc::DEFAULT_PREFIX.to_string())
+                    .chain(shared::ipc::dead_run_prefixes())
+                    .collect(),
+            };
+            for prefix in prefixes {
+                let (ok, failed) = shared::ipc::cleanup_dead_nodes(&prefix)?;
+                let files = shared::ipc::remove_run_files(&prefix)?;
+                println!("removed {ok} dead nodes ({failed} could not be removed) and {files} files under {prefix}");
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Conformance {
