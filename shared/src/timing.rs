@@ -31,6 +31,7 @@ pub struct CycleStats {
     worst: [Miss; WORST_KEPT],
     worst_len: usize,
     first_due_ns: Option<u64>,
+    skipped: u64,
 }
 
 /// Percentiles of one histogram, µs.
@@ -69,8 +70,12 @@ pub struct TimingSummary {
     pub period_us: f64,
     /// Cycles run.
     pub cycles: u64,
-    /// Cycles that finished after their deadline.
+    /// Cycles that finished after their deadline (one event each).
     pub deadline_misses: u64,
+    /// Periods that never ran because a cycle overran them (a stall of 250 ms is one late
+    /// cycle and ≈ 249 skipped periods); the deadline-miss policy counts them as misses.
+    #[serde(default)]
+    pub skipped_periods: u64,
     /// Wake-up latency: actual wake-up minus the due time.
     pub wake_latency: Percentiles,
     /// Compute time: wake-up to command sent.
@@ -108,6 +113,7 @@ impl CycleStats {
             worst: [Miss::default(); WORST_KEPT],
             worst_len: 0,
             first_due_ns: None,
+            skipped: 0,
         }
     }
 
@@ -137,6 +143,27 @@ impl CycleStats {
                 lateness_ns: done_ns - deadline_ns,
             });
         }
+    }
+
+    /// Records `periods` ticks that never ran because the loop overran them (a stall): each
+    /// is a deadline missed without a cycle of its own (`skipped_periods`).
+    #[inline]
+    pub fn record_skipped(&mut self, periods: u64) {
+        self.skipped += periods;
+    }
+
+    /// Records a stall seen only on waking (a loop that takes the newest input, like
+    /// inference's): the tick due at `due_ns` ran `lateness_ns` late — one miss, with its
+    /// lateness among the worst — and `skipped` periods after it never ran.
+    #[inline]
+    pub fn record_stall(&mut self, cycle: u64, due_ns: u64, lateness_ns: u64, skipped: u64) {
+        self.misses += 1;
+        self.skipped += skipped;
+        self.keep_worst(Miss {
+            cycle,
+            due_ns,
+            lateness_ns,
+        });
     }
 
     /// Records a compute time only (lockstep: there is no due time to be late for).
@@ -203,6 +230,7 @@ impl CycleStats {
             period_us,
             cycles: self.cycles,
             deadline_misses: self.misses,
+            skipped_periods: self.skipped,
             wake_latency: p(&self.wake_latency),
             compute: p(&self.compute),
             worst_misses: worst,

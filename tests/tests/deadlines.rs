@@ -123,3 +123,60 @@ fn the_safe_stop_policy_stops_a_controller_that_keeps_missing() {
         assert!(FaultFlags::from_bits(samples[first].faults).contains(FaultFlags::DEADLINE_POLICY));
     }
 }
+
+/// One long stall — a cycle that takes 250 ms, as a SIGSTOP or a long preemption would — is
+/// 250 missed deadlines, not one: the periods it overran count, the default policy (safe stop
+/// after 50 in a row) fires on it, and the report times the stall and the stop on one clock.
+#[test]
+fn one_long_stall_counts_every_period_it_skipped_and_fires_the_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    // The hardware watchdog above the stall keeps the hardware from free-running (which
+    // would lose samples); the recorder may still see a gap and is allowed to fail.
+    let (_, trial) = teleop(
+        dir.path(),
+        "[controller]\nargs = [\"--inject-delay-us\", \"250000\", \"--inject-every\", \"1500\"]\n[recorder]\non_failure = \"continue\"\n[hardware]\nwatchdog_ms = 1000.0\n",
+    );
+    let trial = if trial.exists() {
+        trial
+    } else {
+        trial.with_file_name(".trial-000.partial")
+    };
+    let timing: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(trial.join("timing-controller.json")).unwrap(),
+    )
+    .unwrap();
+    let skipped = timing["skipped_periods"].as_u64().unwrap();
+    assert!((200..=300).contains(&skipped), "{timing}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(trial.join("report.json")).unwrap()).unwrap();
+    let stop = r["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["kind"] == "safe stop")
+        .unwrap_or_else(|| panic!("no safe stop in {r}"));
+    assert!(
+        stop["what"]
+            .as_str()
+            .unwrap()
+            .contains("deadline-miss policy"),
+        "{stop}"
+    );
+    // The stalled cycle was due ≈ 250 ms before the stop that ended it, on the same clock.
+    let controller = r["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["process"] == "controller")
+        .unwrap();
+    let worst = &controller["worst"][0];
+    assert!(
+        worst["lateness_us"].as_f64().unwrap() > 200_000.0,
+        "{worst}"
+    );
+    let gap = stop["t_s"].as_f64().unwrap() - worst["t_s"].as_f64().unwrap();
+    assert!(
+        (0.2..0.4).contains(&gap),
+        "stall at {worst}, stop at {stop}: {gap:.3} s apart"
+    );
+}

@@ -411,3 +411,37 @@ fn plain_clean_removes_the_shared_memory_of_dead_runs_only() {
     assert!(console.contains(&format!("bl{dead_pid}s1g0_")), "{console}");
     assert!(live_kept, "a live run's file is kept: {console}");
 }
+
+/// A 200 ms stall of inference (SIGSTOP, then SIGCONT) in a realtime run is seen and counted
+/// by inference itself — about ten 20 ms periods that never ran, a deadline miss with the
+/// stall's length — besides the controller's stale-command safe stop.
+#[test]
+fn an_inference_stall_is_counted_by_inference_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let cfg = dir.path().join("config.toml");
+    std::fs::write(&cfg, "[hardware]\nwatchdog_ms = 200.0\n").unwrap();
+    let child = start_run(&out, "3", Some(&cfg));
+    let marker = out.to_string_lossy().to_string();
+    std::thread::sleep(Duration::from_secs(1));
+    let pid = pid_of("bilateral-inference", &marker).expect("inference runs");
+    let pid = nix::unistd::Pid::from_raw(pid);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT).unwrap();
+    let output = child.wait_with_output().unwrap();
+    let trial = if out.join("trial-000").exists() {
+        out.join("trial-000")
+    } else {
+        out.join(".trial-000.partial")
+    };
+    let timing: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(trial.join("timing-inference.json")).unwrap(),
+    )
+    .unwrap_or_else(|e| panic!("{e}: {}", text(&output)));
+    let skipped = timing["skipped_periods"].as_u64().unwrap();
+    assert!((6..=14).contains(&skipped), "{timing}");
+    assert!(timing["deadline_misses"].as_u64().unwrap() >= 1, "{timing}");
+    let worst = timing["worst_misses"][0]["lateness_ns"].as_u64().unwrap();
+    assert!(worst > 120_000_000, "the stall's length is the worst miss: {timing}");
+}

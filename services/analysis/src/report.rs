@@ -43,6 +43,9 @@ pub struct ProcessTiming {
     pub cycles: u64,
     /// Cycles that finished after their deadline.
     pub deadline_misses: u64,
+    /// Periods a stall overran without a cycle (counted by the miss policy as misses).
+    #[serde(default)]
+    pub skipped_periods: u64,
     /// Misses per cycle.
     pub miss_rate: f64,
     /// Wake-up latency, µs.
@@ -55,12 +58,22 @@ pub struct ProcessTiming {
 
 impl From<&TimingSummary> for ProcessTiming {
     fn from(s: &TimingSummary) -> Self {
+        Self::on_time_base(s, s.first_due_ns)
+    }
+}
+
+impl ProcessTiming {
+    /// The process's timing with its worst cycles timed from `origin_ns` (monotonic): the
+    /// run's start where the event log gives it, so a miss and the events around it share one
+    /// time base, else the process's own first tick.
+    fn on_time_base(s: &TimingSummary, origin_ns: u64) -> Self {
         Self {
             process: s.process.clone(),
             clock: s.clock.clone(),
             period_us: s.period_us,
             cycles: s.cycles,
             deadline_misses: s.deadline_misses,
+            skipped_periods: s.skipped_periods,
             miss_rate: s.deadline_misses as f64 / s.cycles.max(1) as f64,
             wake_latency: s.wake_latency,
             compute: s.compute,
@@ -69,7 +82,7 @@ impl From<&TimingSummary> for ProcessTiming {
                 .iter()
                 .map(|m| WorstCycle {
                     cycle: m.cycle,
-                    t_s: m.due_ns.saturating_sub(s.first_due_ns) as f64 / 1e9,
+                    t_s: m.due_ns.saturating_sub(origin_ns) as f64 / 1e9,
                     lateness_us: m.lateness_ns as f64 / 1e3,
                 })
                 .collect(),
@@ -164,7 +177,13 @@ impl RunReport {
         if timings.is_empty() && !events_path.is_file() {
             return Err(ReportError::NotARun(dir.to_path_buf()));
         }
-        let processes: Vec<ProcessTiming> = timings.iter().map(ProcessTiming::from).collect();
+        let processes: Vec<ProcessTiming> = timings
+            .iter()
+            .map(|t| match log.started_ns {
+                0 => ProcessTiming::from(t),
+                start => ProcessTiming::on_time_base(t, start),
+            })
+            .collect();
         let faults: Vec<EventEntry> = log
             .events
             .iter()
@@ -292,6 +311,12 @@ fn verdict(
     recorded: Option<FaultFlags>,
 ) -> String {
     let mut parts = Vec::new();
+    for p in processes.iter().filter(|p| p.skipped_periods > 0) {
+        parts.push(format!(
+            "{} skipped {} whole periods in stalls",
+            p.process, p.skipped_periods
+        ));
+    }
     for p in processes {
         if p.deadline_misses > 0 {
             let worst = p.worst.first();

@@ -77,6 +77,22 @@ impl MissTracker {
         MissStep::Hold
     }
 
+    /// Takes a late cycle followed by `skipped` periods that never ran (the loop overran
+    /// them: a stall, a SIGSTOP, a preemption), each a missed deadline, and says what to do
+    /// about all of them: the strongest step any of them calls for, so one long stall fires
+    /// the policy as the same number of late cycles would.
+    #[inline]
+    pub fn observe_stall(&mut self, late: bool, skipped: u64) -> MissStep {
+        let mut strongest = self.observe(late);
+        for _ in 0..skipped {
+            let step = self.observe(true);
+            if strongest == MissStep::Hold || matches!(step, MissStep::SafeStop { .. }) {
+                strongest = step;
+            }
+        }
+        strongest
+    }
+
     /// In the degraded mode.
     pub const fn degraded(&self) -> bool {
         self.degraded
@@ -93,6 +109,25 @@ mod tests {
 
     fn feed(t: &mut MissTracker, late: bool, n: u32) -> Vec<MissStep> {
         (0..n).map(|_| t.observe(late)).collect()
+    }
+
+    #[test]
+    fn one_long_stall_fires_the_policy_as_its_missed_periods_would() {
+        // A 247 ms SIGSTOP: one late cycle and 246 periods that never ran.
+        let mut t = tracker(MissAction::SafeStop, 50);
+        assert!(matches!(t.observe_stall(true, 246), MissStep::SafeStop { run } if run >= 50));
+        let mut t = tracker(MissAction::Degrade, 50);
+        assert_eq!(t.observe_stall(true, 246), MissStep::Degrade);
+        assert!(t.degraded());
+        // A short one stays below the limit.
+        let mut t = tracker(MissAction::SafeStop, 50);
+        assert_eq!(t.observe_stall(true, 10), MissStep::Hold);
+        // Without skipped periods it is `observe`.
+        let mut t = tracker(MissAction::SafeStop, 1);
+        assert!(matches!(
+            t.observe_stall(true, 0),
+            MissStep::SafeStop { run: 1 }
+        ));
     }
 
     #[test]

@@ -280,7 +280,20 @@ fn realtime(
                 (done - deadline) as f64,
             );
         }
-        match misses.observe(late) {
+        // The periods this cycle overran entirely never ran: each is a missed deadline, for
+        // the statistics and for the policy (one long stall must fire it as many late cycles
+        // in a row would).
+        let next_due = due + period;
+        let now = monotonic_ns();
+        let skipped = if now > next_due + period {
+            (now - next_due) / period
+        } else {
+            0
+        };
+        if skipped > 0 {
+            report.stats.record_skipped(skipped);
+        }
+        match misses.observe_stall(late, skipped) {
             MissStep::Hold => {}
             MissStep::Degrade => {
                 ctrl.set_gain_scale(DEGRADED_GAIN_SCALE);
@@ -310,7 +323,7 @@ fn realtime(
                 );
             }
         }
-        tick += 1;
+        tick += 1 + skipped;
         if last {
             report.end = LoopEnd::Finished;
             return;
@@ -319,14 +332,9 @@ fn realtime(
             report.end = LoopEnd::HardwareLost;
             return;
         }
-        due += period;
-        let now = monotonic_ns();
-        if now > due + period {
-            // Overran by more than a whole period: resume on the next period boundary
-            // instead of running a burst of back-to-back cycles (each of those skipped
-            // periods was already counted as a miss above).
-            due += (now - due) / period * period;
-        }
+        // Overran by more than a whole period: resume on the next period boundary instead of
+        // running a burst of back-to-back cycles (the skipped periods were counted above).
+        due = next_due + skipped * period;
         sleep_until_ns(due);
     }
 }

@@ -225,7 +225,23 @@ fn realtime<M: StepModel>(
         due += period_ns;
         let now = monotonic_ns();
         if now > due + period_ns {
-            due += (now - due) / period_ns * period_ns;
+            // Whole model periods overrun (a stall): each is a step that never ran, a missed
+            // 20 ms deadline, counted and reported; resume on the next period boundary.
+            let skipped = (now - due) / period_ns;
+            let lateness = now - due;
+            report
+                .stats
+                .record_stall(last_cycle.unwrap_or(0), due, lateness, skipped);
+            let e = ControlEvent::now(
+                EventKind::DeadlineMiss,
+                ProcessKind::Inference,
+                last_cycle.unwrap_or(0),
+                0,
+                lateness as f64,
+            );
+            ports.refused.send(&ports.events, e);
+            due += skipped * period_ns;
+            tick += skipped;
         }
         sleep_until_ns(due);
     }

@@ -52,6 +52,10 @@ pub struct EventLog {
     pub events_dropped: u64,
     /// Process exits in order.
     pub exits: Vec<ExitEntry>,
+    /// Monotonic time the run (or the trial of a set) started, ns: every `t_s` here counts
+    /// from it, and the report puts the processes' own timing on the same time base.
+    #[serde(default)]
+    pub started_ns: u64,
 }
 
 fn process_name(source: u32) -> String {
@@ -126,6 +130,7 @@ impl EventLog {
             events,
             events_dropped: record.events_dropped,
             exits,
+            started_ns: record.started_ns,
         }
     }
 
