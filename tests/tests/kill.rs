@@ -443,5 +443,8 @@ fn an_inference_stall_is_counted_by_inference_itself() {
     assert!((6..=14).contains(&skipped), "{timing}");
     assert!(timing["deadline_misses"].as_u64().unwrap() >= 1, "{timing}");
     let worst = timing["worst_misses"][0]["lateness_ns"].as_u64().unwrap();
-    assert!(worst > 120_000_000, "the stall's length is the worst miss: {timing}");
+    assert!(
+        worst > 120_000_000,
+        "the stall's length is the worst miss: {timing}"
+    );
 }
