@@ -15,6 +15,10 @@ pub type JointVec = [f64; JOINTS];
 pub const CONTROL_PERIOD_S: f64 = 1e-3;
 /// Control period of the 1 kHz loop, nanoseconds.
 pub const CONTROL_PERIOD_NS: u64 = 1_000_000;
+/// A force command (a model's τ for the slave's force channel) beyond this multiple of the
+/// motor limit is one the robot cannot follow: a model whose trained range reaches beyond it
+/// is refused before a run, and a command beyond it latches safe stop.
+pub const MAX_FORCE_COMMAND_RATIO: f64 = 1.5;
 
 /// Identified plant model of one Touch device (Table I). Used by the controller's DOB/RFOB and,
 /// perturbed, by the simulated plant.

@@ -104,16 +104,39 @@ fn a_model_that_emits_nan_is_never_sent_and_the_slave_is_held() {
     assert!(motion < 0.01, "slave moved {motion} rad in safe stop");
 }
 
-/// The hardening issue's case: a model that declares ranges of ±1000 and predicts 500 rad and
-/// 500 N·m — inside its own range, so the inference process sends it — is refused by the
-/// controller against the robot's limits: safe stop at the first command, the slave held,
-/// exit status 1 with the cause on the console, and a report that is not clean.
+/// The hardening issue's case: a model that declares ranges of ±1000 (it would predict 500 rad
+/// and 500 N·m inside its own range) is refused before any process starts, naming the value
+/// and the robot's limit.
 #[test]
-fn a_model_beyond_the_robots_limits_is_stopped_and_never_reported_clean() {
+fn a_model_whose_ranges_lie_beyond_the_robot_is_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("huge");
     let o = run(
         "services/inference/tests/fixtures/huge-range.onnx",
+        &out,
+        &[],
+    );
+    let msg = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{msg}");
+    assert!(
+        msg.contains("model refused")
+            && msg.contains("theta_s1")
+            && msg.contains("soft joint limits"),
+        "{msg}"
+    );
+    assert!(!out.join("trial-000").exists() && !out.join(".trial-000.partial").exists());
+}
+
+/// A model with a plausible declared range whose predictions leave the robot's limits while
+/// staying inside the inference process's margin (1.26 rad, 0.9 N·m) is stopped by the
+/// controller at its first command: the slave held inside its soft limits, exit status 1 with
+/// the cause on the console, and a report that is not clean.
+#[test]
+fn a_model_commanding_beyond_the_robot_is_stopped_and_never_reported_clean() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("beyond");
+    let o = run(
+        "services/inference/tests/fixtures/beyond-robot.onnx",
         &out,
         &[],
     );

@@ -36,6 +36,10 @@ pub fn check_model(
             .rev()
             .find(|l| !l.trim().is_empty())
             .unwrap_or("no message");
+        // The process's log line without its timestamp and level.
+        let reason = reason
+            .split_once("ERROR inference: ")
+            .map_or(reason, |(_, r)| r);
         bail!("model refused: {}", reason.trim());
     }
     let stdout = String::from_utf8_lossy(&out.stdout);

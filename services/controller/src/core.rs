@@ -67,7 +67,7 @@ impl Default for AutonomousConfig {
             interpolate: false,
             max_joint_limit_cycles: 100,
             max_saturated_cycles: 500,
-            max_force_command_ratio: 1.5,
+            max_force_command_ratio: shared::params::MAX_FORCE_COMMAND_RATIO,
         }
     }
 }

@@ -182,6 +182,50 @@ impl ModelContract {
         self.output.min.len()
     }
 
+    /// Refuses a model whose declared output ranges lie outside what the robot can do: a
+    /// position beyond the soft joint limits, a force beyond
+    /// [`MAX_FORCE_COMMAND_RATIO`](shared::params::MAX_FORCE_COMMAND_RATIO) × the motor limit.
+    /// (Velocities have no limit in `shared::params`: the robot's are not stated.)
+    pub fn check_robot(&self, limits: &shared::params::SafetyLimits) -> Result<(), ContractError> {
+        let layout = self.kind.output_layout();
+        for (i, name) in layout.iter().enumerate() {
+            let joint = name
+                .chars()
+                .last()
+                .and_then(|c| c.to_digit(10))
+                .map_or(0, |d| d as usize - 1)
+                .min(shared::params::JOINTS - 1);
+            let (min, max) = (self.output.min[i], self.output.max[i]);
+            let refused = |unit: &'static str, limit: String| ContractError::BeyondRobot {
+                path: self.path.clone(),
+                name,
+                min,
+                max,
+                unit,
+                limit,
+            };
+            if name.starts_with("theta") {
+                let (lo, hi) = (limits.joint_min_rad[joint], limits.joint_max_rad[joint]);
+                if min < lo || max > hi {
+                    return Err(refused("rad", format!("soft joint limits {lo} … {hi} rad")));
+                }
+            } else if name.starts_with("tau") {
+                let most = shared::params::MAX_FORCE_COMMAND_RATIO * limits.max_torque_nm[joint];
+                if min < -most || max > most {
+                    return Err(refused(
+                        "N*m",
+                        format!(
+                            "±{most} N*m ({} × the motor limit of {} N*m)",
+                            shared::params::MAX_FORCE_COMMAND_RATIO,
+                            limits.max_torque_nm[joint]
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// One line for logs and reports.
     pub fn describe(&self) -> String {
         format!(
@@ -245,6 +289,22 @@ pub enum ContractError {
         name: &'static str,
         /// What is wrong.
         reason: String,
+    },
+    /// The model's trained output range reaches beyond what the robot can do.
+    #[error("{}: the trained range of {name} is {min} … {max} {unit}, beyond the robot's {limit}: its commands could not be followed", path.display())]
+    BeyondRobot {
+        /// The file.
+        path: PathBuf,
+        /// The output value.
+        name: &'static str,
+        /// Its declared minimum.
+        min: f64,
+        /// Its declared maximum.
+        max: f64,
+        /// "rad" or "N*m".
+        unit: &'static str,
+        /// The robot's limit, in words.
+        limit: String,
     },
     /// The model is valid but not the one the run asked for.
     #[error("{}: {field} is {found}, but the run expects {expected}", path.display())]

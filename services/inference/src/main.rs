@@ -125,6 +125,7 @@ fn run() -> Result<ExitCode> {
             .into());
         }
     }
+    contract.check_robot(&shared::params::SafetyLimits::DEFAULT)?;
     if args.check {
         println!("{}: {}", args.model.display(), contract.describe());
         if !contract.conditions.is_empty() {

@@ -203,3 +203,37 @@ fn graph_shapes_are_checked_per_tensor() {
         .to_string();
     assert!(e.contains("2 inputs"), "{e}");
 }
+
+#[test]
+fn a_trained_range_beyond_the_robot_is_refused_naming_the_value_and_the_limit() {
+    let limits = shared::params::SafetyLimits::DEFAULT;
+    let layout = ModelKind::Sm2sm.output_layout();
+    let zeros = vec!["0"; layout.len()].join(",");
+    let mut m = good(ModelKind::Sm2sm);
+    m.insert("bilateral.output_min".into(), zeros.clone());
+    m.insert(
+        "bilateral.output_max".into(),
+        vec!["0.3"; layout.len()].join(","),
+    );
+    parse(&m)
+        .unwrap()
+        .check_robot(&limits)
+        .expect("0 … 0.3 is inside every limit");
+    for (name, value, says) in [
+        ("theta_s1", "1.2", "soft joint limits"),
+        ("tau_m2", "0.7", "motor limit"),
+    ] {
+        let i = layout.iter().position(|n| *n == name).unwrap();
+        let mut max: Vec<String> = vec!["0.3".into(); layout.len()];
+        max[i] = value.into();
+        let mut m = good(ModelKind::Sm2sm);
+        m.insert("bilateral.output_min".into(), zeros.clone());
+        m.insert("bilateral.output_max".into(), max.join(","));
+        let e = parse(&m)
+            .unwrap()
+            .check_robot(&limits)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name) && e.contains(says), "{name}: {e}");
+    }
+}
