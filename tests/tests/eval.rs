@@ -133,3 +133,30 @@ fn a_writing_sweep_reports_both_letters_at_both_heights() {
     }
     assert!(out.join("letters.png").is_file());
 }
+
+/// A model whose every trial ends in safe stop is a verdict in its table, and the exit status
+/// says that faults happened (1), as `teleop` and `run` do; 0 is kept for sweeps without one.
+#[test]
+fn a_sweep_with_faulted_trials_exits_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = repo_file("services/inference/tests/fixtures/beyond-robot.onnx");
+    let out = dir.path().join("sweep");
+    let o = bilateral(&[
+        "eval",
+        "--task",
+        "drawing",
+        "--model",
+        model.to_str().unwrap(),
+        "--trials",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let console = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{console}");
+    assert!(
+        console.contains("36 of 36 trials ended in safe stop"),
+        "{console}"
+    );
+    assert!(out.join("results.md").is_file());
+}

@@ -282,6 +282,11 @@ fn a_killed_process_loses_its_trial_alone_and_resume_reruns_it() {
         let index = json(&out.join("index.json"));
         assert_eq!(index["lost"], 0, "{role}: {index}");
         assert_same_files(&clean, &out, 3);
+        // The lost attempt's evidence is kept beside the rerun, not deleted.
+        assert!(
+            out.join(".trial-001.partial-1/report.json").is_file(),
+            "{role}: the earlier attempt is kept"
+        );
     }
 }
 

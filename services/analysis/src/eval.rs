@@ -66,6 +66,9 @@ pub struct EvalTrial {
     /// Writing: fraction of the ink inside the letter's outline (0 when the run failed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ink_inside_outline: Option<f64>,
+    /// The controller entered safe stop during the trial (a fault, not a verdict).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub safe_stop: bool,
 }
 
 /// One reversal of an erasing trial, as its summary.json lists it.
@@ -147,6 +150,7 @@ impl EvalTrial {
             kept_running: (task == Task::Erasing).then_some(false),
             reversals: Vec::new(),
             ink_inside_outline: (task == Task::Writing).then_some(0.0),
+            safe_stop: false,
         }
     }
 
@@ -168,6 +172,7 @@ impl EvalTrial {
         let mut t = Self::failed(task, model, condition, seed, dir, None);
         t.success = v["success"].as_bool().unwrap_or(false);
         t.reused = reused;
+        t.safe_stop = v.get("safe_stop_s").is_some_and(|s| !s.is_null());
         if task == Task::Erasing {
             t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
             t.reversals = reversals_of(&v);

@@ -345,7 +345,7 @@ fn run() -> Result<ExitCode> {
                 out,
                 config,
             };
-            bilateral::eval::eval(&req)?;
+            let results = bilateral::eval::eval(&req)?;
             print!(
                 "{}",
                 std::fs::read_to_string(req.out.join("results.md")).unwrap_or_default()
@@ -355,6 +355,17 @@ fn run() -> Result<ExitCode> {
                 req.out.display(),
                 analysis::eval::plot::picture_name(task)
             );
+            // A model's faults are verdicts in its table; the status says whether any
+            // happened, as teleop and run do.
+            let lost = results.iter().filter(|t| t.run_error.is_some()).count();
+            let stopped = results.iter().filter(|t| t.safe_stop).count();
+            if lost + stopped > 0 {
+                println!(
+                    "{stopped} of {} trials ended in safe stop and {lost} were lost (reasons in results.json); exit status {EXIT_SOME_TRIALS_FAULTED}",
+                    results.len()
+                );
+                return Ok(ExitCode::from(EXIT_SOME_TRIALS_FAULTED));
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench { args } => {

@@ -256,12 +256,24 @@ fn report_partial(dir: &Path) {
     }
 }
 
-/// Creates a fresh `.trial-NNN.partial/logs` for `plan` (an unfinished one is removed).
+/// Creates a fresh `.trial-NNN.partial/logs` for `plan`. An unfinished one from an earlier
+/// attempt (a lost or interrupted trial, a crashed supervisor: the evidence) is kept, renamed
+/// `.trial-NNN.partial-K` (K = 1, 2, … the first free).
 fn fresh_partial(out: &Path, plan: &TrialPlan) -> Result<PathBuf> {
     let partial = plan.partial_dir(out);
     if partial.exists() {
-        std::fs::remove_dir_all(&partial)
-            .with_context(|| format!("removing the unfinished {}", partial.display()))?;
+        let kept = (1..)
+            .map(|k| PathBuf::from(format!("{}-{k}", partial.display())))
+            .find(|p| !p.exists())
+            .expect("a free name");
+        std::fs::rename(&partial, &kept).with_context(|| {
+            format!(
+                "keeping the unfinished {} as {}",
+                partial.display(),
+                kept.display()
+            )
+        })?;
+        tracing::info!("kept the earlier attempt's folder as {}", kept.display());
     }
     let logs = partial.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
