@@ -539,6 +539,7 @@ mod tests {
             kept_running: None,
             reversals: Vec::new(),
             ink_inside_outline: None,
+            safe_stop: false,
         }
     }
 
