@@ -34,7 +34,8 @@ def test_graph_and_metadata_follow_the_contract(exported: Path, dataset: Path) -
     model = onnx.load(str(exported))
     meta = {p.key: p.value for p in model.metadata_props}
     not_selected = {"bilateral.init_from", "bilateral.selection_split", "bilateral.selection_scores",
-                    "bilateral.selection_score"}  # no warm start, no closed-loop selection here
+                    "bilateral.selection_score",  # no warm start, no closed-loop selection here
+                    "bilateral.conditions"}  # and every condition (no --where)
     expected_keys = set(contract.REQUIRED_KEYS) | set(contract.OPTIONAL_RUNTIME_KEYS) | set(contract.INFORMATIVE_KEYS)
     assert expected_keys - not_selected == set(meta)
     assert meta["bilateral.selection"] == "validation-loss" and meta["bilateral.prime_steps"] == "0"

@@ -293,6 +293,7 @@ pub fn run_trial(
     let condition = plan.condition.to_string();
     let specs = process_specs(bins, config, plan, Some(&partial));
     let prefix = format!("bl{}t{}g{}_", std::process::id(), plan.index, plan.tag);
+    announce_prefix(&partial, plan, &prefix)?;
     let t0 = Instant::now();
     let ready = Duration::from_secs_f64(config.supervisor.ready_timeout_s);
     let run = Run::start(&specs, &prefix, &logs, ready)
@@ -321,6 +322,21 @@ pub fn run_trial(
     finish_trial(out, plan, &partial, &prefix, wall_s)
         .inspect_err(|_| report_partial(&partial))
         .map(Some)
+}
+
+/// Says under which iceoryx2 prefix a trial's processes run, before they start: on the
+/// console and in the trial's `run.json` (completed when the trial ends), so a live run can be
+/// inspected and the resources of a dead one found.
+fn announce_prefix(partial: &Path, plan: &TrialPlan, prefix: &str) -> Result<()> {
+    let path = partial.join("run.json");
+    let early = serde_json::json!({ "model": plan.model, "iceoryx2_prefix": prefix });
+    std::fs::write(&path, serde_json::to_string_pretty(&early)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    tracing::info!(
+        "trial {}: processes under iceoryx2 prefix {prefix}",
+        plan.index
+    );
+    Ok(())
 }
 
 /// The longest a trial may take through the processes.
@@ -432,6 +448,12 @@ impl<'a> TrialRunner<'a> {
             .with_context(|| format!("{}: the trial folder is not UTF-8", partial.display()))?;
         let condition = plan.condition.to_string();
         let message = TrialStart::new(0, plan.seed, plan.duration_s, &condition, folder)?;
+        let early = serde_json::json!({ "model": plan.model, "iceoryx2_prefix": live.prefix });
+        std::fs::write(
+            partial.join("run.json"),
+            serde_json::to_string_pretty(&early)?,
+        )
+        .with_context(|| format!("writing {}", partial.join("run.json").display()))?;
         let logs = live.run.logs();
         let from: Vec<u64> = logs
             .iter()
@@ -488,6 +510,10 @@ impl<'a> TrialRunner<'a> {
         std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
         let specs = process_specs(self.bins, self.config, plan, None);
         let ready = Duration::from_secs_f64(self.config.supervisor.ready_timeout_s);
+        tracing::info!(
+            "processes of the set under iceoryx2 prefix {prefix} (their logs: {})",
+            logs.display()
+        );
         let run = Run::serve(&specs, &prefix, &logs, ready).with_context(|| {
             format!(
                 "starting the processes for trial {} (and the set's next)",
