@@ -316,6 +316,19 @@ fn an_interrupted_set_stops_its_processes_and_resumes() {
     std::thread::sleep(Duration::from_millis(30));
     let children: Vec<i32> = children_of(pid).into_iter().map(|(p, _)| p).collect();
     assert!(children.len() >= 4, "the set's processes run: {children:?}");
+    // While it runs, the trial's run.json already names the prefix its processes live under.
+    let live_prefix = prefix_of(&out.join(".trial-001.partial"));
+    assert!(
+        live_prefix.starts_with(&format!("bl{pid}s")),
+        "{live_prefix}"
+    );
+    assert!(
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .any(|e| e.file_name().to_string_lossy().starts_with(&live_prefix)),
+        "no shared memory under {live_prefix}"
+    );
     nix::sys::signal::kill(
         nix::unistd::Pid::from_raw(pid as i32),
         nix::sys::signal::Signal::SIGINT,
