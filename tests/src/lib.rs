@@ -62,3 +62,29 @@ pub fn repo_file(rel: &str) -> PathBuf {
     assert!(p.is_file(), "{} is missing", p.display());
     p
 }
+
+/// The processes `pid` started (its children, from /proc), each with its executable where
+/// /proc still shows one.
+pub fn children_of(pid: u32) -> Vec<(i32, Option<PathBuf>)> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid …; comm may hold spaces, so split after the last ')'.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push((child, std::fs::read_link(e.path().join("exe")).ok()));
+        }
+    }
+    out
+}

@@ -151,7 +151,9 @@ fn inference_killed_the_controller_holds_the_slave_within_the_bound() {
         "bilateral-inference",
         // A 200 ms hardware watchdog keeps a preempted controller from making the hardware
         // free-run (which would cost a sample): this test needs the whole recording.
-        "[inference]\non_failure = \"continue\"\n[hardware]\nwatchdog_ms = 200.0\n",
+        // The deadline-miss policy counts only: a stall of this loaded VM (≥ 50 ms, 50 missed
+        // periods) would otherwise stop the slave first, for its own good reason.
+        "[inference]\non_failure = \"continue\"\n[hardware]\nwatchdog_ms = 200.0\n[controller]\nmiss_policy = \"count\"\n",
     );
     // The set ran to its end, one trial in safe stop: exit status 1 ("some trials faulted";
     // 2 is "could not run"), and the console says when and why.
@@ -255,11 +257,13 @@ fn controller_killed_the_hardware_applies_zero_torque_within_its_watchdog() {
 fn hardware_killed_the_controller_holds_then_stops() {
     let dir = tempfile::tempdir().unwrap();
     // 200 ms hardware watchdog: the run must not end on its own (a VM preemption tripping a
-    // 5 ms watchdog loses a sample and fails the recording) before the kill.
+    // 5 ms watchdog loses a sample and fails the recording) before the kill; and the
+    // deadline-miss policy counts only, or a stall of this loaded VM (≥ 50 missed periods)
+    // could stop the slave before the hardware's death does.
     let k = run_and_kill(
         dir.path(),
         "bilateral-sim",
-        "[hardware]\nwatchdog_ms = 200.0\n",
+        "[hardware]\nwatchdog_ms = 200.0\n[controller]\nmiss_policy = \"count\"\n",
     );
     let msg = text(&k.output);
     assert!(
@@ -323,24 +327,10 @@ fn recorder_killed_the_run_stops_in_order_with_a_report() {
 
 /// The processes `pid` started.
 fn children_of(pid: u32) -> Vec<i32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(child) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
-            continue;
-        };
-        // pid (comm) state ppid …; comm may hold spaces, so split after the last ')'.
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(pid) {
-            out.push(child);
-        }
-    }
-    out
+    bilateral_tests::children_of(pid)
+        .into_iter()
+        .map(|(p, _)| p)
+        .collect()
 }
 
 /// kill -9 of the supervisor itself: every child learns of it at once (parent-death signal)

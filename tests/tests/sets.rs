@@ -3,8 +3,8 @@
 //! any process mid-set loses that trial alone (with its reason and evidence) and the set goes on
 //! with fresh processes; `--resume` reruns the lost trial and it records what a clean run does.
 
-use bilateral_tests::{bin, repo_file, text};
-use std::path::{Path, PathBuf};
+use bilateral_tests::{bin, children_of, repo_file, text};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -139,29 +139,6 @@ fn a_set_through_one_set_of_processes_records_what_fresh_processes_record() {
     }
 }
 
-/// The processes `pid` started, with their executables.
-fn children_of(pid: u32) -> Vec<(i32, PathBuf)> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(child) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
-            continue;
-        };
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(pid) {
-            if let Ok(exe) = std::fs::read_link(e.path().join("exe")) {
-                out.push((child, exe));
-            }
-        }
-    }
-    out
-}
-
 /// An autonomous lockstep set of three 40 s trials into `out` (long enough that a kill lands
 /// inside a trial), `extra` appended to the arguments.
 fn autonomous_set(out: &Path, extra: &[&str]) -> Command {
@@ -225,7 +202,7 @@ fn a_killed_process_loses_its_trial_alone_and_resume_reruns_it() {
         let target = bin(binary);
         let (pid, _) = children_of(child.id())
             .into_iter()
-            .find(|(_, exe)| *exe == target)
+            .find(|(_, exe)| exe.as_ref() == Some(&target))
             .unwrap_or_else(|| panic!("{binary} is not running"));
         nix::sys::signal::kill(
             nix::unistd::Pid::from_raw(pid),

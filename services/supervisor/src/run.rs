@@ -292,17 +292,7 @@ impl Run {
             for i in 0..self.children.len() {
                 if let Ok(Some(status)) = self.children[i].process.try_wait() {
                     self.note_exit(i, &status, false);
-                    let c = &self.children[i];
-                    let err = RunError::ChildFailed {
-                        role: c.role,
-                        status: status.to_string(),
-                        log: c.log.clone(),
-                        log_tail: log_tail(&c.log, 15),
-                    };
-                    // Let the survivors report what they saw (safe stop, lost peers).
-                    std::thread::sleep(Duration::from_millis(20));
-                    self.stop();
-                    return Err(err);
+                    return Err(self.child_failed(i, &status));
                 }
             }
             if started.elapsed() > limit {
@@ -349,6 +339,23 @@ impl Run {
                 log_tail: log_tail(&c.log, 15),
             });
         (failed.map_or(Ok(()), Err), std::mem::take(&mut self.record))
+    }
+
+    /// Child `i` ended during the run: the error that names it with its log's last lines,
+    /// after the survivors had a moment to report what they saw (safe stop, lost peers) and
+    /// were stopped in order.
+    fn child_failed(&mut self, i: usize, status: &std::process::ExitStatus) -> RunError {
+        let c = &self.children[i];
+        let err = RunError::ChildFailed {
+            role: c.role,
+            status: status.to_string(),
+            log: c.log.clone(),
+            log_tail: log_tail(&c.log, 15),
+        };
+        std::thread::sleep(Duration::from_millis(20));
+        self.drain_events();
+        self.stop();
+        err
     }
 
     /// Each child's role and log file.
@@ -409,18 +416,7 @@ impl Run {
                         tracing::warn!("{role} died ({status}); the run goes on without it");
                         failed.push(role);
                     } else if !status.success() {
-                        let c = &self.children[i];
-                        let err = RunError::ChildFailed {
-                            role: c.role,
-                            status: status.to_string(),
-                            log: c.log.clone(),
-                            log_tail: log_tail(&c.log, 15),
-                        };
-                        // Let the survivors report what they saw (safe stop, lost peers).
-                        std::thread::sleep(Duration::from_millis(20));
-                        self.drain_events();
-                        self.stop();
-                        return Err(err);
+                        return Err(self.child_failed(i, &status));
                     }
                 }
             }
