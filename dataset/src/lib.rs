@@ -274,6 +274,9 @@ fn io_err(op: DatasetOp, path: &Path) -> impl FnOnce(io::Error) -> DatasetError 
     }
 }
 
+/// Records between two rewrites of a `.partial` file's header (1 s of samples at 1 kHz).
+pub const CHECKPOINT_RECORDS: u64 = 1000;
+
 /// The name a dataset has while it is being written: `final_path` + `.partial`.
 pub fn partial_path(final_path: &Path) -> PathBuf {
     let mut s = final_path.as_os_str().to_owned();
@@ -283,8 +286,8 @@ pub fn partial_path(final_path: &Path) -> PathBuf {
 
 /// Streams records of type `R` into a `.npy` file; see the module doc for the life cycle.
 ///
-/// Dropping a writer without [`finish`](Self::finish) leaves `<path>.partial` (with a record
-/// count of 0 in its header) and never a file with the final name.
+/// Dropping a writer without [`finish`](Self::finish) leaves `<path>.partial` (its header
+/// counting the records up to the last checkpoint) and never a file with the final name.
 pub struct DatasetWriter<R: NpyRecord> {
     final_path: PathBuf,
     partial_path: PathBuf,
@@ -323,7 +326,10 @@ impl<R: NpyRecord> DatasetWriter<R> {
         })
     }
 
-    /// Appends one record (buffered; errors of the OS may show up here or at `finish`).
+    /// Appends one record (buffered; errors of the OS may show up here or at `finish`). Every
+    /// [`CHECKPOINT_RECORDS`] records the buffer is flushed and the header rewritten with the
+    /// count on disk, so the `.partial` file a crash leaves is a valid `.npy` of every record
+    /// up to the last checkpoint (`numpy.load` reads it; the records after it follow).
     pub fn append(&mut self, record: &R) -> Result<(), DatasetError> {
         self.scratch.clear();
         record.write_le(&mut self.scratch);
@@ -332,7 +338,28 @@ impl<R: NpyRecord> DatasetWriter<R> {
             .write_all(&self.scratch)
             .map_err(io_err(DatasetOp::Write, &self.partial_path))?;
         self.count += 1;
+        if self.count.is_multiple_of(CHECKPOINT_RECORDS) {
+            self.checkpoint()?;
+        }
         Ok(())
+    }
+
+    /// Flushes what is buffered, then writes the header with the record count now on disk
+    /// (positioned, so the stream's offset stays where it is).
+    fn checkpoint(&mut self) -> Result<(), DatasetError> {
+        use std::os::unix::fs::FileExt;
+        let p = &self.partial_path;
+        let head = header::encode(R::FIELDS, self.count, self.header_len).ok_or_else(|| {
+            DatasetError::HeaderTooLong {
+                path: self.final_path.clone(),
+                bytes: self.header_len,
+            }
+        })?;
+        self.out.flush().map_err(io_err(DatasetOp::Flush, p))?;
+        self.out
+            .get_ref()
+            .write_all_at(&head, 0)
+            .map_err(io_err(DatasetOp::Write, p))
     }
 
     /// Records appended so far.

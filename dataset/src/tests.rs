@@ -156,6 +156,36 @@ fn dropping_an_unfinished_writer_leaves_only_the_partial_file() {
 }
 
 #[test]
+fn an_unfinished_file_is_readable_up_to_its_last_checkpoint() {
+    // A recorder killed after 2 389 records: the .partial header counts the 2 000 of the last
+    // checkpoint (all on disk), so NumPy loads them; before, it said 0 records.
+    let dir = TestDir::new("checkpoint");
+    let path = dir.path("samples.npy");
+    let n = 2 * CHECKPOINT_RECORDS + 389;
+    {
+        let mut w = DatasetWriter::<SampleRecord>::create(&path).unwrap();
+        for i in 0..n {
+            w.append(&sample(i)).unwrap();
+        }
+        std::mem::forget(w); // no flush on the way out, as after kill -9
+    }
+    let bytes = std::fs::read(partial_path(&path)).unwrap();
+    let (count, data) =
+        crate::header::decode(&partial_path(&path), &bytes, SampleRecord::FIELDS).unwrap();
+    assert_eq!(count, 2 * CHECKPOINT_RECORDS);
+    assert!(data.len() as u64 >= count * record_size::<SampleRecord>() as u64);
+    // And a finished file is exactly as before: the final count, nothing after the records.
+    let mut w = DatasetWriter::<SampleRecord>::create(&path).unwrap();
+    for i in 0..n {
+        w.append(&sample(i)).unwrap();
+    }
+    assert_eq!(w.finish().unwrap(), n);
+    let back: Vec<SampleRecord> = read_npy(&path).unwrap();
+    assert_eq!(back.len() as u64, n);
+    assert!(same_bits(&back[2100], &sample(2100)));
+}
+
+#[test]
 fn io_errors_name_the_path_and_the_operation() {
     let dir = TestDir::new("ioerr");
     let path = dir.path("no/such/folder/samples.npy");
