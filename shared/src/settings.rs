@@ -88,8 +88,10 @@ pub const RANGE_MARGIN_LIMIT: f64 = 2.0;
 pub const CONTROLLER_PRIORITY: i32 = 80;
 /// SCHED_FIFO priority of the hardware process in realtime runs.
 pub const HARDWARE_PRIORITY: i32 = 70;
-/// SCHED_FIFO priority of the inference process in realtime runs (below the controller's).
-pub const INFERENCE_PRIORITY: i32 = 60;
+/// SCHED_FIFO priority of the inference process in realtime runs: below the controller, the
+/// hardware and the kernel's threaded interrupts (50) — a 20 ms model step must not delay an
+/// interrupt the hardware waits for (deploy/bilateral-inference.service, the same value).
+pub const INFERENCE_PRIORITY: i32 = 40;
 
 /// The hardware's watchdog: zero torque after this long without a command, ms.
 pub const HARDWARE_WATCHDOG_MS: f64 = 5.0;

@@ -20,7 +20,7 @@
 //! max_command_age_cycles = 60 # autonomous: a model command older than this → safe stop
 //!
 //! [inference]
-//! priority = 60
+//! priority = 40
 //! cpu = 0
 //! intra_threads = 1
 //! range_margin = 0.5
