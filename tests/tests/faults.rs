@@ -67,6 +67,8 @@ fn the_recorder_fails_loudly_on_a_gap() {
     // What arrived before the gap is kept, in a valid file, for inspection.
     let kept: Vec<SampleRecord> = read_npy(dir.path().join("samples.npy")).unwrap();
     assert_eq!(kept.len(), 50);
+    // Our own node first: a prefix's files are removed only once no node of it lives.
+    drop((state, world, node));
     let _ = ipc::remove_run_files(&prefix);
 }
 

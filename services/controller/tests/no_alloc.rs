@@ -156,6 +156,9 @@ fn the_control_path_allocates_nothing() {
         pair.step(&command, &[0.0; 3], &[0.0; 3]);
     }
     let report = controller.join().unwrap();
+    // Our own node first: a prefix's files are removed only once no node of it lives.
+    drop((sensor_pub, command_sub, state_sub, hw));
+    let _ = ipc::remove_run_files(&prefix);
     assert_eq!(report.end, LoopEnd::Finished);
     assert_eq!(report.stepped, CYCLES);
     assert_eq!(report.safe_stop, None);

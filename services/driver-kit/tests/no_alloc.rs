@@ -109,7 +109,11 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
         }
     }
     assert_eq!(answered, CYCLES);
-    kit.join().unwrap()
+    let counts = kit.join().unwrap();
+    // Our own node first: a prefix's files are removed only once no node of it lives.
+    drop((sensor, command, ready, node));
+    let _ = ipc::remove_run_files(&prefix);
+    counts
 }
 
 // One test function: the window is global.

@@ -136,6 +136,8 @@ fn run(phase_lead_ns: u64) -> Measured {
             m.command_leg_ns.push(w - p);
         }
     }
+    // Our own node first: a prefix's files are removed only once no node of it lives.
+    drop((sensor, command, ready, node));
     let _ = ipc::remove_run_files(&prefix);
     m
 }
