@@ -81,3 +81,13 @@ def test_where_keeps_the_matching_conditions_only(dataset: Path) -> None:
         load_dataset([dataset], where=("phase=7",))
     with pytest.raises(DatasetError, match="expected one KEY=VALUE"):
         load_dataset([dataset], where=("phase",))
+
+
+def test_the_docs_one_call_pandas_example_runs_in_this_venv(dataset: Path) -> None:
+    # docs/demonstrations.md, "Dataset format": np.load, then pd.DataFrame, one call each.
+    import pandas as pd
+    path = next(dataset.glob("trial-*/samples.npy"))
+    a = np.load(path)
+    df = pd.DataFrame(a)
+    assert df.shape == (len(a), len(a.dtype.names))
+    assert list(df.columns) == list(a.dtype.names)

@@ -302,3 +302,49 @@ fn the_shipped_sm2sm_ar_model_draws_along_the_ruler() {
     }
     panic!("three realtime attempts ended in a safe stop; the last report:\n{last}");
 }
+
+/// `bilateral-inference --check` prints the whole contract a model file carries: every field
+/// and every input and output value with its unit and trained range.
+#[test]
+fn check_prints_the_whole_contract() {
+    let model = repo_file("onnx/models/drawing-sm2sm-ar.onnx");
+    let o = std::process::Command::new(bilateral_tests::bin("bilateral-inference"))
+        .args(["--check", "--model"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", text(&o));
+    for field in [
+        "kind",
+        "training",
+        "task",
+        "conditions",
+        "network",
+        "step period",
+        "priming",
+        "epochs",
+        "dataset",
+    ] {
+        assert!(
+            out.lines().any(|l| l.trim_start().starts_with(field)),
+            "{field}: {out}"
+        );
+    }
+    // sm2sm: 18 inputs and 18 outputs, each with its unit and range.
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.trim_start().starts_with("input "))
+            .count(),
+        18,
+        "{out}"
+    );
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.trim_start().starts_with("output "))
+            .count(),
+        18,
+        "{out}"
+    );
+    assert!(out.contains("theta_s1   rad    trained"), "{out}");
+}

@@ -226,6 +226,60 @@ impl ModelContract {
         Ok(())
     }
 
+    /// The whole contract as `bilateral-inference --check` prints it: one line per field,
+    /// then one per input and output value with its unit and trained range.
+    pub fn details(&self) -> String {
+        let mut t = String::new();
+        let mut line = |k: &str, v: String| t.push_str(&format!("  {k:<14} {v}\n"));
+        line("kind", self.kind.to_string());
+        line(
+            "training",
+            format!(
+                "{} (AR reset every {} steps)",
+                self.training.name(),
+                self.ar_reset_steps
+            ),
+        );
+        line("task", self.task.clone());
+        line(
+            "conditions",
+            if self.conditions.is_empty() {
+                "every condition of the task".into()
+            } else {
+                self.conditions.join(",")
+            },
+        );
+        line("network", format!("{} × {} LSTM", self.layers, self.units));
+        line("step period", format!("{} s", self.step_period_s));
+        line("priming", format!("{} steps", self.prime_steps));
+        line(
+            "epochs",
+            self.epochs.map_or("not stated".into(), |e| e.to_string()),
+        );
+        line(
+            "dataset",
+            self.dataset.clone().unwrap_or_else(|| "not stated".into()),
+        );
+        let values = |t: &mut String, what: &str, layout: Vec<&'static str>, r: &Ranges| {
+            for (i, name) in layout.iter().enumerate() {
+                let unit = if name.starts_with("theta") {
+                    "rad"
+                } else if name.starts_with("dtheta") {
+                    "rad/s"
+                } else {
+                    "N*m"
+                };
+                t.push_str(&format!(
+                    "  {what:<6} {name:<10} {unit:<6} trained {:.4} … {:.4}\n",
+                    r.min[i], r.max[i]
+                ));
+            }
+        };
+        values(&mut t, "input", self.kind.input_layout(), &self.input);
+        values(&mut t, "output", self.kind.output_layout(), &self.output);
+        t
+    }
+
     /// One line for logs and reports.
     pub fn describe(&self) -> String {
         format!(

@@ -31,7 +31,8 @@ struct Args {
     /// Refuse a model of another kind (s2s, s2m, sm2sm).
     #[arg(long)]
     kind: Option<String>,
-    /// Load and check the model, print its contract, and exit.
+    /// Load and check the model (its contract, its graph, and its ranges against the robot),
+    /// print the whole contract, and exit.
     #[arg(long)]
     check: bool,
     /// iceoryx2 prefix of this run (default: $BILATERAL_IOX_PREFIX or "bilateral_").
@@ -132,6 +133,7 @@ fn run() -> Result<ExitCode> {
             // Read by `bilateral` to run such a model only where it was trained.
             println!("conditions: {}", contract.conditions.join(","));
         }
+        print!("{}", contract.details());
         return Ok(ExitCode::SUCCESS);
     }
     model
