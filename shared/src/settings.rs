@@ -84,6 +84,13 @@ pub const MAX_COMMAND_AGE_CYCLES_LIMIT: u64 = 1000;
 /// may leave it by): beyond twice the range the out-of-range check protects nothing.
 pub const RANGE_MARGIN_LIMIT: f64 = 2.0;
 
+/// How far outside its trained range, as a fraction of the range, a model's prediction may
+/// lie before inference refuses it.
+pub const RANGE_MARGIN: f64 = 0.5;
+/// ONNX Runtime intra-op threads of the inference process (one: a 6 × 50 LSTM step is
+/// ≈ 40 µs, and more threads only add wake-ups).
+pub const INTRA_THREADS: usize = 1;
+
 /// SCHED_FIFO priority of the controller in realtime runs (the highest of the three).
 pub const CONTROLLER_PRIORITY: i32 = 80;
 /// SCHED_FIFO priority of the hardware process in realtime runs.

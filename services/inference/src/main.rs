@@ -46,7 +46,7 @@ struct Args {
     #[arg(long)]
     ort_library: Option<PathBuf>,
     /// ONNX Runtime intra-op threads.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = shared::settings::INTRA_THREADS)]
     intra_threads: usize,
     /// Let ONNX Runtime's threads spin between steps.
     #[arg(long)]

@@ -12,7 +12,7 @@ pub type Environment = ort::environment::Environment;
 
 /// How far outside the trained range (in units of the range) a prediction may go before it is
 /// refused. 0.5 lets a model extrapolate somewhat (new inclinations) but not run away.
-pub const DEFAULT_RANGE_MARGIN: f64 = 0.5;
+pub const DEFAULT_RANGE_MARGIN: f64 = shared::settings::RANGE_MARGIN;
 
 /// Why the ONNX Runtime library or a model could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -96,7 +96,7 @@ pub struct SessionOptions {
 impl Default for SessionOptions {
     fn default() -> Self {
         Self {
-            intra_threads: 1,
+            intra_threads: shared::settings::INTRA_THREADS,
             spinning: false,
             range_margin: DEFAULT_RANGE_MARGIN,
         }

@@ -149,8 +149,8 @@ pub struct InferenceSection {
 impl Default for InferenceSection {
     fn default() -> Self {
         Self {
-            intra_threads: 1,
-            range_margin: 0.5,
+            intra_threads: settings::INTRA_THREADS,
+            range_margin: settings::RANGE_MARGIN,
             priority: Some(settings::INFERENCE_PRIORITY),
             cpu: None,
             on_failure: OnFailure::StopRun,
