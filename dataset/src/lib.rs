@@ -344,17 +344,22 @@ impl<R: NpyRecord> DatasetWriter<R> {
         Ok(())
     }
 
+    /// The header for the records appended so far.
+    fn header(&self) -> Result<Vec<u8>, DatasetError> {
+        header::encode(R::FIELDS, self.count, self.header_len).ok_or_else(|| {
+            DatasetError::HeaderTooLong {
+                path: self.final_path.clone(),
+                bytes: self.header_len,
+            }
+        })
+    }
+
     /// Flushes what is buffered, then writes the header with the record count now on disk
     /// (positioned, so the stream's offset stays where it is).
     fn checkpoint(&mut self) -> Result<(), DatasetError> {
         use std::os::unix::fs::FileExt;
         let p = &self.partial_path;
-        let head = header::encode(R::FIELDS, self.count, self.header_len).ok_or_else(|| {
-            DatasetError::HeaderTooLong {
-                path: self.final_path.clone(),
-                bytes: self.header_len,
-            }
-        })?;
+        let head = self.header()?;
         self.out.flush().map_err(io_err(DatasetOp::Flush, p))?;
         self.out
             .get_ref()
@@ -381,12 +386,7 @@ impl<R: NpyRecord> DatasetWriter<R> {
     /// final name (and fsyncs the folder so the rename survives a power cut). Returns the count.
     pub fn finish(self) -> Result<u64, DatasetError> {
         let p = &self.partial_path;
-        let head = header::encode(R::FIELDS, self.count, self.header_len).ok_or_else(|| {
-            DatasetError::HeaderTooLong {
-                path: self.final_path.clone(),
-                bytes: self.header_len,
-            }
-        })?;
+        let head = self.header()?;
         let mut file = self
             .out
             .into_inner()

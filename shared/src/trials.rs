@@ -110,31 +110,3 @@ impl TrialAnnouncer {
         ipc::receive(&self.end)
     }
 }
-
-/// Polls `answers` until every process in `expected` answered `sequence`, `check` says to
-/// stop (a process died, a signal), or `limit` passes. Returns the sources still missing.
-pub fn wait_answers(
-    announcer: &TrialAnnouncer,
-    sequence: u64,
-    expected: &[ProcessKind],
-    limit: Duration,
-    mut check: impl FnMut() -> bool,
-) -> Vec<ProcessKind> {
-    let mut missing: Vec<ProcessKind> = expected.to_vec();
-    let started = Instant::now();
-    let mut backoff = Backoff::new();
-    while !missing.is_empty() {
-        while let Some(a) = announcer.answer() {
-            if a.sequence == sequence {
-                missing.retain(|p| *p as u32 != a.source);
-            }
-        }
-        if missing.is_empty() || !check() || started.elapsed() > limit {
-            break;
-        }
-        if backoff.snooze() > EAGER_WAIT {
-            std::thread::sleep(Duration::from_micros(200));
-        }
-    }
-    missing
-}

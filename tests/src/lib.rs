@@ -88,3 +88,16 @@ pub fn children_of(pid: u32) -> Vec<(i32, Option<PathBuf>)> {
     }
     out
 }
+
+/// The files in /dev/shm whose names start with `prefix` (what a run left in shared memory).
+pub fn shared_memory_under(prefix: &str) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().to_string())
+                .filter(|n| n.starts_with(prefix))
+                .collect()
+        })
+        .unwrap_or_default()
+}

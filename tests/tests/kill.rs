@@ -133,13 +133,7 @@ fn first_fault_after(
 }
 
 fn assert_no_shared_memory_left(bilateral_pid: u32) {
-    let prefix = format!("bl{bilateral_pid}t");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().to_string())
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
+    let left = bilateral_tests::shared_memory_under(&format!("bl{bilateral_pid}t"));
     assert!(left.is_empty(), "stale shared memory left: {left:?}");
 }
 

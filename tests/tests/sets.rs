@@ -300,10 +300,7 @@ fn an_interrupted_set_stops_its_processes_and_resumes() {
         "{live_prefix}"
     );
     assert!(
-        std::fs::read_dir("/dev/shm")
-            .unwrap()
-            .flatten()
-            .any(|e| e.file_name().to_string_lossy().starts_with(&live_prefix)),
+        !bilateral_tests::shared_memory_under(&live_prefix).is_empty(),
         "no shared memory under {live_prefix}"
     );
     nix::sys::signal::kill(
@@ -326,13 +323,7 @@ fn an_interrupted_set_stops_its_processes_and_resumes() {
             "process {p} of the set outlived it"
         );
     }
-    let prefix = format!("bl{pid}");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().to_string())
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
+    let left = bilateral_tests::shared_memory_under(&format!("bl{pid}"));
     assert!(left.is_empty(), "shared memory left: {left:?}");
     assert!(out.join("trial-000/summary.json").is_file());
     assert!(out.join(".trial-001.partial").is_dir() && !out.join("trial-001").exists());
