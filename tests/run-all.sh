@@ -26,5 +26,7 @@ cargo clippy --release -p bilateral-touch --all-targets --features stub -- -D wa
 cargo test --release --workspace
 # The trainer's own tests (tiny synthetic dataset; both training modes, export agreement).
 bash onnx/run-tests.sh
+# The dataset exporter's tests (LeRobot v3.0 / robomimic / ACT; synthetic sets, plus a real one once bilateral writes schema.json).
+PYTHONPATH=dataset/python .venv/bin/python -m pytest -q -p no:cacheprovider dataset/python/tests
 # The systemd units (installs systemd-analyze if missing).
 bash deploy/verify.sh

@@ -51,12 +51,15 @@ pub(super) fn encode(fields: &[(&str, NpyType)], count: u64, total_len: usize) -
     Some(out)
 }
 
-/// Checks the header of `bytes` against `fields` and returns the record count and the data.
+/// Checks the header of `bytes` against `fields` (of which the file must hold at least the
+/// first `required`) and returns the record count, the number of fields the file holds, and
+/// the data.
 pub(super) fn decode<'a>(
     path: &Path,
     bytes: &'a [u8],
     fields: &[(&str, NpyType)],
-) -> Result<(u64, &'a [u8]), DatasetError> {
+    required: usize,
+) -> Result<(u64, usize, &'a [u8]), DatasetError> {
     let bad = |reason: String| DatasetError::BadHeader {
         path: path.to_path_buf(),
         reason,
@@ -108,7 +111,7 @@ pub(super) fn decode<'a>(
             .map(|(_, v)| v)
             .ok_or_else(|| bad(format!("no '{key}' key")))
     };
-    check_descr(path, get("descr")?, fields)?;
+    let present = check_descr(path, get("descr")?, fields, required)?;
     match get("fortran_order")? {
         Value::Bool(false) => {}
         Value::Bool(true) => {
@@ -130,10 +133,16 @@ pub(super) fn decode<'a>(
         path: path.to_path_buf(),
         shape: shape.to_string(),
     })?;
-    Ok((count, &bytes[end..]))
+    Ok((count, present, &bytes[end..]))
 }
 
-fn check_descr(path: &Path, descr: &Value, fields: &[(&str, NpyType)]) -> Result<(), DatasetError> {
+/// The number of fields the file holds: `fields` in order, at least `required` of them.
+fn check_descr(
+    path: &Path,
+    descr: &Value,
+    fields: &[(&str, NpyType)],
+    required: usize,
+) -> Result<usize, DatasetError> {
     let mismatch = |reason: String| DatasetError::DtypeMismatch {
         path: path.to_path_buf(),
         reason,
@@ -165,15 +174,15 @@ fn check_descr(path: &Path, descr: &Value, fields: &[(&str, NpyType)]) -> Result
             )));
         }
     }
-    if items.len() < fields.len() {
+    if items.len() < required {
         return Err(mismatch(format!(
-            "the file has {} fields, the record type {}; first missing: '{}'",
+            "the file has {} fields, the record type {} ({required} in its first version); first missing: '{}'",
             items.len(),
             fields.len(),
             fields[items.len()].0
         )));
     }
-    Ok(())
+    Ok(items.len())
 }
 
 /// The subset of Python literals a `.npy` header uses.
@@ -362,7 +371,7 @@ mod tests {
             let h = encode(F, count, len).unwrap();
             assert_eq!(h.len(), len);
             assert_eq!(*h.last().unwrap(), b'\n');
-            let (n, data) = decode(Path::new("t.npy"), &h, F).unwrap();
+            let (n, _, data) = decode(Path::new("t.npy"), &h, F, F.len()).unwrap();
             assert_eq!((n, data.len()), (count, 0));
         }
     }
@@ -374,7 +383,7 @@ mod tests {
         bytes.extend_from_slice(&[1, 0]);
         bytes.extend_from_slice(&(text.len() as u16).to_le_bytes());
         bytes.extend_from_slice(text.as_bytes());
-        let (n, _) = decode(Path::new("t.npy"), &bytes, F).unwrap();
+        let (n, _, _) = decode(Path::new("t.npy"), &bytes, F, F.len()).unwrap();
         assert_eq!(n, 3);
     }
 }

@@ -14,6 +14,7 @@
 
 mod header;
 mod records;
+pub mod schema;
 
 pub use records::{condition_columns, SampleRecord, TraceRecord};
 
@@ -60,12 +61,15 @@ pub trait NpyScalar: Copy {
     fn put(self, out: &mut Vec<u8>);
     /// Reads it from the front of `bytes` (exactly `TYPE.size()` bytes long).
     fn get(bytes: &[u8]) -> Self;
+    /// The value of a field a file does not have (recorded before it was appended).
+    const ABSENT: Self;
 }
 
 macro_rules! scalar {
-    ($t:ty, $k:ident) => {
+    ($t:ty, $k:ident, $absent:expr) => {
         impl NpyScalar for $t {
             const TYPE: NpyType = NpyType::$k;
+            const ABSENT: Self = $absent;
             fn put(self, out: &mut Vec<u8>) {
                 out.extend_from_slice(&self.to_le_bytes());
             }
@@ -77,67 +81,208 @@ macro_rules! scalar {
         }
     };
 }
-scalar!(u32, U32);
-scalar!(u64, U64);
-scalar!(f64, F64);
+scalar!(u32, U32, 0);
+scalar!(u64, U64, 0);
+scalar!(f64, F64, f64::NAN);
+
+/// What a column is for: the roles a reader maps to its own vocabulary (LeRobot's
+/// `observation.state` and `action`, robomimic's `obs` and `actions`), written into every set's
+/// `schema.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// The row's key (`cycle`).
+    Index,
+    /// Time since the start of the trial.
+    Time,
+    /// The slave's (follower's) response values: what the robot doing the task measured.
+    Observation,
+    /// The master's (leader's) response values: what the person did, the demonstrated action.
+    Action,
+    /// The slave's command: what its half of the 4ch law tracked (the master's response in
+    /// teleoperation, the model's command in autonomous runs).
+    Command,
+    /// The model's newest 20 ms prediction (autonomous runs; NaN otherwise).
+    Prediction,
+    /// Motor torques sent.
+    Motor,
+    /// What only the simulator knows (NaN, or 0 for flags, with a hardware driver).
+    GroundTruth,
+    /// The trial's environment condition, repeated per row.
+    Condition,
+    /// Control mode and fault bits.
+    Status,
+}
+
+impl Role {
+    /// Every role, in the order `schema.json` lists them.
+    pub const ALL: [Role; 10] = [
+        Role::Index,
+        Role::Time,
+        Role::Observation,
+        Role::Action,
+        Role::Command,
+        Role::Prediction,
+        Role::Motor,
+        Role::GroundTruth,
+        Role::Condition,
+        Role::Status,
+    ];
+
+    /// The role's name in `schema.json`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Role::Index => "index",
+            Role::Time => "time",
+            Role::Observation => "observation",
+            Role::Action => "action",
+            Role::Command => "command",
+            Role::Prediction => "prediction",
+            Role::Motor => "motor",
+            Role::GroundTruth => "ground_truth",
+            Role::Condition => "condition",
+            Role::Status => "status",
+        }
+    }
+
+    /// What the role means, for a reader who has only the schema.
+    pub const fn meaning(self) -> &'static str {
+        match self {
+            Role::Index => "the row's key: the 1 ms control cycle",
+            Role::Time => "time since the start of the trial",
+            Role::Observation => "the slave's (follower's) response values θ, θ̇, τ: what the robot doing the task measured (a policy's input)",
+            Role::Action => "the master's (leader's) response values θ, θ̇, τ: what the person did (the demonstrated action; idle in autonomous runs)",
+            Role::Command => "the slave's command applied this cycle, what its half of the 4ch law tracked: the master's response in teleoperation, the model's command (held or ramped between predictions) in autonomous runs, the held pose in safe stop",
+            Role::Prediction => "the model's newest 20 ms prediction and the count of predictions taken (NaN and 0 in teleoperation)",
+            Role::Motor => "motor torques sent this cycle",
+            Role::GroundTruth => "simulator ground truth (NaN, or 0 for the integer flags, with a hardware driver)",
+            Role::Condition => "the trial's environment condition, repeated per row (NaN where the task has no such parameter)",
+            Role::Status => "control mode and fault bits (see the README's fault table)",
+        }
+    }
+}
+
+/// One column of a record: what `schema.json` says about it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Column {
+    /// Field name in the file.
+    pub name: &'static str,
+    /// Its type.
+    pub dtype: NpyType,
+    /// SI unit ("" for counts, flags and indices).
+    pub unit: &'static str,
+    /// What it is for.
+    pub role: Role,
+    /// The field's documentation.
+    pub description: &'static str,
+}
 
 /// A fixed-size record stored as one element of a structured `.npy` array.
 pub trait NpyRecord: Sized {
     /// Field names and types, in file order. The only description of the layout.
     const FIELDS: &'static [(&'static str, NpyType)];
+    /// Every field's unit, role and documentation, in `FIELDS` order.
+    const COLUMNS: &'static [Column];
+    /// Fields every version of the file has: a file holding only the first `BASE_FIELDS` (or
+    /// more) of `FIELDS` is read with the rest at their absent value (NaN, 0 for integers),
+    /// so recordings made before a field was appended stay readable.
+    const BASE_FIELDS: usize;
     /// Appends the record's bytes in `FIELDS` order (no padding).
     fn write_le(&self, out: &mut Vec<u8>);
-    /// Decodes one record from exactly [`record_size`]`::<Self>()` bytes.
-    fn read_le(bytes: &[u8]) -> Self;
+    /// Decodes one record from the bytes of its first `present` fields (`present` ≥
+    /// `BASE_FIELDS`); the others take their absent value.
+    fn read_le(bytes: &[u8], present: usize) -> Self;
 }
 
 /// Bytes of one record in the file (the sum of its field sizes: NumPy's packed layout).
 pub const fn record_size<R: NpyRecord>() -> usize {
+    fields_size(R::FIELDS, R::FIELDS.len())
+}
+
+/// Bytes of the first `n` of `fields`.
+pub const fn fields_size(fields: &[(&str, NpyType)], n: usize) -> usize {
     let mut i = 0;
-    let mut n = 0;
-    while i < R::FIELDS.len() {
-        n += R::FIELDS[i].1.size();
+    let mut size = 0;
+    while i < n {
+        size += fields[i].1.size();
         i += 1;
     }
-    n
+    size
 }
 
 /// Defines a `#[repr(C)]` record struct and its [`NpyRecord`] impl from one field list, so the
-/// `(name, dtype)` table is generated from the struct and cannot disagree with it. Fields must
-/// be `u32`, `u64` or `f64`.
+/// `(name, dtype)` table, the schema and the struct cannot disagree. Each field carries its
+/// unit and [`Role`] as `#[npy("unit", Role)]`; fields must be `u32`, `u64` or `f64`. Fields
+/// appended after the first version go in an `appended { … }` block: files without them
+/// still read.
 #[macro_export]
 macro_rules! npy_record {
     (
         $(#[$meta:meta])*
         pub struct $name:ident {
-            $( $(#[$fmeta:meta])* pub $field:ident : $fty:ty ),* $(,)?
+            $( $(#[doc = $doc:literal])* #[npy($unit:literal, $role:ident)] pub $field:ident : $fty:ty ),* $(,)?
         }
+        $( appended {
+            $( $(#[doc = $adoc:literal])* #[npy($aunit:literal, $arole:ident)] pub $afield:ident : $afty:ty ),* $(,)?
+        } )?
     ) => {
         $(#[$meta])*
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Default, PartialEq)]
         pub struct $name {
-            $( $(#[$fmeta])* pub $field: $fty ),*
+            $( $(#[doc = $doc])* pub $field: $fty, )*
+            $( $( $(#[doc = $adoc])* pub $afield: $afty, )* )?
         }
 
         impl $crate::NpyRecord for $name {
             const FIELDS: &'static [(&'static str, $crate::NpyType)] = &[
-                $( (stringify!($field), <$fty as $crate::NpyScalar>::TYPE) ),*
+                $( (stringify!($field), <$fty as $crate::NpyScalar>::TYPE), )*
+                $( $( (stringify!($afield), <$afty as $crate::NpyScalar>::TYPE), )* )?
             ];
+            const COLUMNS: &'static [$crate::Column] = &[
+                $( $crate::Column {
+                    name: stringify!($field),
+                    dtype: <$fty as $crate::NpyScalar>::TYPE,
+                    unit: $unit,
+                    role: $crate::Role::$role,
+                    description: concat!($($doc),*),
+                }, )*
+                $( $( $crate::Column {
+                    name: stringify!($afield),
+                    dtype: <$afty as $crate::NpyScalar>::TYPE,
+                    unit: $aunit,
+                    role: $crate::Role::$arole,
+                    description: concat!($($adoc),*),
+                }, )* )?
+            ];
+            const BASE_FIELDS: usize = [$( stringify!($field) ),*].len();
             fn write_le(&self, out: &mut Vec<u8>) {
                 $( $crate::NpyScalar::put(self.$field, out); )*
+                $( $( $crate::NpyScalar::put(self.$afield, out); )* )?
             }
             // The last field's cursor update is never read; that is fine.
-            #[allow(unused_assignments)]
-            fn read_le(bytes: &[u8]) -> Self {
+            #[allow(unused_assignments, unused_variables, unused_mut)]
+            fn read_le(bytes: &[u8], present: usize) -> Self {
                 let mut at = 0usize;
+                let mut index = 0usize;
                 Self {
                     $( $field: {
                         let n = <$fty as $crate::NpyScalar>::TYPE.size();
                         let v = <$fty as $crate::NpyScalar>::get(&bytes[at..at + n]);
                         at += n;
+                        index += 1;
                         v
-                    } ),*
+                    }, )*
+                    $( $( $afield: {
+                        index += 1;
+                        if index <= present {
+                            let n = <$afty as $crate::NpyScalar>::TYPE.size();
+                            let v = <$afty as $crate::NpyScalar>::get(&bytes[at..at + n]);
+                            at += n;
+                            v
+                        } else {
+                            <$afty as $crate::NpyScalar>::ABSENT
+                        }
+                    }, )* )?
                 }
             }
         }
@@ -146,7 +291,10 @@ macro_rules! npy_record {
             /// Byte offset of every field in the Rust struct, in `FIELDS` order (for the layout
             /// check: a `#[repr(C)]` struct without padding has the file's layout).
             pub fn rust_field_offsets() -> Vec<usize> {
-                vec![ $( core::mem::offset_of!($name, $field) ),* ]
+                vec![
+                    $( core::mem::offset_of!($name, $field), )*
+                    $( $( core::mem::offset_of!($name, $afield), )* )?
+                ]
             }
         }
     };
@@ -409,12 +557,13 @@ impl<R: NpyRecord> DatasetWriter<R> {
 }
 
 /// Reads a whole `.npy` file of `R` records, checking magic, version, that the dtype is
-/// exactly `R::FIELDS`, `fortran_order` False, a 1-D shape and that the file length matches.
+/// `R::FIELDS` (or its first `R::BASE_FIELDS` or more: a file from before fields were
+/// appended), `fortran_order` False, a 1-D shape and that the file length matches.
 pub fn read_npy<R: NpyRecord>(path: impl AsRef<Path>) -> Result<Vec<R>, DatasetError> {
     let path = path.as_ref();
     let bytes = fs::read(path).map_err(io_err(DatasetOp::Read, path))?;
-    let (count, data) = header::decode(path, &bytes, R::FIELDS)?;
-    let size = record_size::<R>() as u64;
+    let (count, present, data) = header::decode(path, &bytes, R::FIELDS, R::BASE_FIELDS)?;
+    let size = fields_size(R::FIELDS, present) as u64;
     let expected = count.checked_mul(size);
     if expected != Some(data.len() as u64) {
         return Err(DatasetError::Length {
@@ -424,7 +573,10 @@ pub fn read_npy<R: NpyRecord>(path: impl AsRef<Path>) -> Result<Vec<R>, DatasetE
             actual_bytes: data.len() as u64,
         });
     }
-    Ok(data.chunks_exact(size as usize).map(R::read_le).collect())
+    Ok(data
+        .chunks_exact(size as usize)
+        .map(|b| R::read_le(b, present))
+        .collect())
 }
 
 #[cfg(test)]

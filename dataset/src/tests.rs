@@ -81,14 +81,130 @@ fn sample_record_has_the_documented_columns_in_order() {
         "marking",
         "plan_segment",
     ]);
+    assert_eq!(SampleRecord::BASE_FIELDS, expected.len());
+    let appended: Vec<String> = ["theta_cmd", "dtheta_cmd", "tau_cmd"]
+        .into_iter()
+        .chain(["theta_pred", "dtheta_pred", "tau_pred"])
+        .flat_map(joints)
+        .chain(["model_steps".to_string()])
+        .collect();
+    expected.extend(appended.iter().map(String::as_str));
     assert_eq!(names, expected);
-    assert!(SampleRecord::FIELDS[..SampleRecord::FIELDS.len() - 4]
+    let base = SampleRecord::BASE_FIELDS;
+    assert!(SampleRecord::FIELDS[1..base - 4]
         .iter()
-        .skip(1)
         .all(|f| f.1 == NpyType::F64));
-    assert!(SampleRecord::FIELDS[SampleRecord::FIELDS.len() - 4..]
+    assert!(SampleRecord::FIELDS[base - 4..base]
         .iter()
         .all(|f| f.1 == NpyType::U32));
+    assert_eq!(SampleRecord::FIELDS.last().unwrap().1, NpyType::U64);
+}
+
+#[test]
+fn roles_name_the_paper_values_in_order() {
+    let of = |role: Role| -> Vec<&str> {
+        SampleRecord::COLUMNS
+            .iter()
+            .filter(|c| c.role == role)
+            .map(|c| c.name)
+            .collect()
+    };
+    let nine = |robot: &str| -> Vec<String> {
+        ["theta", "dtheta", "tau"]
+            .iter()
+            .flat_map(|q| [1, 2, 3].map(|j| format!("{q}_{robot}{j}")))
+            .collect()
+    };
+    assert_eq!(of(Role::Observation), nine("s"));
+    assert_eq!(of(Role::Action), nine("m"));
+    let cmd: Vec<String> = ["theta_cmd", "dtheta_cmd", "tau_cmd"]
+        .iter()
+        .flat_map(|q| [1, 2, 3].map(|j| format!("{q}{j}")))
+        .collect();
+    assert_eq!(of(Role::Command), cmd);
+    // Units follow the quantity, whatever the role.
+    for c in SampleRecord::COLUMNS.iter().chain(TraceRecord::COLUMNS) {
+        let expected = if c.name.starts_with("dtheta") {
+            "rad/s"
+        } else if c.name.starts_with("theta") {
+            "rad"
+        } else if c.name.starts_with("tau") || c.name.starts_with("motor") {
+            "N·m"
+        } else if c.name.starts_with("f_") || c.name == "normal_force_n" {
+            "N"
+        } else {
+            continue;
+        };
+        assert_eq!(c.unit, expected, "{}", c.name);
+        assert!(!c.description.trim().is_empty(), "{}", c.name);
+    }
+}
+
+#[test]
+fn schema_json_lists_every_field_with_its_type_unit_and_role() {
+    let s = schema::schema();
+    assert_eq!(s["schema"], schema::SCHEMA);
+    assert_eq!(s["control_rate_hz"], 1000.0);
+    assert_eq!(s["model_rate_hz"], 50.0);
+    for (file, fields) in [
+        ("samples.npy", SampleRecord::FIELDS),
+        ("trace.npy", TraceRecord::FIELDS),
+    ] {
+        let listed = s["files"][file]["fields"].as_array().unwrap();
+        assert_eq!(listed.len(), fields.len(), "{file}");
+        for (f, (name, ty)) in listed.iter().zip(fields) {
+            assert_eq!(f["name"], *name);
+            assert_eq!(f["dtype"], ty.descr());
+            let role = f["role"].as_str().unwrap();
+            assert!(s["roles"].get(role).is_some(), "{name}: role {role}");
+        }
+    }
+    let theta_s1 = &s["files"]["samples.npy"]["fields"][2];
+    assert_eq!(theta_s1["unit"], "rad");
+    assert_eq!(theta_s1["role"], "observation");
+    assert_eq!(theta_s1["since_version"], 1);
+    assert_eq!(
+        s["files"]["samples.npy"]["fields"][49]["name"],
+        "theta_cmd1"
+    );
+    assert_eq!(s["files"]["samples.npy"]["fields"][49]["since_version"], 2);
+}
+
+#[test]
+fn a_recording_from_before_the_appended_fields_still_reads() {
+    let dir = TestDir::new("v1");
+    let path = dir.path("samples.npy");
+    let base = SampleRecord::BASE_FIELDS;
+    let (full, old) = (
+        record_size::<SampleRecord>(),
+        fields_size(SampleRecord::FIELDS, base),
+    );
+    let mut data = Vec::new();
+    for i in 0..3 {
+        let mut r = Vec::new();
+        sample(i).write_le(&mut r);
+        assert_eq!(r.len(), full);
+        data.extend_from_slice(&r[..old]);
+    }
+    let fields = &SampleRecord::FIELDS[..base];
+    let len = header::reserved_len(fields);
+    let mut bytes = header::encode(fields, 3, len).unwrap();
+    bytes.extend_from_slice(&data);
+    fs::write(&path, &bytes).unwrap();
+    let back: Vec<SampleRecord> = read_npy(&path).unwrap();
+    assert_eq!(back.len(), 3);
+    assert_eq!(back[2].cycle, 1002);
+    assert_eq!(back[2].tau_m3, -5.0);
+    assert_eq!(back[2].plan_segment, 7);
+    assert!(back[2].theta_cmd1.is_nan() && back[2].tau_pred3.is_nan());
+    assert_eq!(back[2].model_steps, 0);
+    // One field short of the first version is refused, naming the missing field.
+    let fields = &SampleRecord::FIELDS[..base - 1];
+    let mut bytes = header::encode(fields, 0, header::reserved_len(fields)).unwrap();
+    bytes.truncate(bytes.len());
+    fs::write(&path, &bytes).unwrap();
+    let e = read_npy::<SampleRecord>(&path).unwrap_err();
+    assert!(e.to_string().contains("'plan_segment'"), "{e}");
 }
 
 #[test]
@@ -103,7 +219,7 @@ fn rust_layout_equals_file_layout() {
     }
     check::<SampleRecord>(SampleRecord::rust_field_offsets());
     check::<TraceRecord>(TraceRecord::rust_field_offsets());
-    assert_eq!(record_size::<SampleRecord>(), 376);
+    assert_eq!(record_size::<SampleRecord>(), 528);
 }
 
 #[test]
@@ -125,7 +241,7 @@ fn round_trips_through_the_file_and_renames_only_at_finish() {
     let back: Vec<SampleRecord> = read_npy(&path).unwrap();
     assert_eq!(back.len(), records.len());
     assert!(records.iter().zip(&back).all(|(a, b)| same_bits(a, b)));
-    let header_len = fs::metadata(&path).unwrap().len() as usize - 2500 * 376;
+    let header_len = fs::metadata(&path).unwrap().len() as usize - 2500 * 528;
     assert_eq!(header_len % 64, 0);
 }
 
@@ -170,8 +286,13 @@ fn an_unfinished_file_is_readable_up_to_its_last_checkpoint() {
         std::mem::forget(w); // no flush on the way out, as after kill -9
     }
     let bytes = std::fs::read(partial_path(&path)).unwrap();
-    let (count, data) =
-        crate::header::decode(&partial_path(&path), &bytes, SampleRecord::FIELDS).unwrap();
+    let (count, _, data) = crate::header::decode(
+        &partial_path(&path),
+        &bytes,
+        SampleRecord::FIELDS,
+        SampleRecord::FIELDS.len(),
+    )
+    .unwrap();
     assert_eq!(count, 2 * CHECKPOINT_RECORDS);
     assert!(data.len() as u64 >= count * record_size::<SampleRecord>() as u64);
     // And a finished file is exactly as before: the final count, nothing after the records.

@@ -15,6 +15,10 @@ pub type JointVec = [f64; JOINTS];
 pub const CONTROL_PERIOD_S: f64 = 1e-3;
 /// Control period of the 1 kHz loop, nanoseconds.
 pub const CONTROL_PERIOD_NS: u64 = 1_000_000;
+/// Period of the model's steps in autonomous operation (the paper's 20 ms), control cycles.
+pub const MODEL_PERIOD_CYCLES: u64 = 20;
+/// Period of the model's steps, seconds.
+pub const MODEL_STEP_PERIOD_S: f64 = MODEL_PERIOD_CYCLES as f64 * CONTROL_PERIOD_S;
 /// A force command (a model's τ for the slave's force channel) beyond this multiple of the
 /// motor limit is one the robot cannot follow: a model whose trained range reaches beyond it
 /// is refused before a run, and a command beyond it latches safe stop.

@@ -104,6 +104,86 @@ fn a_model_that_emits_nan_is_never_sent_and_the_slave_is_held() {
     assert!(motion < 0.01, "slave moved {motion} rad in safe stop");
 }
 
+/// An autonomous recording says what the model did: every 20 ms prediction, the command the
+/// controller applied at 1 ms (held, or ramped with `--interpolate`), and a summary about the
+/// model rather than the idle master.
+#[test]
+fn an_autonomous_recording_holds_every_prediction_and_the_applied_command() {
+    let dir = tempfile::tempdir().unwrap();
+    for interpolate in [false, true] {
+        let out = dir.path().join(format!("model-{interpolate}"));
+        let extra: &[&str] = if interpolate { &["--interpolate"] } else { &[] };
+        let o = run("onnx/models/drawing-sm2sm-ar.onnx", &out, extra);
+        assert!(o.status.success(), "{}", text(&o));
+        let samples: Vec<SampleRecord> = read_npy(out.join("trial-000/samples.npy")).unwrap();
+        assert!(samples
+            .iter()
+            .all(|r| r.mode == ControlMode::Autonomous as u32));
+        // A new prediction every 20 cycles, numbered through.
+        let starts: Vec<usize> = (1..samples.len())
+            .filter(|&k| samples[k].model_steps != samples[k - 1].model_steps)
+            .collect();
+        assert!(starts.len() >= 48, "{} predictions in 1 s", starts.len());
+        for w in starts.windows(2) {
+            assert_eq!(w[1] - w[0], 20, "a prediction every 20 ms");
+            assert_eq!(samples[w[1]].model_steps, samples[w[0]].model_steps + 1);
+        }
+        // Before the first, the slave holds its start pose and no prediction exists.
+        let first = starts[0];
+        assert!(samples[..first]
+            .iter()
+            .all(|r| r.model_steps == 0 && r.theta_pred1.is_nan()));
+        assert_eq!(samples[0].theta_cmd(), samples[0].theta_s());
+        let pred = |r: &SampleRecord| [r.theta_pred1, r.theta_pred2, r.theta_pred3];
+        for w in starts.windows(2) {
+            let (a, b) = (&samples[w[0]], &samples[w[1] - 1]);
+            // One prediction held over its 20 cycles.
+            assert_eq!(pred(a), pred(b));
+            if interpolate {
+                // The command ramps from the previous prediction and reaches this one within
+                // one period.
+                let gap = |r: &SampleRecord| {
+                    (0..3)
+                        .map(|j| (r.theta_cmd()[j] - pred(r)[j]).abs())
+                        .fold(0.0, f64::max)
+                };
+                assert!(gap(b) < 1e-12, "reached at the period's end: {}", gap(b));
+                assert!(gap(a) > 0.0, "still ramping at the period's start");
+            } else {
+                assert!(samples[w[0]..w[1]].iter().all(|r| r.theta_cmd() == pred(r)));
+            }
+        }
+        // The model moves the slave's command, not the idle master.
+        let m0 = samples[0].theta_m();
+        let moved = samples
+            .iter()
+            .map(|r| (r.theta_cmd()[1] - m0[1]).abs())
+            .fold(0.0, f64::max);
+        assert!(moved > 0.01, "the model's command moved {moved} rad");
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("trial-000/summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["command_source"], "model");
+        assert!(summary["master_lead_s"].is_null(), "{summary}");
+        assert_eq!(
+            summary["model"]["predictions"],
+            samples.last().unwrap().model_steps
+        );
+        let tracking = summary["sync_rms_rad"][1].as_f64().unwrap();
+        assert!(
+            tracking < 0.05,
+            "the slave tracks the command to {tracking} rad"
+        );
+        let console = text(&o);
+        assert!(
+            console.contains("tracking") && !console.contains("master leads"),
+            "{console}"
+        );
+        assert!(out.join("schema.json").exists());
+    }
+}
+
 /// The hardening issue's case: a model that declares ranges of ±1000 (it would predict 500 rad
 /// and 500 N·m inside its own range) is refused before any process starts, naming the value
 /// and the robot's limit.

@@ -87,6 +87,19 @@ fn every_sample_is_recorded_and_forces_mirror() {
             m.cycle
         );
     }
+    // In teleoperation the slave's recorded command is the master's response, and no model
+    // prediction exists.
+    for r in &samples {
+        assert_eq!((r.theta_cmd(), r.tau_cmd()), (r.theta_m(), r.tau_m()));
+        assert!(r.theta_pred1.is_nan() && r.tau_pred3.is_nan() && r.model_steps == 0);
+    }
+    let schema: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("schema.json")).unwrap()).unwrap();
+    assert_eq!(
+        schema,
+        dataset::schema::schema(),
+        "the set carries its schema"
+    );
     // In contact, the master feels what the slave feels: τm ≈ −τs on the pressing joint.
     let contact: Vec<&SampleRecord> = samples.iter().filter(|r| r.f_paper > 0.3).collect();
     assert!(

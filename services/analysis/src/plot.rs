@@ -1,7 +1,9 @@
 //! One PNG per trial that a person reads at a glance: on the left the tool path and the ink
-//! over the paper with the task's geometry (`paper`), on the right the joint angles of master
-//! and slave and their reaction torques, with τm and −τs overlaid so force mirroring (or its
-//! absence) is visible. The title says task, condition and verdict.
+//! over the paper with the task's geometry (`paper`), on the right the joint angles of the slave
+//! and of its command and their reaction torques, with the command's τ and −τs overlaid so
+//! force mirroring (or its absence) is visible. The command is the master's response in
+//! teleoperation and the model's command in an autonomous run, whose 20 ms predictions are
+//! marked as dots. The title says task, condition and verdict.
 //!
 //! Text is drawn with a vendored DejaVu Sans through plotters' `ab_glyph` backend, so no
 //! system font libraries are needed on the machines that render plots.
@@ -9,7 +11,7 @@
 mod clip;
 mod paper;
 
-use crate::summary::{TaskMeasure, TrialSummary};
+use crate::summary::{CommandSource, TaskMeasure, TrialSummary};
 use dataset::{SampleRecord, TraceRecord};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -96,9 +98,12 @@ pub fn plot_trial(
         paper::draw(&left, samples, marks, condition, summary).map_err(|e| draw_err(&e))?;
     }
     let cells = right.split_evenly((3, 2));
+    let source = summary.command_source;
     for j in 0..3 {
-        joint_panel(&cells[2 * j], samples, j, Quantity::Angle).map_err(|e| draw_err(&e))?;
-        joint_panel(&cells[2 * j + 1], samples, j, Quantity::Torque).map_err(|e| draw_err(&e))?;
+        joint_panel(&cells[2 * j], samples, j, Quantity::Angle, source)
+            .map_err(|e| draw_err(&e))?;
+        joint_panel(&cells[2 * j + 1], samples, j, Quantity::Torque, source)
+            .map_err(|e| draw_err(&e))?;
     }
     root.present().map_err(|e| draw_err(&e))?;
     Ok(())
@@ -155,11 +160,18 @@ fn title(area: &Area, condition: &Condition, s: &TrialSummary) -> DrawResult {
         ),
     };
     let lead = s
-        .master_lead_s
+        .command_lead_s
         .map_or("-".into(), |l| format!("{:.0} ms", l * 1e3));
     let mrad = s.sync_rms_rad.map(|v| format!("{:.1}", v * 1e3)).join("/");
+    let figures = match (s.command_source, &s.model) {
+        (CommandSource::Master, _) => format!("master leads {lead}, sync RMS {mrad} mrad"),
+        (CommandSource::Model, model) => format!(
+            "model command leads {lead}, tracked to {mrad} mrad RMS, {} predictions",
+            model.as_ref().map_or(0, |m| m.predictions)
+        ),
+    };
     let line = format!(
-        "{measure}   |   master leads {lead}, sync RMS {mrad} mrad, seed {}, {} clock, {:.2} s",
+        "{measure}   |   {figures}, seed {}, {} clock, {:.2} s",
         s.seed, s.clock, s.duration_s
     );
     area.draw(&Text::new(
@@ -170,7 +182,7 @@ fn title(area: &Area, condition: &Condition, s: &TrialSummary) -> DrawResult {
     Ok(())
 }
 
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Quantity {
     Angle,
     Torque,
@@ -191,27 +203,40 @@ pub(crate) fn padded_range(values: impl Iterator<Item = f64>, min_span: f64) -> 
     (mid - half, mid + half)
 }
 
-/// θ (rad) or τres (N·m) of joint `j` against time: slave solid, master dashed; for torque
-/// −τs against τm, over light grey where the tool is in contact.
-fn joint_panel(area: &Area, samples: &[SampleRecord], j: usize, q: Quantity) -> DrawResult {
+/// θ (rad) or τres (N·m) of joint `j` against time: slave solid, its command dashed (the
+/// master's response, or the model's command with its predictions as dots); for torque −τs
+/// against the command's τ, over light grey where the tool is in contact.
+fn joint_panel(
+    area: &Area,
+    samples: &[SampleRecord],
+    j: usize,
+    q: Quantity,
+    source: CommandSource,
+) -> DrawResult {
+    let (slave, master, predictions) = joint_series(samples, j, q);
     let t0 = samples[0].time_s;
     let t = |r: &SampleRecord| r.time_s - t0;
-    type Series = Vec<(f64, f64)>;
-    let (slave, master): (Series, Series) = samples
-        .iter()
-        .map(|r| match q {
-            Quantity::Angle => ((t(r), r.theta_s()[j]), (t(r), r.theta_m()[j])),
-            Quantity::Torque => ((t(r), -r.tau_s()[j]), (t(r), r.tau_m()[j])),
-        })
-        .unzip();
     let t_end = samples.last().map_or(1.0, t).max(1e-3);
     let y = padded_range(
         slave.iter().chain(&master).map(|p| p.1),
         if q == Quantity::Angle { 0.02 } else { 0.01 },
     );
-    let (caption, unit, s_label, m_label) = match q {
-        Quantity::Angle => (format!("θres joint {}", j + 1), "rad", "θs", "θm"),
-        Quantity::Torque => (format!("τres joint {}", j + 1), "N·m", "−τs", "τm"),
+    let (caption, unit, s_label, m_label) = match (q, source) {
+        (Quantity::Angle, CommandSource::Master) => {
+            (format!("θres joint {}", j + 1), "rad", "θs", "θm")
+        }
+        (Quantity::Torque, CommandSource::Master) => {
+            (format!("τres joint {}", j + 1), "N·m", "−τs", "τm")
+        }
+        (Quantity::Angle, CommandSource::Model) => {
+            (format!("θres joint {}", j + 1), "rad", "θs", "θcmd (model)")
+        }
+        (Quantity::Torque, CommandSource::Model) => (
+            format!("τres joint {}", j + 1),
+            "N·m",
+            "−τs",
+            "τcmd (model)",
+        ),
     };
     let mut chart = ChartBuilder::on(area)
         .margin(8)
@@ -248,6 +273,16 @@ fn joint_panel(area: &Area, samples: &[SampleRecord], j: usize, q: Quantity) -> 
         .draw_series(DashedLineSeries::new(master, 7, 5, MASTER.stroke_width(2)))?
         .label(m_label)
         .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], MASTER.stroke_width(2)));
+    if !predictions.is_empty() {
+        chart
+            .draw_series(
+                predictions
+                    .into_iter()
+                    .map(|p| Circle::new(p, 2, MASTER.filled())),
+            )?
+            .label("20 ms prediction")
+            .legend(|(x, y)| Circle::new((x + 12, y), 3, MASTER.filled()));
+    }
     chart
         .configure_series_labels()
         .label_font(font(15.0))
@@ -256,6 +291,36 @@ fn joint_panel(area: &Area, samples: &[SampleRecord], j: usize, q: Quantity) -> 
         .position(SeriesLabelPosition::UpperRight)
         .draw()?;
     Ok(())
+}
+
+type Series = Vec<(f64, f64)>;
+
+/// What a joint panel draws, against time since the start: the slave's θ (or −τs), its
+/// command's θ (or τ), and each 20 ms prediction at the cycle it applied from.
+fn joint_series(samples: &[SampleRecord], j: usize, q: Quantity) -> (Series, Series, Series) {
+    let t0 = samples[0].time_s;
+    let t = |r: &SampleRecord| r.time_s - t0;
+    let (slave, command): (Series, Series) = samples
+        .iter()
+        .map(|r| match q {
+            Quantity::Angle => ((t(r), r.theta_s()[j]), (t(r), r.theta_command()[j])),
+            Quantity::Torque => ((t(r), -r.tau_s()[j]), (t(r), r.tau_command()[j])),
+        })
+        .unzip();
+    let predictions = samples
+        .chunk_by(|a, b| a.model_steps == b.model_steps)
+        .map(|c| &c[0])
+        .filter(|r| r.model_steps > 0)
+        .map(|r| {
+            let v = match q {
+                Quantity::Angle => [r.theta_pred1, r.theta_pred2, r.theta_pred3][j],
+                Quantity::Torque => [r.tau_pred1, r.tau_pred2, r.tau_pred3][j],
+            };
+            (t(r), v)
+        })
+        .filter(|p| p.1.is_finite())
+        .collect();
+    (slave, command, predictions)
 }
 
 /// Time spans (s) where the paper force exceeds the contact threshold.

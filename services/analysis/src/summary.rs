@@ -1,5 +1,6 @@
-//! The summary of one trial: what happened (synchronisation and force mirroring of the 4ch
-//! law, how far the master leads the slave) and whether the task succeeded by the judges of
+//! The summary of one trial: what happened (how the slave tracked its command under the 4ch
+//! law — the master in teleoperation, the model autonomously — in position and force, and how
+//! far the command leads the slave) and whether the task succeeded by the judges of
 //! `analysis::judge`. Written as pretty JSON next to the trial's dataset, so a batch of
 //! trials can be tabulated without reading the samples again.
 
@@ -104,6 +105,60 @@ pub enum TaskMeasure {
     },
 }
 
+/// Who gave the slave its command: the figures of a trial are about that.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandSource {
+    /// Teleoperation: the master's response (the person's motion and force).
+    #[default]
+    Master,
+    /// Autonomous operation: the model's predictions.
+    Model,
+}
+
+/// What the model did in an autonomous trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelFigures {
+    /// 20 ms predictions taken by the controller.
+    pub predictions: u64,
+    /// RMS of the change of θ between successive predictions per joint, rad: how much the
+    /// command steps every 20 ms (the slave sees these as steps unless `--interpolate`).
+    pub prediction_step_rms_rad: [f64; 3],
+    /// Range of the predicted τ per joint over the trial, N·m (min, max).
+    pub predicted_tau_range_nm: [(f64, f64); 3],
+}
+
+impl ModelFigures {
+    /// `None` when no prediction was recorded (teleoperation, or a recording from before the
+    /// predictions were recorded).
+    fn compute(samples: &[SampleRecord]) -> Option<Self> {
+        let steps: Vec<&SampleRecord> = samples
+            .chunk_by(|a, b| a.model_steps == b.model_steps)
+            .map(|c| &c[0])
+            .filter(|r| r.model_steps > 0 && r.theta_pred1.is_finite())
+            .collect();
+        let last = steps.last()?;
+        let pred_theta = |r: &SampleRecord| [r.theta_pred1, r.theta_pred2, r.theta_pred3];
+        let pred_tau = |r: &SampleRecord| [r.tau_pred1, r.tau_pred2, r.tau_pred3];
+        Some(Self {
+            predictions: last.model_steps,
+            prediction_step_rms_rad: [0, 1, 2].map(|j| {
+                rms(steps
+                    .windows(2)
+                    .map(|w| pred_theta(w[1])[j] - pred_theta(w[0])[j]))
+            }),
+            predicted_tau_range_nm: [0, 1, 2].map(|j| {
+                steps
+                    .iter()
+                    .map(|r| pred_tau(r)[j])
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        (lo.min(v), hi.max(v))
+                    })
+            }),
+        })
+    }
+}
+
 /// Everything a person or a table needs to know about one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialSummary {
@@ -119,15 +174,28 @@ pub struct TrialSummary {
     pub cycles: u64,
     /// Length of the trial, s.
     pub duration_s: f64,
-    /// RMS of θm − θs per joint, rad (position synchronisation).
+    /// Who commanded the slave: the master (teleoperation) or the model (autonomous).
+    #[serde(default)]
+    pub command_source: CommandSource,
+    /// RMS of θcmd − θs per joint, rad: how closely the slave tracked its command in position
+    /// (the command is the master's response in teleoperation: master–slave synchronisation).
     pub sync_rms_rad: [f64; 3],
-    /// RMS of τm + τs per joint, N·m (force law residual, whole trial).
+    /// RMS of τcmd + τs per joint, N·m: the force law's residual over the whole trial (τm + τs
+    /// in teleoperation).
     pub force_sum_rms_nm: [f64; 3],
-    /// Force mirroring during contact.
+    /// Force mirroring during contact (τcmd against −τs).
     pub force_mirror: ForceMirror,
-    /// Lag (within ±[`MAX_LEAD_S`]) that best aligns slave tip x with master tip x, s;
-    /// positive when the master moves first. `None` if the tip did not move.
+    /// Lag (within ±[`MAX_LEAD_S`]) that best aligns slave tip x with the master's tip x, s;
+    /// positive when the master moves first. Teleoperation only (`None` in autonomous runs,
+    /// whose master nobody holds), and `None` if the tip did not move.
     pub master_lead_s: Option<f64>,
+    /// The same lag against the command's tip x (the master's in teleoperation, the model's
+    /// command autonomously), s; positive when the command moves first.
+    #[serde(default)]
+    pub command_lead_s: Option<f64>,
+    /// What the model did: autonomous runs only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<ModelFigures>,
     /// Every fault bit the controller raised during the trial (`FaultFlags`, OR over the
     /// samples; 0 = none).
     #[serde(default)]
@@ -260,8 +328,16 @@ impl TrialSummary {
         let per_joint = |f: &dyn Fn(&SampleRecord, usize) -> f64| {
             [0, 1, 2].map(|j| rms(samples.iter().map(|r| f(r, j))))
         };
-        let sync_rms_rad = per_joint(&|r, j| r.theta_m()[j] - r.theta_s()[j]);
-        let force_sum_rms_nm = per_joint(&|r, j| r.tau_m()[j] + r.tau_s()[j]);
+        let command_source = if samples
+            .iter()
+            .any(|r| ControlMode::from_u32(r.mode) == Some(ControlMode::Autonomous))
+        {
+            CommandSource::Model
+        } else {
+            CommandSource::Master
+        };
+        let sync_rms_rad = per_joint(&|r, j| r.theta_command()[j] - r.theta_s()[j]);
+        let force_sum_rms_nm = per_joint(&|r, j| r.tau_command()[j] + r.tau_s()[j]);
 
         let contact: Vec<&SampleRecord> = samples
             .iter()
@@ -274,12 +350,12 @@ impl TrialSummary {
             contact_cycles: contact.len() as u64,
             residual_ratio: [0, 1, 2].map(|j| {
                 let ts = rms(joint(j, SampleRecord::tau_s).into_iter());
-                let sum = rms(contact.iter().map(|r| r.tau_m()[j] + r.tau_s()[j]));
+                let sum = rms(contact.iter().map(|r| r.tau_command()[j] + r.tau_s()[j]));
                 (!contact.is_empty() && ts > 1e-9).then(|| sum / ts)
             }),
             correlation: [0, 1, 2].map(|j| {
                 let neg_s: Vec<f64> = joint(j, SampleRecord::tau_s).iter().map(|t| -t).collect();
-                correlation(&joint(j, SampleRecord::tau_m), &neg_s)
+                correlation(&joint(j, SampleRecord::tau_command), &neg_s)
             }),
         };
 
@@ -288,9 +364,10 @@ impl TrialSummary {
             .find(|r| ControlMode::from_u32(r.mode) == Some(ControlMode::SafeStop));
         let tip_x = |q: [f64; 3]| kin.forward(&q).x;
         let xs: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_s())).collect();
-        let xm: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_m())).collect();
-        let master_lead_s = lead_cycles(&xm, &xs, (MAX_LEAD_S / CYCLE_S).round() as usize)
+        let xc: Vec<f64> = samples.iter().map(|r| tip_x(r.theta_command())).collect();
+        let command_lead_s = lead_cycles(&xc, &xs, (MAX_LEAD_S / CYCLE_S).round() as usize)
             .map(|l| l as f64 * CYCLE_S);
+        let master_lead_s = command_lead_s.filter(|_| command_source == CommandSource::Master);
 
         let (success, measure) = match *condition {
             Condition::Drawing {
@@ -347,10 +424,13 @@ impl TrialSummary {
             clock: clock.to_string(),
             cycles: samples.len() as u64,
             duration_s: samples.len() as f64 * CYCLE_S,
+            command_source,
             sync_rms_rad,
             force_sum_rms_nm,
             force_mirror,
             master_lead_s,
+            command_lead_s,
+            model: ModelFigures::compute(samples),
             faults: samples.iter().fold(0, |acc, r| acc | r.faults),
             safe_stop_s: safe_stop.map(|r| (r.cycle - first.cycle) as f64 * CYCLE_S),
             safe_stop_reason: safe_stop.map(|r| FaultFlags::from_bits(r.faults).describe()),

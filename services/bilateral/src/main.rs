@@ -122,6 +122,29 @@ enum Command {
         /// A trial folder (trial-NNN) or a set folder holding trials.
         run_dir: PathBuf,
     },
+    /// Export recorded sets (demonstrations from `teleop`, or autonomous runs from `run`) to
+    /// LeRobot's dataset format (v3.0) or to HDF5 in the robomimic or ACT layout: one episode
+    /// per trial, observation = the slave's response, action = the master's response (the
+    /// model's command for autonomous runs), the set's schema.json alongside. Needs the
+    /// checkout's .venv (bash onnx/setup.sh); see dataset/python/README.md.
+    Export {
+        /// lerobot, robomimic or act.
+        #[arg(long, value_enum)]
+        format: bilateral::export::ExportFormat,
+        /// Output folder (new or empty; see --force).
+        #[arg(long)]
+        out: PathBuf,
+        /// Frames per second; must divide 1000 (50 = the model's rate). Default: every 1 ms
+        /// record.
+        #[arg(long)]
+        rate_hz: Option<u32>,
+        /// Replace --out if it holds a previous export (never any other folder).
+        #[arg(long)]
+        force: bool,
+        /// Set folders.
+        #[arg(required = true)]
+        sets: Vec<PathBuf>,
+    },
     /// Remove shared-memory files left by runs whose processes died (kill -9, power loss).
     Clean {
         /// iceoryx2 prefix to clean (default: the deployment's, and every run whose
@@ -367,6 +390,26 @@ fn run() -> Result<ExitCode> {
                 return Ok(ExitCode::from(EXIT_SOME_TRIALS_FAULTED));
             }
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Export {
+            format,
+            out,
+            rate_hz,
+            force,
+            sets,
+        } => {
+            let status = bilateral::export::export(&bilateral::export::ExportRequest {
+                format,
+                out,
+                rate_hz,
+                force,
+                sets,
+            })?;
+            Ok(match status.code() {
+                Some(0) => ExitCode::SUCCESS,
+                Some(c) => ExitCode::from(c.clamp(1, 255) as u8),
+                None => ExitCode::from(2),
+            })
         }
         Command::Bench { args } => {
             let exe = std::env::current_exe()?;

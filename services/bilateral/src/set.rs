@@ -5,7 +5,7 @@
 use crate::binaries::Binaries;
 use crate::lock::{lock_run_folder, RunLock};
 use crate::trial::{is_start_failure, ModelRun, TrialPlan, TrialRunner};
-use analysis::summary::TaskMeasure;
+use analysis::summary::{CommandSource, TaskMeasure, TrialSummary};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use shared::clock::ClockMode;
@@ -124,7 +124,7 @@ fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<(
         trials_done: entries.len(),
         successes: entries.iter().filter(|e| e.success).count(),
         lost: entries.iter().filter(|e| e.lost.is_some()).count(),
-        format: "each trial-NNN/ holds samples.npy (1 ms records), trace.npy (marks on the paper), summary.json, plot.png, timing-controller.json and logs/; see docs/demonstrations.md, 'Dataset format'",
+        format: "each trial-NNN/ holds samples.npy (1 ms records), trace.npy (marks on the paper), summary.json, plot.png, timing-controller.json and logs/; schema.json here describes every field (type, unit, role); see docs/demonstrations.md, 'Dataset format'",
         trials: entries,
     };
     let tmp = out.join(".index.json.tmp");
@@ -136,7 +136,12 @@ fn write_index(out: &Path, req: &SetRequest, entries: &[IndexEntry]) -> Result<(
 }
 
 /// The task's own measure in a dozen words.
-fn headline(m: &TaskMeasure, master_lead_s: Option<f64>) -> String {
+fn headline(s: &TrialSummary) -> String {
+    let m = &s.measure;
+    let lead = match s.command_source {
+        CommandSource::Master => "master leads",
+        CommandSource::Model => "model command leads",
+    };
     match m {
         TaskMeasure::Drawing {
             line_along_edge_m, ..
@@ -147,9 +152,9 @@ fn headline(m: &TaskMeasure, master_lead_s: Option<f64>) -> String {
             reversals_in_band,
             ..
         } => format!(
-            "{reversals_in_band}/{reversals} reversals in band, {:.0} % erased, master leads {:.0} ms",
+            "{reversals_in_band}/{reversals} reversals in band, {:.0} % erased, {lead} {:.0} ms",
             erased_fraction * 100.0,
-            master_lead_s.unwrap_or(f64::NAN) * 1e3
+            s.command_lead_s.unwrap_or(f64::NAN) * 1e3
         ),
         TaskMeasure::Writing {
             letter,
@@ -197,6 +202,8 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
     let plans = plans(req);
     // Held until the set ends: a second run into the same folder is refused at once.
     let _lock = prepare_out(&req.out, &plans, req.resume)?;
+    dataset::schema::write_schema(&req.out)
+        .with_context(|| format!("writing {}/schema.json", req.out.display()))?;
     let mut runner = TrialRunner::new(&bins, &req.config);
     let mut entries = Vec::with_capacity(plans.len());
     let mut safe_stops = 0;
@@ -248,15 +255,16 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
             );
         };
         let s = &result.summary;
-        // Master–slave figures mean something only when a person holds the master.
-        let bilateral = if req.model.is_none() {
-            format!(
-                "  sync {:.4} rad  |τm+τs| {:.4} N·m",
-                s.sync_rms_rad.iter().cloned().fold(0.0, f64::max),
-                s.force_sum_rms_nm.iter().cloned().fold(0.0, f64::max)
-            )
-        } else {
-            String::new()
+        // How the slave followed its command: the master, or the model.
+        let (position, force) = (
+            s.sync_rms_rad.iter().cloned().fold(0.0, f64::max),
+            s.force_sum_rms_nm.iter().cloned().fold(0.0, f64::max),
+        );
+        let bilateral = match s.command_source {
+            CommandSource::Master => format!("  sync {position:.4} rad  |τm+τs| {force:.4} N·m"),
+            CommandSource::Model => {
+                format!("  tracking {position:.4} rad  |τcmd+τs| {force:.4} N·m")
+            }
         };
         // A safe stop is a fault, not a verdict: say when and why.
         let fault = match (s.safe_stop_s, &s.safe_stop_reason) {
@@ -274,7 +282,7 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
             plan.condition.to_string(),
             plan.seed,
             if s.success { "success" } else { "FAILED " },
-            headline(&s.measure, s.master_lead_s),
+            headline(s),
             result.wall_s,
             plan.duration_s / result.wall_s
         );

@@ -14,7 +14,7 @@
 
 use shared::control::{FourChannelLaw, Observation, Response, RobotObserver};
 use shared::msg::{
-    BilateralState, ControlMode, FaultFlags, ModelCommand, MotorCommand, SensorSample,
+    BilateralState, ControlMode, FaultFlags, ModelCommand, MotorCommand, RobotState, SensorSample,
 };
 use shared::params::{ControlGains, JointVec, PlantParams, SafetyLimits, JOINTS};
 
@@ -60,7 +60,7 @@ pub struct AutonomousConfig {
 impl Default for AutonomousConfig {
     fn default() -> Self {
         Self {
-            model_period_cycles: 20,
+            model_period_cycles: shared::params::MODEL_PERIOD_CYCLES,
             // Three model periods: one late step is jitter, three in a row is a lost process.
             max_command_age_cycles: shared::settings::MAX_COMMAND_AGE_CYCLES,
             first_command_timeout_cycles: 2000,
@@ -84,6 +84,8 @@ struct ModelTrack {
     previous: Response,
     /// Cycle of the first sample.
     first_cycle: u64,
+    /// Commands taken so far.
+    taken: u64,
 }
 
 impl ModelTrack {
@@ -206,6 +208,7 @@ impl BilateralController {
                     current: None,
                     previous: start,
                     first_cycle: first.cycle,
+                    taken: 0,
                 }
             }),
             config,
@@ -257,6 +260,7 @@ impl BilateralController {
             track.previous = current;
         }
         track.current = Some((command.command.into(), command.cycle));
+        track.taken += 1;
         None
     }
 
@@ -374,34 +378,39 @@ impl BilateralController {
         faults |= std::mem::take(&mut self.pending_faults);
         let m = self.last_master;
         let s = self.last_slave;
-        let (mode, master_ref, slave_ref, master_dob) = match (self.safe_stop, &self.model) {
+        let (mode, master_ref, slave_command, master_dob) = match (self.safe_stop, &self.model) {
             (None, Some(model)) => (
                 ControlMode::Autonomous,
                 [0.0; JOINTS],
-                self.law
-                    .slave_reference(&model.command_at(cycle), &s.response),
+                model.command_at(cycle),
                 // Nobody holds the master: gravity only, so it rests where it is.
                 self.config.plant.gravity_torque(&m.response.theta_rad),
             ),
             (None, None) => (
                 ControlMode::Teleoperation,
                 self.law.master_reference(&m.response, &s.response),
-                self.law.slave_reference(&m.response, &s.response),
+                m.response,
                 m.disturbance_nm,
             ),
-            (Some(stop), _) => {
-                let hold = Response {
+            (Some(stop), _) => (
+                ControlMode::SafeStop,
+                [0.0; JOINTS],
+                Response {
                     theta_rad: stop.hold_theta_rad,
                     ..Default::default()
-                };
-                (
-                    ControlMode::SafeStop,
-                    [0.0; JOINTS],
-                    self.law.slave_reference(&hold, &s.response),
-                    // Gravity only: no DOB, so the master yields to the hand.
-                    self.config.plant.gravity_torque(&m.response.theta_rad),
-                )
-            }
+                },
+                // Gravity only: no DOB, so the master yields to the hand.
+                self.config.plant.gravity_torque(&m.response.theta_rad),
+            ),
+        };
+        let slave_ref = self.law.slave_reference(&slave_command, &s.response);
+        let (model_prediction, model_steps) = match &self.model {
+            Some(ModelTrack {
+                current: Some((prediction, _)),
+                taken,
+                ..
+            }) => ((*prediction).into(), *taken),
+            _ => (RobotState::NAN, 0),
         };
         let (master_nm, fm) = self.limit(&m.response, add(&master_ref, &master_dob));
         let (slave_nm, fs) = self.limit(&s.response, add(&slave_ref, &s.disturbance_nm));
@@ -438,6 +447,9 @@ impl BilateralController {
                 sensor_timestamp_ns: timestamp_ns,
                 slave: s.response.into(),
                 master: m.response.into(),
+                slave_command: slave_command.into(),
+                model_prediction,
+                model_steps,
                 slave_motor_torque_nm: slave_nm,
                 master_motor_torque_nm: master_nm,
                 mode: mode as u32,

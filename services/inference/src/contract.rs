@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 /// Contract version this runtime implements.
 pub const CONTRACT_VERSION: &str = "1";
 /// Every model steps at 20 ms (PAPER-NOTES: the model steps every 20 ms).
-pub const STEP_PERIOD_S: f64 = 0.02;
+pub const STEP_PERIOD_S: f64 = shared::params::MODEL_STEP_PERIOD_S;
 /// Most priming steps a model may declare (`bilateral.prime_steps`): the first 20 ms tick
 /// runs them all before its command, so they are bounded (1 s of steps).
 pub const MAX_PRIME_STEPS: u32 = 50;

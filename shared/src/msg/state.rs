@@ -26,6 +26,16 @@ impl From<Response> for RobotState {
     }
 }
 
+impl RobotState {
+    /// Every value NaN: "no such values" (a model prediction before the first, in
+    /// teleoperation).
+    pub const NAN: Self = Self {
+        theta_rad: [f64::NAN; 3],
+        dtheta_rad_s: [f64::NAN; 3],
+        tau_nm: [f64::NAN; 3],
+    };
+}
+
 impl From<RobotState> for Response {
     fn from(r: RobotState) -> Self {
         Self {
@@ -36,9 +46,10 @@ impl From<RobotState> for Response {
     }
 }
 
-/// The full bilateral state of one control cycle (18 response values plus motor torques).
+/// The full bilateral state of one control cycle: the 18 response values, the slave's command
+/// (what its half of the 4ch law tracked), the newest model prediction, and the motor torques.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("bilateral::BilateralState::v1")]
+#[type_name("bilateral::BilateralState::v2")]
 #[repr(C)]
 pub struct BilateralState {
     /// Control cycle.
@@ -49,6 +60,16 @@ pub struct BilateralState {
     pub slave: RobotState,
     /// Master response values.
     pub master: RobotState,
+    /// The slave's command this cycle, the place of the master's response in the slave half of
+    /// the 4ch law: the master's response in teleoperation, the model's command (held or
+    /// ramped between predictions) in autonomous operation, the held pose at rest in safe stop.
+    pub slave_command: RobotState,
+    /// The newest model prediction taken (autonomous operation; NaN before the first one and in
+    /// teleoperation). With `--interpolate` the command ramps towards it.
+    pub model_prediction: RobotState,
+    /// Model predictions taken so far (0 before the first one and in teleoperation): a change
+    /// marks the cycle a new 20 ms prediction was applied from.
+    pub model_steps: u64,
     /// Slave motor torque sent this cycle, N·m.
     pub slave_motor_torque_nm: [f64; 3],
     /// Master motor torque sent this cycle, N·m.
@@ -59,4 +80,4 @@ pub struct BilateralState {
     pub faults: u32,
 }
 
-const _: () = assert!(core::mem::size_of::<BilateralState>() == 216);
+const _: () = assert!(core::mem::size_of::<BilateralState>() == 368);

@@ -1,5 +1,5 @@
 use super::*;
-use crate::summary::tests::{drawing, erasing, synthetic, writing};
+use crate::summary::tests::{autonomous, drawing, erasing, synthetic, writing};
 use shared::task::Letter;
 
 /// Width and height from a PNG's IHDR chunk (after checking the signature).
@@ -44,6 +44,35 @@ fn plots_every_task_as_a_full_size_png() {
     } else {
         println!("plots kept in {}", dir.display());
     }
+}
+
+#[test]
+fn an_autonomous_plot_draws_the_model_command_and_its_predictions() {
+    let c = erasing();
+    let (s, m) = autonomous(&c, 8.0);
+    let sum = TrialSummary::compute(&s, &m, &c, 42, "lockstep", 5).unwrap();
+    for q in [Quantity::Angle, Quantity::Torque] {
+        let (slave, command, predictions) = joint_series(&s, 1, q);
+        assert_eq!((slave.len(), command.len()), (s.len(), s.len()));
+        // The dashed line is the command, not the idle master.
+        let (cmd, master) = match q {
+            Quantity::Angle => (s[4000].theta_cmd2, s[4000].theta_m2),
+            Quantity::Torque => (s[4000].tau_cmd2, s[4000].tau_m2),
+        };
+        assert_eq!(command[4000].1, cmd);
+        assert_ne!(command[4000].1, master);
+        // One dot per 20 ms prediction, at the cycle it applied from.
+        assert_eq!(predictions.len(), 400, "{q:?}");
+        assert!((predictions[1].0 - 0.020).abs() < 1e-9);
+    }
+    // A teleoperated trial has no prediction dots.
+    let (ts, _) = synthetic(&c, 1.0);
+    assert!(joint_series(&ts, 1, Quantity::Angle).2.is_empty());
+    let path = std::env::temp_dir().join(format!("bilateral-plot-auto-{}.png", std::process::id()));
+    plot_trial(&path, &s, &m, &c, &sum).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(png_size(&bytes), Some(SIZE_PX));
+    let _ = std::fs::remove_file(&path);
 }
 
 #[test]

@@ -117,6 +117,14 @@ pub(crate) fn synthetic(c: &Condition, seconds: f64) -> (Vec<SampleRecord>, Vec<
             tau_m1: -0.95 * ts[0] + ripple,
             tau_m2: -0.95 * ts[1] + ripple,
             tau_m3: -0.95 * ts[2] + ripple,
+            // Teleoperation: the slave's command is the master's response.
+            theta_cmd1: qm[0],
+            theta_cmd2: qm[1],
+            theta_cmd3: qm[2],
+            tau_cmd1: -0.95 * ts[0] + ripple,
+            tau_cmd2: -0.95 * ts[1] + ripple,
+            tau_cmd3: -0.95 * ts[2] + ripple,
+            theta_pred1: f64::NAN,
             tip_s_x: ps.x,
             tip_s_y: ps.y,
             tip_s_z: ps.z,
@@ -267,4 +275,65 @@ fn lead_is_signed() {
     assert_eq!(lead_cycles(&m, &s, 200), Some(40));
     assert_eq!(lead_cycles(&s, &m, 200), Some(-40));
     assert_eq!(lead_cycles(&[1.0; 100], &m[..100], 20), None);
+}
+
+/// An autonomous trial: nobody holds the master (it rests where it started), the model's
+/// command leads the slave as the master did, a new prediction every 20 cycles.
+pub(crate) fn autonomous(c: &Condition, seconds: f64) -> (Vec<SampleRecord>, Vec<TraceRecord>) {
+    let (mut s, m) = synthetic(c, seconds);
+    let rest = (s[0].theta_m(), s[0].tau_m());
+    for (i, r) in s.iter_mut().enumerate() {
+        r.mode = ControlMode::Autonomous as u32;
+        (r.theta_pred1, r.theta_pred2, r.theta_pred3) = (r.theta_cmd1, r.theta_cmd2, r.theta_cmd3);
+        (r.tau_pred1, r.tau_pred2, r.tau_pred3) = (r.tau_cmd1, r.tau_cmd2, r.tau_cmd3);
+        r.model_steps = 1 + i as u64 / 20;
+        [r.theta_m1, r.theta_m2, r.theta_m3] = rest.0;
+        [r.tau_m1, r.tau_m2, r.tau_m3] = rest.1;
+    }
+    (s, m)
+}
+
+#[test]
+fn an_autonomous_summary_is_about_the_model_not_the_idle_master() {
+    let (s, m) = autonomous(&erasing(), 8.0);
+    let sum = TrialSummary::compute(&s, &m, &erasing(), 7, "lockstep", 5).unwrap();
+    assert_eq!(sum.command_source, CommandSource::Model);
+    assert_eq!(sum.master_lead_s, None, "nobody holds the master");
+    let lead = sum.command_lead_s.unwrap();
+    assert!((lead - LEAD_S).abs() <= 0.0015, "command lead {lead}");
+    // The same figures as the teleoperated trial whose master the model replays.
+    let (ts, tm) = synthetic(&erasing(), 8.0);
+    let teleop = TrialSummary::compute(&ts, &tm, &erasing(), 7, "lockstep", 5).unwrap();
+    assert_eq!(teleop.command_source, CommandSource::Master);
+    assert_eq!(teleop.command_lead_s, teleop.master_lead_s);
+    assert_eq!(sum.sync_rms_rad, teleop.sync_rms_rad);
+    assert_eq!(sum.force_mirror, teleop.force_mirror);
+    let idle_master_rms = rms(s.iter().map(|r| r.theta_m1 - r.theta_s1));
+    assert!(
+        idle_master_rms > 3.0 * sum.sync_rms_rad[0],
+        "{idle_master_rms} against {:?}",
+        sum.sync_rms_rad
+    );
+    let model = sum.model.as_ref().unwrap();
+    assert_eq!(model.predictions, 400);
+    assert!(model
+        .prediction_step_rms_rad
+        .iter()
+        .all(|v| *v > 0.0 && *v < 0.05));
+    assert!(teleop.model.is_none());
+    let json = serde_json::to_value(&sum).unwrap();
+    assert_eq!(json["command_source"], "model");
+    assert_eq!(json["model"]["predictions"], 400);
+}
+
+#[test]
+fn a_recording_without_the_command_columns_falls_back_to_the_master() {
+    let (mut s, m) = synthetic(&erasing(), 8.0);
+    let with = TrialSummary::compute(&s, &m, &erasing(), 7, "lockstep", 5).unwrap();
+    for r in &mut s {
+        (r.theta_cmd1, r.theta_cmd2, r.theta_cmd3) = (f64::NAN, f64::NAN, f64::NAN);
+        (r.tau_cmd1, r.tau_cmd2, r.tau_cmd3) = (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let without = TrialSummary::compute(&s, &m, &erasing(), 7, "lockstep", 5).unwrap();
+    assert_eq!(with, without);
 }
