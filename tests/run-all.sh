@@ -18,6 +18,12 @@ bash onnx/setup.sh
 ORT_DYLIB_PATH="$(bash onnx/ort-dylib.sh)"
 export ORT_DYLIB_PATH
 
+# iceoryx2's own CLI, for the test that inspects a live run with it (tests/tests/inspect.rs);
+# ~3 min of compiling once, the version the processes link.
+if ! command -v iox2 >/dev/null 2>&1 && [[ ! -x "$HOME/.cargo/bin/iox2" ]]; then
+    cargo install --quiet --locked iceoryx2-cli --version 0.10.0
+fi
+
 cargo fmt --all -- --check
 cargo build --release --workspace --bins
 cargo clippy --release --workspace --all-targets -- -D warnings
@@ -26,7 +32,8 @@ cargo clippy --release -p bilateral-touch --all-targets --features stub -- -D wa
 cargo test --release --workspace
 # The trainer's own tests (tiny synthetic dataset; both training modes, export agreement).
 bash onnx/run-tests.sh
-# The dataset exporter's tests (LeRobot v3.0 / robomimic / ACT; synthetic sets, plus a real one once bilateral writes schema.json).
+# The dataset exporter's tests (LeRobot v3.0 / robomimic / ACT; synthetic sets, and real
+# teleop and autonomous sets through `bilateral export`).
 PYTHONPATH=dataset/python .venv/bin/python -m pytest -q -p no:cacheprovider dataset/python/tests
 # The systemd units (installs systemd-analyze if missing).
 bash deploy/verify.sh

@@ -81,6 +81,22 @@ pub enum IpcError {
         #[source]
         source: Cause,
     },
+    /// The private iceoryx2 root folder of this user cannot be trusted or made.
+    #[error("iceoryx2 root folder {path}: {reason}")]
+    RootPath {
+        /// The folder.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The configuration for `iox2` could not be written.
+    #[error("cannot write the iceoryx2 config for iox2 to {path}: {reason}")]
+    InspectionConfig {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What failed.
+        reason: String,
+    },
     /// A port could not be created.
     #[error("cannot create a {port} on {service:?}")]
     Port {
@@ -121,13 +137,132 @@ pub fn config(prefix: &str) -> Result<Config, IpcError> {
                 source: cause(e),
             })?
         }
-        None => Config::default(),
+        None => {
+            let mut config = Config::default();
+            let root = private_root_path()?;
+            let root =
+                Path::new(root.as_os_str().as_encoded_bytes()).map_err(|e| IpcError::RootPath {
+                    path: root.clone(),
+                    reason: format!("not a valid iceoryx2 path ({e:?})"),
+                })?;
+            config.global.set_root_path(&root);
+            config
+        }
     };
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Prefix {
         prefix: prefix.to_string(),
         source: cause(e),
     })?;
     Ok(config)
+}
+
+/// Where iceoryx2's own tools (`iox2 service list`, `… hz`, `… subscribe`) look first for
+/// their configuration: `config/iceoryx2.toml` under the folder they are started in (then the
+/// user's `~/.config/iceoryx2/`, then `/etc/iceoryx2/`). `iox2` has no prefix flag: this file is
+/// how it finds a run's services.
+pub const INSPECTION_CONFIG: &str = "config/iceoryx2.toml";
+
+/// Writes the complete iceoryx2 configuration of the run under `prefix` (the one every process
+/// of the run uses: [`config`]) as `dir/config/iceoryx2.toml`, so that `cd dir && iox2 service
+/// list` sees that run and no other. Returns the file.
+pub fn write_inspection_config(
+    dir: &std::path::Path,
+    prefix: &str,
+) -> Result<std::path::PathBuf, IpcError> {
+    let path = dir.join(INSPECTION_CONFIG);
+    let fail = |reason: String| IpcError::InspectionConfig {
+        path: path.clone(),
+        reason,
+    };
+    let text = toml::to_string(&config(prefix)?).map_err(|e| fail(e.to_string()))?;
+    let header = format!(
+        "# The iceoryx2 configuration of the bilateral run under prefix {prefix:?}, for iceoryx2's\n\
+         # own tools: `cd {} && iox2 service list` (iox2 reads ./config/iceoryx2.toml first).\n\n",
+        dir.display()
+    );
+    std::fs::create_dir_all(dir.join("config")).map_err(|e| fail(e.to_string()))?;
+    std::fs::write(&path, header + &text).map_err(|e| fail(e.to_string()))?;
+    Ok(path)
+}
+
+/// The iceoryx2 root folder of this user's runs when no config file names one:
+/// `/tmp/bilateral-iox2-<euid>/`. iceoryx2's own default, `/tmp/iceoryx2/`, is shared by every
+/// user and owned by whoever created it first, so another local user could hold it (and plant
+/// or remove a run's service and node files in it). This one is created 0700 and used only if
+/// it is a real folder (not a link) of this user that nobody else can write; anything else is
+/// refused with the reason. Short on purpose: iceoryx2's event sockets live in it, and a Unix
+/// socket path has at most 107 bytes.
+pub fn private_root_path() -> Result<std::path::PathBuf, IpcError> {
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let uid = unsafe { libc::geteuid() };
+    let path = std::path::PathBuf::from(format!("/tmp/bilateral-iox2-{uid}/"));
+    private_dir(&path, uid)?;
+    Ok(path)
+}
+
+/// Makes `path` (0700) or checks that the one there is a real folder of `uid` that nobody else
+/// can write.
+fn private_dir(path: &std::path::Path, uid: u32) -> Result<(), IpcError> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    let refuse = |reason: String| IpcError::RootPath {
+        path: path.to_path_buf(),
+        reason,
+    };
+    match std::fs::DirBuilder::new().mode(0o700).create(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(refuse(format!("cannot create it ({e})"))),
+    }
+    let meta = std::fs::symlink_metadata(path).map_err(|e| refuse(e.to_string()))?;
+    if !meta.file_type().is_dir() {
+        return Err(refuse(
+            "it is not a folder (a link or a file someone else put there); remove it".into(),
+        ));
+    }
+    if meta.uid() != uid {
+        return Err(refuse(format!(
+            "it belongs to uid {}, not to this user (uid {uid}): another user made it, so it cannot be trusted; remove it, or set {CONFIG_ENV}",
+            meta.uid()
+        )));
+    }
+    if meta.mode() & 0o022 != 0 {
+        return Err(refuse(format!(
+            "others may write to it (mode {:o}): chmod 700 it",
+            meta.mode() & 0o777
+        )));
+    }
+    Ok(())
+}
+
+/// How a run's processes are grouped under one prefix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunScope {
+    /// Processes started for one trial (`t<trial>`).
+    Trial,
+    /// Processes that serve a set's trials (`s<session>`).
+    Set,
+}
+
+/// The prefix of a run of `bilateral`'s processes: `bl<pid><t|s><n>g<tag>r<12 hex>_`. The pid
+/// lets `bilateral clean` tell a dead run's files from a live one's ([`run_prefix_of`]); the
+/// 48 random bits (the kernel's random source) make the names unguessable, so another local
+/// user cannot plant files under the names of the next run (iceoryx2 creates some of its
+/// files world-writable, and a planted one stops a node from being created).
+pub fn run_prefix(scope: RunScope, n: u64, tag: u64) -> Result<String, IpcError> {
+    use std::io::Read;
+    let mut random = [0u8; 6];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut random))
+        .map_err(|e| IpcError::Prefix {
+            prefix: "bl…".into(),
+            source: cause(e),
+        })?;
+    let hex: String = random.iter().map(|b| format!("{b:02x}")).collect();
+    let scope = match scope {
+        RunScope::Trial => 't',
+        RunScope::Set => 's',
+    };
+    Ok(format!("bl{}{scope}{n}g{tag}r{hex}_", std::process::id()))
 }
 
 /// The prefix this process should use: `$BILATERAL_IOX_PREFIX` or [`DEFAULT_PREFIX`].
@@ -526,10 +661,18 @@ pub fn run_prefix_of(file_name: &str) -> Option<(&str, u32)> {
     let m = digits(rest);
     let rest = rest[m..].strip_prefix('g').filter(|_| m > 0)?;
     let k = digits(rest);
-    if k == 0 || !rest[k..].starts_with('_') {
+    if k == 0 {
         return None;
     }
-    let len = file_name.len() - rest.len() + k + 1;
+    // The random part of [`run_prefix`] (absent from the prefixes of earlier versions).
+    let after = &rest[k..];
+    let random = after.strip_prefix('r').map_or(0, |r| {
+        1 + r.len() - r.trim_start_matches(|c: char| c.is_ascii_hexdigit()).len()
+    });
+    if !after[random..].starts_with('_') {
+        return None;
+    }
+    let len = file_name.len() - after.len() + random + 1;
     Some((&file_name[..len], pid))
 }
 
@@ -568,6 +711,10 @@ mod run_prefix_tests {
             run_prefix_of("bl77s3g100012_x"),
             Some(("bl77s3g100012_", 77))
         );
+        assert_eq!(
+            run_prefix_of("bl77s3g0r0a1b2c3d4e5f_iox2_x"),
+            Some(("bl77s3g0r0a1b2c3d4e5f_", 77))
+        );
         for other in [
             "bilateral_iox2",
             "bl12x0g0_",
@@ -575,8 +722,74 @@ mod run_prefix_tests {
             "bl12t0g0",
             "blt0g0_",
             "iox2_bl1t0g0_",
+            "bl1t0g0rxyz_",
         ] {
             assert_eq!(run_prefix_of(other), None, "{other}");
         }
+    }
+}
+
+#[cfg(test)]
+mod inspection_config_tests {
+    use super::*;
+
+    #[test]
+    fn the_private_root_is_refused_when_another_user_could_have_planted_it() {
+        use std::os::unix::fs::PermissionsExt;
+        // SAFETY: no preconditions.
+        let uid = unsafe { libc::geteuid() };
+        let base = std::env::temp_dir().join(format!("bilateral-root-{}", std::process::id()));
+        std::fs::create_dir_all(&base).unwrap();
+        let fresh = base.join("fresh");
+        private_dir(&fresh, uid).unwrap();
+        let mode = std::fs::metadata(&fresh).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o700, "made private");
+        private_dir(&fresh, uid).unwrap();
+        let open = base.join("open");
+        std::fs::create_dir(&open).unwrap();
+        std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+        let e = private_dir(&open, uid).unwrap_err().to_string();
+        assert!(e.contains("others may write") && e.contains("777"), "{e}");
+        let link = base.join("link");
+        std::os::unix::fs::symlink(&fresh, &link).unwrap();
+        let e = private_dir(&link, uid).unwrap_err().to_string();
+        assert!(e.contains("not a folder"), "{e}");
+        let e = private_dir(&fresh, uid + 1).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("belongs to uid {uid}")) && e.contains("another user"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&base).unwrap();
+    }
+
+    #[test]
+    fn run_prefixes_are_unguessable_and_parse_back() {
+        let a = run_prefix(RunScope::Set, 3, 0).unwrap();
+        let b = run_prefix(RunScope::Set, 3, 0).unwrap();
+        assert_ne!(a, b, "48 random bits each");
+        let pid = std::process::id();
+        assert!(
+            a.starts_with(&format!("bl{pid}s3g0r")) && a.ends_with('_'),
+            "{a}"
+        );
+        let file = format!("{a}iox2_0123.node");
+        assert_eq!(run_prefix_of(&file), Some((a.as_str(), pid)));
+        assert!(FileName::new(a.as_bytes()).is_ok());
+    }
+
+    #[test]
+    fn the_file_for_iox2_loads_as_the_runs_own_config() {
+        let dir = std::env::temp_dir().join(format!("bilateral-iox2-{}", std::process::id()));
+        let path = write_inspection_config(&dir, "bl42s1g0_").unwrap();
+        assert_eq!(path, dir.join("config/iceoryx2.toml"));
+        let file = FilePath::new(path.to_str().unwrap().as_bytes()).unwrap();
+        let loaded = Config::from_file(&file).unwrap();
+        assert_eq!(
+            loaded,
+            config("bl42s1g0_").unwrap(),
+            "every key, not only the prefix"
+        );
+        assert_eq!(loaded.global.prefix.as_bytes(), b"bl42s1g0_");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

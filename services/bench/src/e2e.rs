@@ -46,7 +46,8 @@ fn ticks_stale(log: &str) -> Option<(u64, u64)> {
 
 fn find_prefix(pid: u32) -> Option<String> {
     let start = format!("bl{pid}t");
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+    let root = shared::ipc::private_root_path().ok()?;
+    for dir in [std::path::Path::new("/dev/shm"), root.as_path()] {
         let Ok(rd) = std::fs::read_dir(dir) else {
             continue;
         };

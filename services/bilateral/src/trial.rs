@@ -292,7 +292,8 @@ pub fn run_trial(
     let logs = partial.join("logs");
     let condition = plan.condition.to_string();
     let specs = process_specs(bins, config, plan, Some(&partial));
-    let prefix = format!("bl{}t{}g{}_", std::process::id(), plan.index, plan.tag);
+    let prefix =
+        shared::ipc::run_prefix(shared::ipc::RunScope::Trial, plan.index as u64, plan.tag)?;
     announce_prefix(&partial, plan, &prefix)?;
     let t0 = Instant::now();
     let ready = Duration::from_secs_f64(config.supervisor.ready_timeout_s);
@@ -332,9 +333,12 @@ fn announce_prefix(partial: &Path, plan: &TrialPlan, prefix: &str) -> Result<()>
     let early = serde_json::json!({ "model": plan.model, "iceoryx2_prefix": prefix });
     std::fs::write(&path, serde_json::to_string_pretty(&early)?)
         .with_context(|| format!("writing {}", path.display()))?;
+    let logs = partial.join("logs");
+    shared::ipc::write_inspection_config(&logs, prefix)?;
     tracing::info!(
-        "trial {}: processes under iceoryx2 prefix {prefix}",
-        plan.index
+        "trial {}: processes under iceoryx2 prefix {prefix} (inspect live: cd {} && iox2 service list)",
+        plan.index,
+        logs.display()
     );
     Ok(())
 }
@@ -505,13 +509,15 @@ impl<'a> TrialRunner<'a> {
 
     fn start(&mut self, out: &Path, plan: &TrialPlan, key: String) -> Result<Live> {
         self.sessions += 1;
-        let prefix = format!("bl{}s{}g{}_", std::process::id(), self.sessions, plan.tag);
+        let prefix = shared::ipc::run_prefix(shared::ipc::RunScope::Set, self.sessions, plan.tag)?;
         let logs = out.join(format!(".processes-{prefix}"));
         std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+        // iox2 (iceoryx2's CLI) has no prefix flag: it reads ./config/iceoryx2.toml.
+        shared::ipc::write_inspection_config(&logs, &prefix)?;
         let specs = process_specs(self.bins, self.config, plan, None);
         let ready = Duration::from_secs_f64(self.config.supervisor.ready_timeout_s);
         tracing::info!(
-            "processes of the set under iceoryx2 prefix {prefix} (their logs: {})",
+            "processes of the set under iceoryx2 prefix {prefix} (their logs: {0}; inspect live: cd {0} && iox2 service list)",
             logs.display()
         );
         let run = Run::serve(&specs, &prefix, &logs, ready).with_context(|| {

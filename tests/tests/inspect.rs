@@ -1,0 +1,160 @@
+//! A live run inspected with iceoryx2's own CLI, `iox2`, as docs/operations.md shows: started
+//! in the folder where the run wrote its iceoryx2 config, it lists the run's services with
+//! their payload types and sizes and the slot limits. Skipped (saying so) where `iox2` is not
+//! installed; tests/run-all.sh installs it (`cargo install iceoryx2-cli --version 0.10.0`).
+
+use bilateral_tests::bin;
+use shared::msg::{BilateralState, ModelCommand, MotorCommand, SensorSample, WorldSample};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn iox2() -> Option<PathBuf> {
+    let home = std::env::var_os("HOME").map(PathBuf::from);
+    let cargo_bin = home.map(|h| h.join(".cargo/bin/iox2"));
+    std::env::var_os("PATH")
+        .into_iter()
+        .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .map(|d| d.join("iox2"))
+        .chain(cargo_bin)
+        .find(|p| p.is_file())
+}
+
+/// `iox2 <args>` started in `dir`: its stdout.
+fn run_iox2(iox2: &Path, dir: &Path, args: &[&str]) -> String {
+    let o = Command::new(iox2)
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("running iox2");
+    assert!(
+        o.status.success(),
+        "iox2 {args:?} in {}: {}{}",
+        dir.display(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn iox2_sees_a_live_runs_services_from_its_config_folder() {
+    let Some(iox2) = iox2() else {
+        eprintln!("SKIPPED: iox2 is not installed (cargo install iceoryx2-cli --version 0.10.0)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("live");
+    // A long lockstep trial: its processes stay up for several seconds.
+    let mut run = Command::new(bin("bilateral"))
+        .args([
+            "teleop",
+            "--task",
+            "drawing",
+            "--duration-s",
+            "300",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // A lockstep set's processes serve its trials: their folder is .processes-<prefix>/.
+    let processes_dir = || {
+        std::fs::read_dir(&out)
+            .ok()?
+            .flatten()
+            .map(|e| e.path())
+            .find(|p| {
+                p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with(".processes-"))
+            })
+    };
+    let t0 = Instant::now();
+    let (logs, listed) = loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the run never came up"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+        let Some(logs) = processes_dir() else {
+            continue;
+        };
+        if !logs.join(shared::ipc::INSPECTION_CONFIG).is_file() {
+            continue;
+        }
+        let list = run_iox2(&iox2, &logs, &["service", "list"]);
+        if list.contains("bilateral/sim/world") && list.contains("bilateral/controller/state") {
+            break (logs, list);
+        }
+    };
+    let config = logs.join(shared::ipc::INSPECTION_CONFIG);
+    for service in [
+        "bilateral/hw/sensor",
+        "bilateral/hw/command",
+        "bilateral/events",
+    ] {
+        assert!(listed.contains(service), "{service} not in {listed}");
+    }
+    let run_json = std::fs::read_to_string(out.join(".trial-000.partial/run.json")).unwrap();
+    let prefix: serde_json::Value = serde_json::from_str(&run_json).unwrap();
+    let prefix = prefix["iceoryx2_prefix"].as_str().unwrap().to_string();
+    assert!(
+        std::fs::read_to_string(&config).unwrap().contains(&prefix),
+        "the config names the run's prefix {prefix}"
+    );
+    for (service, type_name, size) in [
+        (
+            "bilateral/controller/state",
+            "bilateral::BilateralState::v2",
+            size_of::<BilateralState>(),
+        ),
+        (
+            "bilateral/hw/sensor",
+            "bilateral::SensorSample::v1",
+            size_of::<SensorSample>(),
+        ),
+        (
+            "bilateral/hw/command",
+            "bilateral::MotorCommand::v1",
+            size_of::<MotorCommand>(),
+        ),
+        (
+            "bilateral/sim/world",
+            "bilateral::WorldSample::v1",
+            size_of::<WorldSample>(),
+        ),
+    ] {
+        let details = run_iox2(&iox2, &logs, &["service", "details", service]);
+        let flat: String = details.split_whitespace().collect();
+        assert!(
+            flat.contains(&format!("type_name:\"{type_name}\",size:{size},")),
+            "{service}: {details}"
+        );
+        assert!(flat.contains("max_nodes:8,"), "{service}: {details}");
+        assert!(
+            flat.contains(&format!(
+                "max_subscribers:{},",
+                shared::topics::MAX_SUBSCRIBERS
+            )),
+            "{service}: {details}"
+        );
+    }
+    // The model's topic exists only in autonomous runs; its layout is still the contract's.
+    assert!(!listed.contains("bilateral/inference/command"));
+    let _ = size_of::<ModelCommand>();
+    // Another folder (no config) does not see the run: iox2 reads ./config/iceoryx2.toml.
+    let elsewhere = run_iox2(&iox2, dir.path(), &["service", "list"]);
+    assert!(
+        !elsewhere.contains("bilateral/controller/state"),
+        "{elsewhere}"
+    );
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(run.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let status = run.wait().unwrap();
+    assert!(!status.success(), "an interrupted set says so");
+}
