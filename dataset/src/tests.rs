@@ -481,3 +481,29 @@ fn reads_a_file_numpy_saved() {
     assert_eq!(t.iter().map(|r| r.cycle).collect::<Vec<_>>(), [5, 6, 7, 9]);
     assert!(t.iter().all(|r| r.x_m == 0.25));
 }
+
+#[test]
+fn a_full_disk_is_told_apart_by_the_exit_status() {
+    // /dev/full answers every write with ENOSPC, as a full disk does.
+    let dir = TestDir::new("full");
+    let path = dir.path("samples.npy");
+    std::os::unix::fs::symlink("/dev/full", partial_path(&path)).unwrap();
+    let result = DatasetWriter::<SampleRecord>::create(&path).and_then(|mut w| {
+        for i in 0..(1 << 12) {
+            w.append(&sample(i))?;
+        }
+        w.finish()
+    });
+    let e = result.unwrap_err();
+    assert!(
+        matches!(&e, DatasetError::Io { source, .. } if source.raw_os_error() == Some(libc::ENOSPC)),
+        "{e}"
+    );
+    assert_eq!(
+        shared::process::failure_exit_code(&e),
+        shared::process::EXIT_NO_SPACE
+    );
+    let other = DatasetError::NotNpy { path: path.clone() };
+    assert_eq!(shared::process::failure_exit_code(&other), 1);
+    assert!(shared::process::exit_reason(28).is_some_and(|r| r.contains("no space left")));
+}

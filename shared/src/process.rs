@@ -57,6 +57,34 @@ pub fn termination_requested() -> bool {
 /// before starting the next process (the same role as systemd's READY=1).
 pub const READY_LINE: &str = "READY";
 
+/// Exit status of a process whose files could not be written because the disk is full
+/// (ENOSPC's number). Its log is usually on the same full disk, so the status is what carries
+/// the reason to the supervisor.
+pub const EXIT_NO_SPACE: u8 = 28;
+
+/// What an exit status of ours means, where it means more than "failed".
+pub fn exit_reason(code: i32) -> Option<&'static str> {
+    (code == i32::from(EXIT_NO_SPACE))
+        .then_some("no space left on the device: its files could not be written")
+}
+
+/// The exit status for a failure: [`EXIT_NO_SPACE`] when any error in `e`'s chain is the
+/// disk being full, else 1.
+pub fn failure_exit_code(e: &(dyn std::error::Error + 'static)) -> u8 {
+    let mut next = Some(e);
+    while let Some(err) = next {
+        if let Some(io) = err.downcast_ref::<std::io::Error>() {
+            if io.kind() == std::io::ErrorKind::StorageFull
+                || io.raw_os_error() == Some(libc::ENOSPC)
+            {
+                return EXIT_NO_SPACE;
+            }
+        }
+        next = err.source();
+    }
+    1
+}
+
 /// Tells the parent (and systemd, if `NOTIFY_SOCKET` is set) that this process is ready.
 pub fn notify_ready() {
     let mut out = std::io::stdout().lock();

@@ -70,7 +70,7 @@ fn main() -> std::process::ExitCode {
         Ok(code) => code,
         Err(e) => {
             tracing::error!("controller: {e:#}");
-            std::process::ExitCode::from(1)
+            std::process::ExitCode::from(shared::process::failure_exit_code(e.as_ref()))
         }
     }
 }

@@ -52,7 +52,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             tracing::error!("recorder: {e:#}");
-            ExitCode::from(1)
+            ExitCode::from(shared::process::failure_exit_code(e.as_ref()))
         }
     }
 }

@@ -53,7 +53,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             tracing::error!("sim: {e:#}");
-            ExitCode::from(1)
+            ExitCode::from(shared::process::failure_exit_code(e.as_ref()))
         }
     }
 }

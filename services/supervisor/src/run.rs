@@ -348,7 +348,7 @@ impl Run {
         let c = &self.children[i];
         let err = RunError::ChildFailed {
             role: c.role,
-            status: status.to_string(),
+            status: crate::spawn::describe_exit(status),
             log: c.log.clone(),
             log_tail: log_tail(&c.log, 15),
         };
@@ -386,7 +386,7 @@ impl Run {
         }
         self.record.exits.push(ChildExit {
             role,
-            status: status.to_string(),
+            status: crate::spawn::describe_exit(status),
             success: status.success(),
             at_ns: monotonic_ns(),
             stopped_by_supervisor: by_us,

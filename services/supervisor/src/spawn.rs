@@ -79,6 +79,15 @@ pub struct Child {
     pub log: PathBuf,
 }
 
+/// An exit status in words, with what our own exit codes mean (a full disk: the process's
+/// log may be empty, the status still says why).
+pub fn describe_exit(status: &std::process::ExitStatus) -> String {
+    match status.code().and_then(shared::process::exit_reason) {
+        Some(reason) => format!("{status}: {reason}"),
+        None => status.to_string(),
+    }
+}
+
 /// The last `lines` lines of a log file (for error messages).
 pub fn log_tail(path: &Path, lines: usize) -> String {
     let Ok(mut f) = std::fs::File::open(path) else {
@@ -156,7 +165,7 @@ impl Child {
             if let Ok(Some(status)) = child.process.try_wait() {
                 return Err(SpawnError::DiedBeforeReady {
                     role: spec.role,
-                    status: status.to_string(),
+                    status: describe_exit(&status),
                     log_tail: log_tail(&child.log, 15),
                 });
             }
@@ -182,5 +191,26 @@ impl Child {
     pub fn kill(&mut self) {
         let _ = self.process.kill();
         let _ = self.process.wait();
+    }
+}
+
+#[cfg(test)]
+mod exit_tests {
+    use super::describe_exit;
+
+    #[test]
+    fn a_full_disk_exit_says_so_even_with_an_empty_log() {
+        let status = |code: i32| {
+            std::process::Command::new("sh")
+                .args(["-c", &format!("exit {code}")])
+                .status()
+                .unwrap()
+        };
+        let full = describe_exit(&status(i32::from(shared::process::EXIT_NO_SPACE)));
+        assert!(
+            full.contains("exit status: 28") && full.contains("no space left on the device"),
+            "{full}"
+        );
+        assert_eq!(describe_exit(&status(1)), "exit status: 1");
     }
 }
