@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -37,5 +37,17 @@ case "${1:-}" in
             --select-jobs 1 --out retrain/pilot/writing-40letters-A-any-sm2sm-wo-ar.onnx \
             --checkpoint retrain/pilot/writing-40letters-A-any-sm2sm-wo-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing" >&2; exit 2 ;;
+    pilot-writing-b)
+        # Letter B draws its stem over and over (README): does AR from scratch, the paper's
+        # "many epochs", teach it to remember the stem? Same data and sizes as the procedure.
+        mkdir -p "$here/pilot"
+        cd "$onnx"
+        nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/writing-40" --layers 6 --units 50 \
+            --window 200 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
+            --t0-windows 10 --window-starts letters --where letter=B --kind sm2sm --training autoregressive \
+            --ar-reset-steps 10 --epochs 300 --patience 300 --lr 3e-3 --select-every 20 --select-split writing-between \
+            --select-jobs 1 --out retrain/pilot/writing-40letters-B-arscratch-sm2sm-ar.onnx \
+            --checkpoint retrain/pilot/writing-40letters-B-arscratch-sm2sm-ar.pt --resume
+        ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b" >&2; exit 2 ;;
 esac
