@@ -111,7 +111,7 @@ def load_schema(set_dir: Path, fallback: Path | None = None) -> Schema:
                 f"export it with `bilateral export`, or pass --schema FILE"
             )
         path = fallback
-    raw = _read_json(path)
+    raw = read_json_object(path)
     version = _version(raw, path)
     rate = _control_rate(raw, path)
     roles = raw.get("roles")
@@ -132,8 +132,8 @@ def load_schema(set_dir: Path, fallback: Path | None = None) -> Schema:
     return schema
 
 
-def _read_json(path: Path) -> dict[str, Any]:
-    """Parses a JSON object, reporting the line of a syntax error."""
+def read_json_object(path: Path) -> dict[str, Any]:
+    """Parses a JSON object (schema.json, index.json), reporting the line of a syntax error."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as e:

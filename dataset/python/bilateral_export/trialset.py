@@ -7,7 +7,6 @@ skipped with a note; anything else missing or malformed is an ExportError naming
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ExportError
-from .schema import INDEX, SAMPLES_FILE, Schema, load_schema
+from .schema import INDEX, SAMPLES_FILE, Schema, load_schema, read_json_object
 
 INDEX_FILE = "index.json"
 
@@ -63,7 +62,7 @@ def load_set(set_dir: Path, fallback_schema: Path | None = None) -> TrialSet:
     index_path = set_dir / INDEX_FILE
     if not index_path.is_file():
         raise ExportError(f"{index_path}: missing (is {set_dir} a set folder?)")
-    index = _read_index(index_path)
+    index = read_json_object(index_path)
     schema = load_schema(set_dir, fallback_schema)
     task = index.get("task")
     if not isinstance(task, str) or not task:
@@ -103,19 +102,6 @@ def _field_names(path: Path) -> tuple[str, ...]:
     except (OSError, ValueError) as e:
         raise ExportError(f"{path}: not a readable .npy file ({e})") from None
     return tuple(array.dtype.names or ())
-
-
-def _read_index(path: Path) -> dict[str, Any]:
-    """Parses ``index.json`` as an object."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise ExportError(f"{path}: not valid JSON (line {e.lineno}: {e.msg})") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ExportError(f"{path}: cannot be read ({e})") from None
-    if not isinstance(data, dict):
-        raise ExportError(f"{path}: expected a JSON object at the top level")
-    return data
 
 
 def _trial(entry: Any, i: int, set_dir: Path, index_path: Path) -> Trial | None:
