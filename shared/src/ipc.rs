@@ -277,12 +277,40 @@ pub fn node(name: &str, prefix: &str) -> Result<Node<Ipc>, IpcError> {
         source,
     };
     let node_name = NodeName::new(name).map_err(|e| err(cause(e)))?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&node_name)
         .config(&config(prefix)?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| err(cause(e)))
+        .map_err(|e| err(cause(e)))?;
+    close_world_writable(prefix);
+    Ok(node)
+}
+
+/// iceoryx2 0.10 creates its node-id counter (`<prefix>…global_mgmt` in /dev/shm) readable and
+/// writable by everyone; another user who writes to it stops the run's next node from being
+/// created. Every node of a run belongs to the run's user, so this makes each such file of
+/// this user under `prefix` 0600 as soon as a node exists (a planted file is not ours and is
+/// left alone: with an unguessable prefix there is none).
+fn close_world_writable(prefix: &str) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let uid = unsafe { libc::geteuid() };
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        if !name.to_string_lossy().starts_with(prefix) {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else {
+            continue;
+        };
+        if meta.is_file() && meta.uid() == uid && meta.mode() & 0o022 != 0 {
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
 }
 
 /// Removes the shared-memory resources of dead nodes under `prefix`; returns how many nodes
