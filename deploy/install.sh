@@ -221,10 +221,6 @@ do_install() {
 
     ensure_dir 0755 root:root "$conf_dir"
     install_file 0644 "$here/iceoryx2.toml" "$conf_dir/iceoryx2.toml"
-    # The same file where iceoryx2's own tools look first (./config/iceoryx2.toml), so that
-    # `cd /etc/bilateral/inspect && iox2 service list` sees the deployment (iox2 has no flag
-    # for a config or a prefix).
-    install_file 0644 "$here/iceoryx2.toml" "$conf_dir/inspect/config/iceoryx2.toml"
     install_file 0644 "$here/bilateral.env" "$conf_dir/bilateral.env.dist"
     if [ -e "$conf_dir/bilateral.env" ]; then
         if cmp -s "$here/bilateral.env" "$conf_dir/bilateral.env"; then

@@ -186,6 +186,8 @@ for f in bilateral-session.service "${processes[@]}"; do
         lint "$f: RuntimeDirectoryPreserve=yes missing (stopping it would delete the others' iceoryx2 root)"
     grep -q '^PrivateDevices=yes' "$here/$f" && lint "$f: PrivateDevices=yes hides /dev/shm"
     grep -q '^EnvironmentFile=-/etc/bilateral/bilateral.env$' "$here/$f" || lint "$f: no EnvironmentFile"
+    grep -q '^EnvironmentFile=-/run/bilateral/session.env$' "$here/$f" ||
+        lint "$f: does not read the session's prefix from /run/bilateral/session.env"
 done
 for f in "${processes[@]}"; do
     [ "$(value "$f" Type)" = notify ] || lint "$f: not Type=notify"
