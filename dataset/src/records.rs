@@ -393,6 +393,21 @@ impl SampleRecord {
     pub fn tau_cmd(&self) -> [f64; 3] {
         [self.tau_cmd1, self.tau_cmd2, self.tau_cmd3]
     }
+    /// The model's prediction θ (NaN before the first and in teleoperation), rad.
+    pub fn theta_pred(&self) -> [f64; 3] {
+        [self.theta_pred1, self.theta_pred2, self.theta_pred3]
+    }
+    /// The model's prediction τ, N·m.
+    pub fn tau_pred(&self) -> [f64; 3] {
+        [self.tau_pred1, self.tau_pred2, self.tau_pred3]
+    }
+    /// The row of each model prediction, the cycle it applied from (none in teleoperation).
+    pub fn prediction_rows(samples: &[Self]) -> impl Iterator<Item = &Self> {
+        samples
+            .chunk_by(|a, b| a.model_steps == b.model_steps)
+            .map(|c| &c[0])
+            .filter(|r| r.model_steps > 0)
+    }
     /// What the slave tracked in position, rad: the recorded command, or the master's θres in
     /// a recording from before the command was recorded (teleoperation, where they are equal).
     pub fn theta_command(&self) -> [f64; 3] {

@@ -307,14 +307,11 @@ fn joint_series(samples: &[SampleRecord], j: usize, q: Quantity) -> (Series, Ser
             Quantity::Torque => ((t(r), -r.tau_s()[j]), (t(r), r.tau_command()[j])),
         })
         .unzip();
-    let predictions = samples
-        .chunk_by(|a, b| a.model_steps == b.model_steps)
-        .map(|c| &c[0])
-        .filter(|r| r.model_steps > 0)
+    let predictions = SampleRecord::prediction_rows(samples)
         .map(|r| {
             let v = match q {
-                Quantity::Angle => [r.theta_pred1, r.theta_pred2, r.theta_pred3][j],
-                Quantity::Torque => [r.tau_pred1, r.tau_pred2, r.tau_pred3][j],
+                Quantity::Angle => r.theta_pred()[j],
+                Quantity::Torque => r.tau_pred()[j],
             };
             (t(r), v)
         })

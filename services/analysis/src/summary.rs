@@ -132,14 +132,11 @@ impl ModelFigures {
     /// `None` when no prediction was recorded (teleoperation, or a recording from before the
     /// predictions were recorded).
     fn compute(samples: &[SampleRecord]) -> Option<Self> {
-        let steps: Vec<&SampleRecord> = samples
-            .chunk_by(|a, b| a.model_steps == b.model_steps)
-            .map(|c| &c[0])
-            .filter(|r| r.model_steps > 0 && r.theta_pred1.is_finite())
+        let steps: Vec<&SampleRecord> = SampleRecord::prediction_rows(samples)
+            .filter(|r| r.theta_pred1.is_finite())
             .collect();
         let last = steps.last()?;
-        let pred_theta = |r: &SampleRecord| [r.theta_pred1, r.theta_pred2, r.theta_pred3];
-        let pred_tau = |r: &SampleRecord| [r.tau_pred1, r.tau_pred2, r.tau_pred3];
+        let (pred_theta, pred_tau) = (SampleRecord::theta_pred, SampleRecord::tau_pred);
         Some(Self {
             predictions: last.model_steps,
             prediction_step_rms_rad: [0, 1, 2].map(|j| {
