@@ -1,8 +1,8 @@
 //! Another local user against a live run (the hardening issue's item 3), with a real second
 //! user: it cannot read or write the run's shared memory, cannot write into the run's iceoryx2
 //! root, and files it plants under the names a run would have had with predictable prefixes
-//! do not stop the next run from starting. Needs root (to create the user) and `useradd`;
-//! skipped, saying so, elsewhere.
+//! do not stop the next run from starting. Needs root (to create the user), `useradd` and
+//! `setpriv`; skipped, saying so, elsewhere.
 
 use bilateral_tests::bin;
 use std::path::{Path, PathBuf};
@@ -19,6 +19,17 @@ impl SecondUser {
     fn create() -> Option<Self> {
         // SAFETY: geteuid has no preconditions.
         if unsafe { libc::geteuid() } != 0 {
+            return None;
+        }
+        let has = |tool: &str| {
+            Command::new(tool)
+                .arg("--version")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status()
+                .is_ok()
+        };
+        if !has("setpriv") || !has("useradd") {
             return None;
         }
         let name = format!("blt{}", std::process::id() % 100_000);
@@ -79,7 +90,7 @@ fn denied(o: &Output) -> bool {
 #[test]
 fn another_user_can_neither_touch_a_run_nor_stop_the_next_from_starting() {
     let Some(other) = SecondUser::create() else {
-        eprintln!("SKIPPED: needs root and useradd to make a second user");
+        eprintln!("SKIPPED: needs root, useradd and setpriv to make a second user");
         return;
     };
     let dir = tempfile::tempdir().unwrap();
