@@ -101,3 +101,70 @@ pub fn shared_memory_under(prefix: &str) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+/// A lockstep teleop set of one 300 s drawing trial into `out`, started and left running: its
+/// processes stay up for several seconds, long enough to look at them from outside. Stop it
+/// with [`LiveSet::interrupt`].
+pub struct LiveSet {
+    child: std::process::Child,
+    out: PathBuf,
+}
+
+impl LiveSet {
+    /// Starts the set (output discarded).
+    pub fn start(out: &Path) -> Self {
+        let child = Command::new(bin("bilateral"))
+            .args([
+                "teleop",
+                "--task",
+                "drawing",
+                "--duration-s",
+                "300",
+                "--out",
+            ])
+            .arg(out)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("starting bilateral teleop");
+        Self {
+            child,
+            out: out.to_path_buf(),
+        }
+    }
+
+    /// The folder of the set's processes (`.processes-<prefix>/`, where their logs and the
+    /// run's iceoryx2 config are) and the prefix, once the supervisor has made it.
+    pub fn processes(&self) -> Option<(PathBuf, String)> {
+        std::fs::read_dir(&self.out).ok()?.flatten().find_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let prefix = name.strip_prefix(".processes-")?.to_string();
+            Some((e.path(), prefix))
+        })
+    }
+
+    /// Polls `ready` every 50 ms until it gives a value; panics after 60 s ("never came up").
+    pub fn wait_until<T>(&self, mut ready: impl FnMut(&Self) -> Option<T>) -> T {
+        let t0 = std::time::Instant::now();
+        loop {
+            assert!(
+                t0.elapsed() < std::time::Duration::from_secs(60),
+                "the run never came up"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            if let Some(v) = ready(self) {
+                return v;
+            }
+        }
+    }
+
+    /// SIGINT, as Ctrl-C, and its exit status.
+    pub fn interrupt(mut self) -> std::process::ExitStatus {
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(self.child.id() as i32),
+            nix::sys::signal::Signal::SIGINT,
+        )
+        .expect("SIGINT to bilateral");
+        self.child.wait().expect("waiting for bilateral")
+    }
+}

@@ -3,11 +3,10 @@
 //! their payload types and sizes and the slot limits. Skipped (saying so) where `iox2` is not
 //! installed; tests/run-all.sh installs it (`cargo install iceoryx2-cli --version 0.10.0`).
 
-use bilateral_tests::bin;
-use shared::msg::{BilateralState, ModelCommand, MotorCommand, SensorSample, WorldSample};
+use bilateral_tests::LiveSet;
+use shared::msg::{BilateralState, MotorCommand, SensorSample, WorldSample};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
 fn iox2() -> Option<PathBuf> {
     let home = std::env::var_os("HOME").map(PathBuf::from);
@@ -45,50 +44,17 @@ fn iox2_sees_a_live_runs_services_from_its_config_folder() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("live");
-    // A long lockstep trial: its processes stay up for several seconds.
-    let mut run = Command::new(bin("bilateral"))
-        .args([
-            "teleop",
-            "--task",
-            "drawing",
-            "--duration-s",
-            "300",
-            "--out",
-        ])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run = LiveSet::start(&out);
     // A lockstep set's processes serve its trials: their folder is .processes-<prefix>/.
-    let processes_dir = || {
-        std::fs::read_dir(&out)
-            .ok()?
-            .flatten()
-            .map(|e| e.path())
-            .find(|p| {
-                p.file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with(".processes-"))
-            })
-    };
-    let t0 = Instant::now();
-    let (logs, listed) = loop {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "the run never came up"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-        let Some(logs) = processes_dir() else {
-            continue;
-        };
+    let (logs, listed) = run.wait_until(|run| {
+        let (logs, _) = run.processes()?;
         if !logs.join(shared::ipc::INSPECTION_CONFIG).is_file() {
-            continue;
+            return None;
         }
         let list = run_iox2(&iox2, &logs, &["service", "list"]);
-        if list.contains("bilateral/sim/world") && list.contains("bilateral/controller/state") {
-            break (logs, list);
-        }
-    };
+        (list.contains("bilateral/sim/world") && list.contains("bilateral/controller/state"))
+            .then_some((logs, list))
+    });
     let config = logs.join(shared::ipc::INSPECTION_CONFIG);
     for service in [
         "bilateral/hw/sensor",
@@ -141,20 +107,14 @@ fn iox2_sees_a_live_runs_services_from_its_config_folder() {
             "{service}: {details}"
         );
     }
-    // The model's topic exists only in autonomous runs; its layout is still the contract's.
+    // The model's topic exists only in autonomous runs.
     assert!(!listed.contains("bilateral/inference/command"));
-    let _ = size_of::<ModelCommand>();
     // Another folder (no config) does not see the run: iox2 reads ./config/iceoryx2.toml.
     let elsewhere = run_iox2(&iox2, dir.path(), &["service", "list"]);
     assert!(
         !elsewhere.contains("bilateral/controller/state"),
         "{elsewhere}"
     );
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(run.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
-    let status = run.wait().unwrap();
+    let status = run.interrupt();
     assert!(!status.success(), "an interrupted set says so");
 }

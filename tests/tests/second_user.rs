@@ -4,10 +4,9 @@
 //! do not stop the next run from starting. Needs root (to create the user), `useradd` and
 //! `setpriv`; skipped, saying so, elsewhere.
 
-use bilateral_tests::bin;
+use bilateral_tests::{bin, LiveSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 /// A system user made for the test and removed when it ends, however it ends.
 struct SecondUser {
@@ -101,42 +100,14 @@ fn another_user_can_neither_touch_a_run_nor_stop_the_next_from_starting() {
     )
     .unwrap();
     let out = dir.path().join("live");
-    let mut run = Command::new(bin("bilateral"))
-        .args([
-            "teleop",
-            "--task",
-            "drawing",
-            "--duration-s",
-            "300",
-            "--out",
-        ])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let prefix = loop {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "the run never came up"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-        let found = std::fs::read_dir(&out).ok().and_then(|d| {
-            d.flatten().find_map(|e| {
-                let n = e.file_name().to_string_lossy().to_string();
-                n.strip_prefix(".processes-").map(str::to_string)
-            })
-        });
-        if let Some(p) = found {
-            if shm_files(&p)
-                .iter()
-                .any(|f| f.to_string_lossy().ends_with(".data"))
-            {
-                break p;
-            }
-        }
-    };
+    let run = LiveSet::start(&out);
+    let prefix = run.wait_until(|run| {
+        let (_, prefix) = run.processes()?;
+        shm_files(&prefix)
+            .iter()
+            .any(|f| f.to_string_lossy().ends_with(".data"))
+            .then_some(prefix)
+    });
     let files = shm_files(&prefix);
     let data = files
         .iter()
@@ -158,12 +129,7 @@ fn another_user_can_neither_touch_a_run_nor_stop_the_next_from_starting() {
     let root = shared::ipc::private_root_path().unwrap();
     let plant = other.sh(&format!("touch '{}/planted'", root.display()));
     assert!(denied(&plant), "planting in {}: {plant:?}", root.display());
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(run.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
-    run.wait().unwrap();
+    run.interrupt();
 
     // Planting under the names the next run would have had with the old predictable
     // prefixes (bl<pid>t0g0_, bl<pid>s1g0_ for the next few pids) stops nothing.
