@@ -9,8 +9,9 @@
 #   sudo deploy/install.sh --uninstall --purge   # also those (recorded data included!)
 #
 # Installs: the binaries from target/release to /usr/local/bin, the units to
-# /etc/systemd/system, bilateral.env and iceoryx2.toml to /etc/bilateral/ (an existing
-# bilateral.env is kept; the shipped one goes next to it as bilateral.env.dist), the session
+# /etc/systemd/system, bilateral.env, the system configuration (bilateral.example.toml as
+# bilateral.toml) and iceoryx2.toml to /etc/bilateral/ (an existing bilateral.env or
+# bilateral.toml is kept; the shipped one goes next to it as ….dist), the session
 # helper to /usr/local/lib/bilateral/, this folder's README to /usr/local/share/doc/bilateral/,
 # /etc/security/limits.d/bilateral.conf, and the system user and group bilateral (no login
 # shell, home /var/lib/bilateral). Nothing is enabled or started.
@@ -184,9 +185,24 @@ install_onnxruntime() {
     fi
 }
 
+# Installs deploy/$1 as $conf_dir/$2 unless the lab has edited that file; the shipped version
+# always lands next to it as $2.dist.
+install_kept() {
+    install_file 0644 "$here/$1" "$conf_dir/$2.dist"
+    if [ -e "$conf_dir/$2" ]; then
+        if cmp -s "$here/$1" "$conf_dir/$2"; then
+            say "unchanged  $conf_dir/$2"
+        else
+            say "keep       $conf_dir/$2 (your edits; compare with $2.dist)"
+        fi
+    else
+        install_file 0644 "$here/$1" "$conf_dir/$2"
+    fi
+}
+
 do_install() {
     local b f missing=()
-    for f in "${units[@]}" bilateral-new-session bilateral.env iceoryx2.toml limits-bilateral.conf \
+    for f in "${units[@]}" bilateral-new-session bilateral.env bilateral.example.toml iceoryx2.toml limits-bilateral.conf \
         README.md hardware-driver.conf.example; do
         [ -f "$here/$f" ] || missing+=("deploy/$f")
     done
@@ -221,16 +237,8 @@ do_install() {
 
     ensure_dir 0755 root:root "$conf_dir"
     install_file 0644 "$here/iceoryx2.toml" "$conf_dir/iceoryx2.toml"
-    install_file 0644 "$here/bilateral.env" "$conf_dir/bilateral.env.dist"
-    if [ -e "$conf_dir/bilateral.env" ]; then
-        if cmp -s "$here/bilateral.env" "$conf_dir/bilateral.env"; then
-            say "unchanged  $conf_dir/bilateral.env"
-        else
-            say "keep       $conf_dir/bilateral.env (your edits; compare with bilateral.env.dist)"
-        fi
-    else
-        install_file 0644 "$here/bilateral.env" "$conf_dir/bilateral.env"
-    fi
+    install_kept bilateral.env bilateral.env
+    install_kept bilateral.example.toml bilateral.toml
 
     install_file 0644 "$here/limits-bilateral.conf" "$limits_file"
     install_file 0644 "$here/README.md" "$doc_dir/README.md"
@@ -257,7 +265,8 @@ do_install() {
 $done_word. Next steps (details: $doc_dir/README.md):
   1. Let yourself read the recorded runs and use realtime limits by hand, then log in again:
        sudo usermod -aG $group $who
-  2. Choose the task, the trial length and the cores in $conf_dir/bilateral.env.
+  2. Choose the task and the trial length in $conf_dir/bilateral.env, the processes' settings
+     in $conf_dir/bilateral.toml.
   3. Isolate cores 2 and 3 for the hardware and the controller (kernel command line:
        isolcpus=2,3 nohz_full=2,3 rcu_nocbs=2,3 irqaffinity=0,1) and reboot; a PREEMPT_RT
        kernel is recommended (Debian/Ubuntu: linux-image-rt-amd64 / linux-realtime).

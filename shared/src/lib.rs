@@ -7,6 +7,7 @@
 //! crate's.
 
 pub mod clock;
+pub mod config;
 pub mod control;
 pub mod ipc;
 pub mod kinematics;

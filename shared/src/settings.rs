@@ -1,7 +1,7 @@
-//! The settings the supervisor's configuration hands to a process and the process takes as
-//! flags: one type and one default each, defined here once, so that neither side spells a
-//! value or a default of its own (the supervisor's TOML, the process's `--help` and
-//! deploy/bilateral.example.toml all read these).
+//! The types and defaults of the settings in the system configuration ([`crate::config`]),
+//! which the supervisor hands whole to every process: one type and one default each, defined
+//! here once (the configuration's `Default`, the deployment's units, checked by
+//! `tests/tests/deploy.rs`, and deploy/bilateral.example.toml, checked by `config`'s tests).
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

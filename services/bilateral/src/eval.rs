@@ -9,12 +9,12 @@ use analysis::eval::{EvalTrial, Sweep, SweepModel};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use shared::clock::ClockMode;
+use shared::config::SystemConfig;
 use shared::task::Task;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
-use supervisor::config::SystemConfig;
 
 /// What to evaluate.
 #[derive(Debug, Clone)]

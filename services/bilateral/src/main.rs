@@ -7,10 +7,10 @@ use bilateral::model::check_model;
 use bilateral::set::{run_set, SetOutcome, SetRequest};
 use clap::{Parser, Subcommand};
 use shared::clock::ClockMode;
+use shared::config::SystemConfig;
 use shared::task::{Condition, Task};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use supervisor::config::SystemConfig;
 
 /// Bilateral control-based imitation learning on (simulated) Touch robots.
 #[derive(Debug, Parser)]
@@ -153,7 +153,8 @@ enum Command {
         prefix: Option<String>,
     },
     /// Check a hardware driver against the hardware contract: timing, cycle counters, units
-    /// and signs, watchdog, torque limits, clean shut-down (docs/hardware.md). Starts `--driver` with `--clock realtime --watchdog-ms W --max-torque-nm L`
+    /// and signs, watchdog, torque limits, clean shut-down (docs/hardware.md). Starts `--driver` with `--clock realtime --config C --max-torque-nm L` (C: the default
+    /// configuration with `[hardware] watchdog_ms = W`)
     /// and the arguments after `--`, plays the controller's side, prints PASS/FAIL per check;
     /// exit status 0 only if the driver conforms.
     Conformance {

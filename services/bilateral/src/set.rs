@@ -9,9 +9,9 @@ use analysis::summary::{CommandSource, TaskMeasure, TrialSummary};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use shared::clock::ClockMode;
+use shared::config::SystemConfig;
 use shared::task::{Condition, Task};
 use std::path::{Path, PathBuf};
-use supervisor::config::SystemConfig;
 
 /// What the user asked for, validated.
 #[derive(Debug, Clone)]

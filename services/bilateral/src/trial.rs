@@ -10,12 +10,12 @@ use analysis::summary::TrialSummary;
 use anyhow::{bail, Context, Result};
 use dataset::{read_npy, SampleRecord, TraceRecord};
 use shared::clock::ClockMode;
+use shared::config::{OnFailure, SystemConfig};
 use shared::msg::TrialStart;
 use shared::task::{Condition, DEMONSTRATION_LETTERS};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use supervisor::config::{OnFailure, SystemConfig};
 use supervisor::{EventLog, ProcessSpec, Run, RunOutcome, RunRecord};
 
 /// What one trial runs.
@@ -95,35 +95,20 @@ fn os(v: impl Into<OsString>) -> OsString {
     v.into()
 }
 
-/// Scheduling and extra arguments from a config section.
-fn scheduling(
-    clock: ClockMode,
-    priority: Option<i32>,
-    cpu: Option<usize>,
-    extra: &[String],
-) -> Vec<OsString> {
-    let mut args = Vec::new();
-    if clock == ClockMode::Realtime {
-        if let Some(p) = priority {
-            args.extend([os("--priority"), os(p.to_string())]);
-        }
-        if let Some(c) = cpu {
-            args.extend([os("--cpu"), os(c.to_string())]);
-        }
-    }
-    args.extend(extra.iter().map(os));
-    args
-}
-
 /// The processes of one trial, in start order: recorder, inference (autonomous runs: it must
 /// be subscribed before the first state exists, and serves until the controller has
 /// finished), controller, hardware (it starts the clock).
+///
+/// Every setting reaches the processes in one piece: `config_file`, the resolved
+/// configuration ([`SystemConfig::write_resolved`]), from which each reads its own section.
+/// The command line carries only what the run is: task, clock, model, and the trial.
 ///
 /// `partial: None` starts them to serve trial after trial (`--serve-trials`): what differs
 /// between trials (condition, seed, length, folder) then comes with each trial's announcement.
 fn process_specs(
     bins: &Binaries,
     config: &SystemConfig,
+    config_file: &Path,
     plan: &TrialPlan,
     partial: Option<&Path>,
 ) -> Vec<ProcessSpec> {
@@ -142,6 +127,7 @@ fn process_specs(
         Some(dir) => v.extend([os("--out"), dir.as_os_str().to_owned()]),
         None => v.push(os("--serve-trials")),
     };
+    let settings = || [os("--config"), config_file.as_os_str().to_owned()];
     let mut recorder = vec![os("--task"), os(&task)];
     out(&mut recorder);
     if partial.is_some() {
@@ -154,23 +140,10 @@ fn process_specs(
     }
     recorder.extend(rec.args.iter().map(os));
     let mut controller = vec![os("--clock"), os(&clock)];
+    controller.extend(settings());
     out(&mut controller);
-    controller.extend([
-        os("--miss-policy"),
-        os(ctl.miss_policy.to_string()),
-        os("--miss-run-limit"),
-        os(ctl.miss_run_limit.to_string()),
-        os("--max-command-age-cycles"),
-        os(ctl.max_command_age_cycles.to_string()),
-    ]);
-    let mut hardware = vec![
-        os("--task"),
-        os(&task),
-        os("--clock"),
-        os(&clock),
-        os("--watchdog-ms"),
-        os(hw.watchdog_ms.to_string()),
-    ];
+    let mut hardware = vec![os("--task"), os(&task), os("--clock"), os(&clock)];
+    hardware.extend(settings());
     if partial.is_some() {
         hardware.extend([
             os("--condition"),
@@ -197,13 +170,10 @@ fn process_specs(
             os(&task),
             os("--clock"),
             os(&clock),
-            os("--intra-threads"),
-            os(inf.intra_threads.to_string()),
-            os("--range-margin"),
-            os(inf.range_margin.to_string()),
         ];
+        args.extend(settings());
         out(&mut args);
-        args.extend(scheduling(plan.clock, inf.priority, inf.cpu, &inf.args));
+        args.extend(inf.args.iter().map(os));
         specs.push(ProcessSpec {
             role: "inference",
             program: bins.inference.clone(),
@@ -217,12 +187,8 @@ fn process_specs(
         }
         hardware.push(os("--no-operator"));
     }
-    if let (ClockMode::Realtime, Some(lead)) = (plan.clock, hw.phase_lead_us) {
-        hardware.push(os("--phase-lead-us"));
-        hardware.push(os(lead.to_string()));
-    }
-    controller.extend(scheduling(plan.clock, ctl.priority, ctl.cpu, &ctl.args));
-    hardware.extend(scheduling(plan.clock, hw.priority, hw.cpu, &hw.args));
+    controller.extend(ctl.args.iter().map(os));
+    hardware.extend(hw.args.iter().map(os));
     specs.push(ProcessSpec {
         role: "controller",
         program: bins.controller.clone(),
@@ -291,7 +257,10 @@ pub fn run_trial(
     let partial = fresh_partial(out, plan)?;
     let logs = partial.join("logs");
     let condition = plan.condition.to_string();
-    let specs = process_specs(bins, config, plan, Some(&partial));
+    let config_file = config
+        .write_resolved(&logs)
+        .with_context(|| format!("writing the configuration into {}", logs.display()))?;
+    let specs = process_specs(bins, config, &config_file, plan, Some(&partial));
     let prefix =
         shared::ipc::run_prefix(shared::ipc::RunScope::Trial, plan.index as u64, plan.tag)?;
     announce_prefix(&partial, plan, &prefix)?;
@@ -468,6 +437,13 @@ impl<'a> TrialRunner<'a> {
         let wall_s = t0.elapsed().as_secs_f64();
         let trial_logs = partial.join("logs");
         copy_log_slices(&logs, &from, &trial_logs);
+        // The trial's record of the settings its processes ran with (the set's copy goes).
+        if let Err(e) = self.config.write_resolved(&trial_logs) {
+            tracing::warn!(
+                "cannot write the configuration into {}: {e}",
+                trial_logs.display()
+            );
+        }
         write_events(&partial, &record);
         let prefix = live.prefix.clone();
         let outcome = outcome.map_err(|e| match e {
@@ -514,7 +490,11 @@ impl<'a> TrialRunner<'a> {
         std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
         // iox2 (iceoryx2's CLI) has no prefix flag: it reads ./config/iceoryx2.toml.
         shared::ipc::write_inspection_config(&logs, &prefix)?;
-        let specs = process_specs(self.bins, self.config, plan, None);
+        let config_file = self
+            .config
+            .write_resolved(&logs)
+            .with_context(|| format!("writing the configuration into {}", logs.display()))?;
+        let specs = process_specs(self.bins, self.config, &config_file, plan, None);
         let ready = Duration::from_secs_f64(self.config.supervisor.ready_timeout_s);
         tracing::info!(
             "processes of the set under iceoryx2 prefix {prefix} (their logs: {0}; inspect live: cd {0} && iox2 service list)",

@@ -4,11 +4,11 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use controller::core::{AutonomousConfig, ControllerConfig};
 use controller::io::Ports;
-use controller::rt::{self, LoopEnd, LoopOptions, MissAction, MissPolicy};
+use controller::rt::{self, LoopEnd, LoopOptions, MissPolicy};
 use shared::clock::ClockMode;
+use shared::config::SystemConfig;
 use shared::msg::ProcessKind;
 use shared::realtime::{self, RealtimeRequest};
-use shared::settings;
 use shared::trials::TrialPorts;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -26,12 +26,11 @@ struct Args {
     /// Write timing-controller.json here at the end.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// SCHED_FIFO priority (realtime mode).
-    #[arg(long, default_value_t = settings::CONTROLLER_PRIORITY)]
-    priority: i32,
-    /// CPU core to pin the loop to.
+    /// The system configuration (TOML, `shared::config`): the controller reads its
+    /// `[controller]` section (priority, CPU, miss policy, command age). Default: the built-in
+    /// defaults.
     #[arg(long)]
-    cpu: Option<usize>,
+    config: Option<PathBuf>,
     /// Autonomous mode: the slave follows the inference process's model commands.
     #[arg(long)]
     autonomous: bool,
@@ -39,15 +38,6 @@ struct Args {
     /// each one (smoother torque, one more period of delay).
     #[arg(long)]
     interpolate: bool,
-    /// Autonomous mode: a model command older than this many cycles latches safe stop.
-    #[arg(long, default_value_t = AutonomousConfig::default().max_command_age_cycles)]
-    max_command_age_cycles: u64,
-    /// Realtime: what a run of consecutive deadline misses does.
-    #[arg(long, default_value_t = MissPolicy::DEFAULT.action)]
-    miss_policy: MissAction,
-    /// Realtime: consecutive deadline misses that trigger the policy.
-    #[arg(long, default_value_t = MissPolicy::DEFAULT.run_limit)]
-    miss_run_limit: u32,
     /// Lockstep sets: serve trial after trial as the supervisor announces them on
     /// bilateral/set/trial (each with fresh filters, observers and safe-stop latch, and its
     /// timing file in the trial's folder), until SIGTERM.
@@ -78,11 +68,20 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<std::process::ExitCode> {
     let args = Args::parse();
     shared::process::install_termination_handler().context("installing signal handlers")?;
+    let settings = SystemConfig::load_or_default(args.config.as_deref())?.controller;
+    let described = format!(
+        "settings from {}: miss policy {} after {} consecutive misses, a model command older than {} cycles latches safe stop",
+        SystemConfig::source(args.config.as_deref()),
+        settings.miss_policy,
+        settings.miss_run_limit,
+        settings.max_command_age_cycles
+    );
+    tracing::info!("controller: {described}");
     let prefix = args.prefix.unwrap_or_else(shared::ipc::prefix_from_env);
     if args.clock == ClockMode::Realtime {
         let report = realtime::apply(&RealtimeRequest {
-            fifo_priority: Some(args.priority),
-            cpu: args.cpu,
+            fifo_priority: Some(settings.priority),
+            cpu: settings.cpu,
             lock_memory: true,
         });
         report.warn_missing();
@@ -90,19 +89,12 @@ fn run() -> Result<std::process::ExitCode> {
             tracing::warn!("realtime guarantee missing: {missing}");
         }
     }
-    let limit = shared::settings::MAX_COMMAND_AGE_CYCLES_LIMIT;
-    if !(1..=limit).contains(&args.max_command_age_cycles) {
-        anyhow::bail!(
-            "--max-command-age-cycles {} must be 1 … {limit}: a larger age turns the stale-command safe stop off",
-            args.max_command_age_cycles
-        );
-    }
     let ports = Ports::open(&prefix, args.clock, args.autonomous)
         .context("opening the controller's ports")?;
     let config = ControllerConfig {
         autonomous: args.autonomous.then_some(AutonomousConfig {
             interpolate: args.interpolate,
-            max_command_age_cycles: args.max_command_age_cycles,
+            max_command_age_cycles: settings.max_command_age_cycles,
             ..AutonomousConfig::default()
         }),
         ..ControllerConfig::default()
@@ -116,8 +108,8 @@ fn run() -> Result<std::process::ExitCode> {
         inject_every: args.inject_every,
         lockstep_inference_timeout: Duration::from_secs(5),
         miss_policy: MissPolicy {
-            action: args.miss_policy,
-            run_limit: args.miss_run_limit.max(1),
+            action: settings.miss_policy,
+            run_limit: settings.miss_run_limit,
         },
     };
     if args.serve_trials {
@@ -128,6 +120,11 @@ fn run() -> Result<std::process::ExitCode> {
             .context("opening the trial boundary")?;
         shared::process::notify_ready();
         while let Some(trial) = trials.next() {
+            // Each trial's slice of the log says what it ran with.
+            tracing::info!(
+                "controller: trial {} of the set, {described}",
+                trial.sequence
+            );
             // The model's answer to the last state of the previous trial was never taken.
             let _ = ports.newest_model_command();
             let report = rt::run(&ports, config, opts);

@@ -36,9 +36,10 @@ use std::time::Duration;
 pub struct ConformanceOptions {
     /// The driver executable.
     pub driver: PathBuf,
-    /// Its own arguments (after the suite's `--clock realtime --watchdog-ms --max-torque-nm`).
+    /// Its own arguments (after the suite's `--clock realtime --config --max-torque-nm`).
     pub driver_args: Vec<OsString>,
-    /// The watchdog time the driver is started with, ms.
+    /// The watchdog time the driver is started with (`[hardware] watchdog_ms` of the
+    /// configuration it is handed), ms.
     pub watchdog_ms: f64,
     /// The torque limit the driver is started with, N·m (every joint).
     pub limit_nm: f64,
@@ -166,6 +167,13 @@ pub fn run(opts: &ConformanceOptions) -> Result<ConformanceReport, ConformanceEr
     std::fs::create_dir_all(&log_dir).map_err(start_err(log_dir.clone()))?;
     let log = log_dir.join("driver.log");
     let log_file = std::fs::File::create(&log).map_err(start_err(log.clone()))?;
+    // The driver gets its settings as every hardware process does: the system configuration,
+    // here the defaults with the suite's watchdog.
+    let mut config = shared::config::SystemConfig::default();
+    config.hardware.watchdog_ms = opts.watchdog_ms;
+    let config_file = config
+        .write_resolved(&log_dir)
+        .map_err(start_err(log_dir.join(shared::config::RESOLVED_FILE_NAME)))?;
     let mut report = ConformanceReport {
         driver: opts.driver.clone(),
         prefix: prefix.clone(),
@@ -189,8 +197,8 @@ pub fn run(opts: &ConformanceOptions) -> Result<ConformanceReport, ConformanceEr
     let mut child = Command::new(&opts.driver)
         .arg("--clock")
         .arg("realtime")
-        .arg("--watchdog-ms")
-        .arg(opts.watchdog_ms.to_string())
+        .arg("--config")
+        .arg(&config_file)
         .arg("--max-torque-nm")
         .arg(opts.limit_nm.to_string())
         .args(&opts.driver_args)

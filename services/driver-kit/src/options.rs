@@ -1,9 +1,12 @@
 //! What a driver run is configured with: validated [`DriverOptions`], and the command-line
 //! flags every driver shares ([`DriverArgs`], plus [`TrialArgs`], the trial flags the
-//! supervisor passes to any hardware program).
+//! supervisor passes to any hardware program). The system's settings for the hardware
+//! (watchdog, phase lead, priority, CPU) come whole from the system configuration's
+//! `[hardware]` section (`--config`, `shared::config`), as for every process.
 
 use crate::limits::TorqueLimits;
 use shared::clock::ClockMode;
+use shared::config::{ConfigError, SystemConfig};
 use shared::params::CONTROL_PERIOD_S;
 use shared::realtime::RealtimeRequest;
 use std::path::PathBuf;
@@ -75,12 +78,12 @@ impl DriverOptions {
     }
 }
 
-/// A flag value out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// A flag value out of range, or a configuration that could not be read.
+#[derive(Debug, thiserror::Error)]
 pub enum OptionsError {
-    /// The watchdog must be in (0, 1000] ms.
-    #[error("--watchdog-ms {0} must be in (0, 1000]")]
-    Watchdog(f64),
+    /// The system configuration could not be read or was refused.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     /// The lockstep timeout must be in (0, 3600] s.
     #[error("--lockstep-timeout-s {0} must be in (0, 3600]")]
     LockstepTimeout(f64),
@@ -90,11 +93,6 @@ pub enum OptionsError {
     /// The duration must be in (0, 86400] s.
     #[error("--duration-s {0} must be in (0, 86400]")]
     Duration(f64),
-    /// The phase lead must be in [0, 800] µs.
-    #[error(
-        "--phase-lead-us {0} must be in [0, 800] (0: read right after the torques are written)"
-    )]
-    PhaseLead(f64),
 }
 
 /// The flags every driver shares (`#[command(flatten)]` them into the driver's own).
@@ -106,9 +104,10 @@ pub struct DriverArgs {
     /// iceoryx2 prefix of this run (default: $BILATERAL_IOX_PREFIX or "bilateral_").
     #[arg(long)]
     pub prefix: Option<String>,
-    /// Realtime: zero torque if no command arrives for this long, ms.
-    #[arg(long, default_value_t = shared::settings::HARDWARE_WATCHDOG_MS)]
-    pub watchdog_ms: f64,
+    /// The system configuration (TOML, `shared::config`): the driver reads its `[hardware]`
+    /// section (watchdog, phase lead, priority, CPU). Default: the built-in defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Lockstep: give up if no command arrives for this long, s.
     #[arg(long, default_value_t = 2.0)]
     pub lockstep_timeout_s: f64,
@@ -116,31 +115,27 @@ pub struct DriverArgs {
     /// Commands beyond it are clamped before the device sees them.
     #[arg(long, default_value = "0.45")]
     pub max_torque_nm: String,
-    /// Realtime: SCHED_FIFO priority (below the controller's).
-    #[arg(long)]
-    pub priority: Option<i32>,
-    /// Realtime: CPU core to pin to.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// Realtime: read the encoders this long before the controller's next tick, µs (0: right
-    /// after writing the torques; the controller then steps on a sample one period old).
-    #[arg(long, default_value_t = DEFAULT_PHASE_LEAD_NS as f64 / 1e3)]
-    pub phase_lead_us: f64,
 }
 
 impl DriverArgs {
     /// The validated options (the prefix from `--prefix` or the environment).
     pub fn options(&self) -> Result<DriverOptions, OptionsError> {
-        if !(self.watchdog_ms > 0.0 && self.watchdog_ms <= 1000.0) {
-            return Err(OptionsError::Watchdog(self.watchdog_ms));
-        }
+        // The configuration checks its own ranges (watchdog, phase lead, priority).
+        let hardware = SystemConfig::load_or_default(self.config.as_deref())?.hardware;
+        tracing::info!(
+            "hardware: settings from {}: watchdog {} ms, phase lead {}",
+            SystemConfig::source(self.config.as_deref()),
+            hardware.watchdog_ms,
+            hardware
+                .phase_lead_us
+                .map_or_else(|| "the driver's default".into(), |us| format!("{us} µs"))
+        );
         if !(self.lockstep_timeout_s > 0.0 && self.lockstep_timeout_s <= 3600.0) {
             return Err(OptionsError::LockstepTimeout(self.lockstep_timeout_s));
         }
-        let lead_ns = self.phase_lead_us * 1e3;
-        if !(lead_ns >= 0.0 && lead_ns <= MAX_PHASE_LEAD_NS as f64) {
-            return Err(OptionsError::PhaseLead(self.phase_lead_us));
-        }
+        let lead_ns = hardware
+            .phase_lead_us
+            .map_or(DEFAULT_PHASE_LEAD_NS, |us| (us * 1e3).round() as u64);
         let bad = || OptionsError::TorqueLimit(self.max_torque_nm.clone());
         let values: Vec<f64> = self
             .max_torque_nm
@@ -165,7 +160,7 @@ impl DriverArgs {
         Ok(DriverOptions {
             clock: self.clock,
             prefix,
-            watchdog_ns: (self.watchdog_ms * 1e6) as u64,
+            watchdog_ns: (hardware.watchdog_ms * 1e6) as u64,
             lockstep_timeout: Duration::from_secs_f64(self.lockstep_timeout_s),
             limits: TorqueLimits {
                 master_nm: joints,
@@ -173,11 +168,11 @@ impl DriverArgs {
             },
             last_cycle: None,
             realtime: RealtimeRequest {
-                fifo_priority: self.priority,
-                cpu: self.cpu,
+                fifo_priority: Some(hardware.priority),
+                cpu: hardware.cpu,
                 lock_memory: true,
             },
-            phase_lead_ns: lead_ns as u64,
+            phase_lead_ns: lead_ns,
         })
     }
 }
@@ -257,18 +252,44 @@ mod tests {
             let cli = Cli::parse_from(["x", flag.as_str()]);
             assert!(cli.driver.options().is_err(), "{bad}");
         }
-        let cli = Cli::parse_from(["x", "--watchdog-ms", "0"]);
-        assert!(cli.driver.options().is_err());
         assert_eq!(o.phase_lead_ns, DEFAULT_PHASE_LEAD_NS);
-        let lead = |v: &str| {
-            let flag = format!("--phase-lead-us={v}");
+        assert_eq!(
+            o.realtime.fifo_priority,
+            Some(shared::settings::HARDWARE_PRIORITY)
+        );
+        // The hardware's settings come from the system configuration's [hardware] section.
+        let dir = std::env::temp_dir().join(format!("driver-options-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let with = |text: &str| {
+            let path = dir.join("c.toml");
+            std::fs::write(&path, text).unwrap();
+            let flag = format!("--config={}", path.display());
             Cli::parse_from(["x", flag.as_str()]).driver.options()
         };
-        assert_eq!(lead("0").unwrap().phase_lead_ns, 0);
-        assert_eq!(lead("350").unwrap().phase_lead_ns, 350_000);
-        for bad in ["-1", "801", "NaN"] {
-            let e = lead(bad).unwrap_err().to_string();
-            assert!(e.contains("--phase-lead-us"), "{bad}: {e}");
+        let o =
+            with("[hardware]\nwatchdog_ms = 2.5\nphase_lead_us = 350.0\npriority = 60\ncpu = 1\n")
+                .unwrap();
+        assert_eq!(o.watchdog_ns, 2_500_000);
+        assert_eq!(o.phase_lead_ns, 350_000);
+        assert_eq!(o.realtime.fifo_priority, Some(60));
+        assert_eq!(o.realtime.cpu, Some(1));
+        assert_eq!(
+            with("[hardware]\nphase_lead_us = 0.0\n")
+                .unwrap()
+                .phase_lead_ns,
+            0
+        );
+        for (bad, key) in [
+            ("[hardware]\nwatchdog_ms = 0.0\n", "hardware.watchdog_ms"),
+            (
+                "[hardware]\nphase_lead_us = 801.0\n",
+                "hardware.phase_lead_us",
+            ),
+            ("[hardware]\nwatchdog = 1.0\n", "watchdog"),
+        ] {
+            let e = with(bad).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("c.toml"), "{bad}: {e}");
         }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

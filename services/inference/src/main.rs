@@ -6,8 +6,9 @@ use inference::contract::ContractError;
 use inference::io::Ports;
 use inference::policy::Policy;
 use inference::rt::{self, LoopEnd, LoopOptions};
-use inference::session::{self, ModelSession, SessionOptions, DEFAULT_RANGE_MARGIN};
+use inference::session::{self, ModelSession, SessionOptions};
 use shared::clock::ClockMode;
+use shared::config::SystemConfig;
 use shared::msg::ProcessKind;
 use shared::realtime::{self, RealtimeRequest};
 use shared::trials::TrialPorts;
@@ -45,21 +46,13 @@ struct Args {
     /// onnx/setup.sh` installs in .venv).
     #[arg(long)]
     ort_library: Option<PathBuf>,
-    /// ONNX Runtime intra-op threads.
-    #[arg(long, default_value_t = shared::settings::INTRA_THREADS)]
-    intra_threads: usize,
+    /// The system configuration (TOML, `shared::config`): inference reads its `[inference]`
+    /// section (intra-op threads, range margin, priority, CPU). Default: the built-in defaults.
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Let ONNX Runtime's threads spin between steps.
     #[arg(long)]
     spinning: bool,
-    /// Refuse predictions further than this fraction of the trained range outside it.
-    #[arg(long, default_value_t = DEFAULT_RANGE_MARGIN)]
-    range_margin: f64,
-    /// SCHED_FIFO priority (realtime mode; below the controller's).
-    #[arg(long, default_value_t = shared::settings::INFERENCE_PRIORITY)]
-    priority: i32,
-    /// CPU core to pin the loop to.
-    #[arg(long)]
-    cpu: Option<usize>,
     /// Lockstep sets: serve trial after trial as the supervisor announces them on
     /// bilateral/set/trial (the LSTM state reset and primed for each, its timing file in the
     /// trial's folder), until SIGTERM; the model is loaded and warmed up once.
@@ -83,24 +76,23 @@ fn main() -> ExitCode {
 
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
-    if !(args.range_margin.is_finite()
-        && (0.0..=shared::settings::RANGE_MARGIN_LIMIT).contains(&args.range_margin))
-    {
-        anyhow::bail!(
-            "--range-margin {} must be 0 … {}: a larger or non-finite margin turns the out-of-range check off",
-            args.range_margin,
-            shared::settings::RANGE_MARGIN_LIMIT
-        );
-    }
+    let settings = SystemConfig::load_or_default(args.config.as_deref())?.inference;
+    let described = format!(
+        "settings from {}: {} intra-op threads, range margin {}",
+        SystemConfig::source(args.config.as_deref()),
+        settings.intra_threads,
+        settings.range_margin
+    );
+    tracing::info!("inference: {described}");
     shared::process::install_termination_handler().context("installing signal handlers")?;
     let library = session::find_library(args.ort_library.as_deref()).context(
         "the ONNX Runtime library was not found: run `bash onnx/setup.sh`, or set ORT_DYLIB_PATH / --ort-library",
     )?;
     let env = session::environment(&library)?;
     let options = SessionOptions {
-        intra_threads: args.intra_threads,
+        intra_threads: settings.intra_threads,
         spinning: args.spinning,
-        range_margin: args.range_margin,
+        range_margin: settings.range_margin,
     };
     let mut model = ModelSession::load(&env, &args.model, options)?;
     let contract = model.contract().clone();
@@ -141,8 +133,8 @@ fn run() -> Result<ExitCode> {
         .with_context(|| format!("warming up {}", args.model.display()))?;
     if args.clock == ClockMode::Realtime {
         let report = realtime::apply(&RealtimeRequest {
-            fifo_priority: Some(args.priority),
-            cpu: args.cpu,
+            fifo_priority: Some(settings.priority),
+            cpu: settings.cpu,
             lock_memory: true,
         });
         report.warn_missing();
@@ -172,6 +164,11 @@ fn run() -> Result<ExitCode> {
             .context("opening the trial boundary")?;
         shared::process::notify_ready();
         while let Some(trial) = trials.next() {
+            // Each trial's slice of the log says what it ran with.
+            tracing::info!(
+                "inference: trial {} of the set, {described}",
+                trial.sequence
+            );
             policy.reset();
             let opts = LoopOptions {
                 last_cycle: Some(trial.cycles.saturating_sub(1)),

@@ -83,11 +83,12 @@ fn run() -> Result<ExitCode> {
         while let Some(trial) = trials.next() {
             device.sim = world(trial.condition(), trial.seed, Some(trial.duration_s))?;
             tracing::info!(
-                "sim: trial {} of the set: {}, seed {}, {} s",
+                "sim: trial {} of the set: {}, seed {}, {} s, watchdog {} ms",
                 trial.sequence,
                 trial.condition(),
                 trial.seed,
-                trial.duration_s
+                trial.duration_s,
+                options.watchdog_ns as f64 / 1e6
             );
             let summary = session.run(&mut device, &options)?;
             if summary.end != RunEnd::Finished {

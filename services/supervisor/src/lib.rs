@@ -4,11 +4,12 @@
 //!
 //! - [`spawn`]: one child process with its log and readiness handshake.
 //! - [`run`]: a set of children started, watched and stopped as one run, its events collected.
-//! - [`config`]: the system's TOML configuration with its defaults.
 //! - [`events`]: what a run's processes reported, written to its folder (`events.json`); the
 //!   deadline-miss report built from it lives in the offline `analysis` crate.
+//!
+//! The system's TOML configuration, which the supervisor hands to every process, is
+//! `shared::config`: the processes read it too.
 
-pub mod config;
 pub mod events;
 pub mod run;
 pub mod spawn;

@@ -59,7 +59,10 @@ fn main() -> std::process::ExitCode {
     for pair in args.windows(2) {
         match pair[0].as_str() {
             "--break" => list = pair[1].clone(),
-            "--watchdog-ms" => watchdog_ms = pair[1].parse().expect("--watchdog-ms"),
+            "--config" => {
+                let config = shared::config::SystemConfig::load(std::path::Path::new(&pair[1]));
+                watchdog_ms = config.expect("--config").hardware.watchdog_ms;
+            }
             "--max-torque-nm" => limit = pair[1].parse().expect("--max-torque-nm"),
             _ => {}
         }

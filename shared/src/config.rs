@@ -1,7 +1,13 @@
 //! The system configuration: one TOML file, every key optional, defaults that run the demo.
 //! Unknown keys are errors (a typo must not silently fall back to a default).
-//! Settings a process also takes as a flag have their type and default in `shared::settings`
-//! (the miss policy is its enum, not a string), so the file and the process cannot disagree.
+//!
+//! It is the one source of every setting: the supervisor resolves it once and hands it whole
+//! to each process (`--config FILE`: it writes the resolved file into the run's `logs/` as
+//! `system.toml`), and each process reads its own section; a systemd deployment points every
+//! unit at `/etc/bilateral/bilateral.toml`. No process takes a setting as a flag of its own, so
+//! a setting has one type, one default (the `Default` impls here, from the constants in
+//! [`settings`]) and one place to change it. What a run *is* (task, condition, seed, model,
+//! clock, output folder) stays on the command line: it changes from trial to trial.
 //!
 //! ```toml
 //! [hardware]               # the hardware process: the sim, or a real driver
@@ -40,8 +46,8 @@
 //! starts every process afresh. In a deployment systemd restarts units (`Restart=` in deploy/).
 //! Paths: every command takes its output folder (`--out`) and model (`--model`) explicitly.
 
+use crate::settings::{self, MissAction, MissPolicy};
 use serde::{Deserialize, Serialize};
-use shared::settings::{self, MissAction, MissPolicy};
 use std::path::{Path, PathBuf};
 
 /// What the supervisor does when a child dies during a run.
@@ -71,7 +77,7 @@ pub struct HardwareConfig {
     /// steps on a sample one period old.
     pub phase_lead_us: Option<f64>,
     /// SCHED_FIFO priority in realtime runs.
-    pub priority: Option<i32>,
+    pub priority: i32,
     /// CPU core to pin to.
     pub cpu: Option<usize>,
     /// What a death of this process does to the run.
@@ -86,7 +92,7 @@ impl Default for HardwareConfig {
             program: None,
             watchdog_ms: settings::HARDWARE_WATCHDOG_MS,
             phase_lead_us: None,
-            priority: Some(settings::HARDWARE_PRIORITY),
+            priority: settings::HARDWARE_PRIORITY,
             cpu: None,
             on_failure: OnFailure::StopRun,
             args: Vec::new(),
@@ -105,7 +111,7 @@ pub struct ControllerSection {
     /// Autonomous: model command age that latches safe stop, cycles.
     pub max_command_age_cycles: u64,
     /// SCHED_FIFO priority in realtime runs.
-    pub priority: Option<i32>,
+    pub priority: i32,
     /// CPU core to pin to.
     pub cpu: Option<usize>,
     /// What a death of this process does to the run.
@@ -120,7 +126,7 @@ impl Default for ControllerSection {
             miss_policy: MissPolicy::DEFAULT.action,
             miss_run_limit: MissPolicy::DEFAULT.run_limit,
             max_command_age_cycles: settings::MAX_COMMAND_AGE_CYCLES,
-            priority: Some(settings::CONTROLLER_PRIORITY),
+            priority: settings::CONTROLLER_PRIORITY,
             cpu: None,
             on_failure: OnFailure::StopRun,
             args: Vec::new(),
@@ -137,7 +143,7 @@ pub struct InferenceSection {
     /// Allowed excursion beyond the trained range, fraction of the range.
     pub range_margin: f64,
     /// SCHED_FIFO priority in realtime runs.
-    pub priority: Option<i32>,
+    pub priority: i32,
     /// CPU core to pin to.
     pub cpu: Option<usize>,
     /// What a death of this process does to the run.
@@ -151,7 +157,7 @@ impl Default for InferenceSection {
         Self {
             intra_threads: settings::INTRA_THREADS,
             range_margin: settings::RANGE_MARGIN,
-            priority: Some(settings::INFERENCE_PRIORITY),
+            priority: settings::INFERENCE_PRIORITY,
             cpu: None,
             on_failure: OnFailure::StopRun,
             args: Vec::new(),
@@ -242,7 +248,40 @@ pub enum ConfigError {
     },
 }
 
+/// The name of the resolved configuration the supervisor writes into a run's `logs/` and
+/// hands to every process (`--config logs/system.toml`).
+pub const RESOLVED_FILE_NAME: &str = "system.toml";
+
 impl SystemConfig {
+    /// The configuration a process runs with: `path`'s, or the defaults without one.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, ConfigError> {
+        path.map_or_else(|| Ok(Self::default()), Self::load)
+    }
+
+    /// Where a process's settings came from, for its log: the file, or "the defaults".
+    pub fn source(path: Option<&Path>) -> String {
+        path.map_or_else(|| "the defaults".into(), |p| p.display().to_string())
+    }
+
+    /// The whole configuration as TOML, every key written out (unset optional keys, such as
+    /// `cpu`, are left out and read back as unset).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("every field of the configuration is TOML")
+    }
+
+    /// Writes the resolved configuration to `dir/system.toml` for the processes to read, and
+    /// returns its path; it stays beside their logs as the record of what they ran with.
+    pub fn write_resolved(&self, dir: &Path) -> std::io::Result<PathBuf> {
+        let path = dir.join(RESOLVED_FILE_NAME);
+        let text = format!(
+            "# The configuration every process of this run read (its own section): resolved by\n\
+             # the supervisor from its file and the defaults.\n{}",
+            self.to_toml()
+        );
+        std::fs::write(&path, text)?;
+        Ok(path)
+    }
+
     /// Reads and checks `path`.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
@@ -293,10 +332,8 @@ impl SystemConfig {
             ("controller.priority", c.controller.priority),
             ("inference.priority", c.inference.priority),
         ] {
-            if let Some(p) = p {
-                if !(1..=99).contains(&p) {
-                    return Err(bad(key, p.to_string(), "SCHED_FIFO priorities are 1 … 99"));
-                }
+            if !(1..=99).contains(&p) {
+                return Err(bad(key, p.to_string(), "SCHED_FIFO priorities are 1 … 99"));
             }
         }
         if !(c.hardware.watchdog_ms > 0.0 && c.hardware.watchdog_ms <= 1000.0) {
@@ -334,16 +371,39 @@ mod tests {
 
     #[test]
     fn the_shipped_example_is_the_defaults() {
-        let path =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/bilateral.example.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/bilateral.example.toml");
         assert_eq!(SystemConfig::load(&path).unwrap(), SystemConfig::default());
+    }
+
+    #[test]
+    fn the_resolved_file_reads_back_as_the_same_configuration() {
+        let mut c = SystemConfig::default();
+        c.controller.miss_policy = MissAction::Count;
+        c.controller.miss_run_limit = 7;
+        c.controller.cpu = Some(1);
+        c.hardware.phase_lead_us = Some(0.0);
+        c.hardware.program = Some(PathBuf::from("/opt/lab/driver"));
+        c.inference.range_margin = 0.25;
+        c.hardware.args = vec!["--device".into(), "Left".into()];
+        let dir = std::env::temp_dir().join(format!("config-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for c in [SystemConfig::default(), c] {
+            let path = c.write_resolved(&dir).unwrap();
+            assert_eq!(path.file_name().unwrap(), RESOLVED_FILE_NAME);
+            assert_eq!(SystemConfig::load(&path).unwrap(), c);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(
+            SystemConfig::load_or_default(None).unwrap(),
+            SystemConfig::default()
+        );
     }
 
     #[test]
     fn an_empty_file_gives_the_defaults() {
         let c = SystemConfig::parse(Path::new("c.toml"), "").unwrap();
         assert_eq!(c, SystemConfig::default());
-        assert_eq!(c.controller.priority, Some(80));
+        assert_eq!(c.controller.priority, 80);
         assert_eq!(c.controller.miss_policy, MissAction::SafeStop);
     }
 
@@ -354,7 +414,7 @@ mod tests {
             "[controller]\npriority = 90\ncpu = 1\nmiss_policy = \"count\"\n[inference]\non_failure = \"continue\"\n",
         )
         .unwrap();
-        assert_eq!(c.controller.priority, Some(90));
+        assert_eq!(c.controller.priority, 90);
         assert_eq!(c.controller.cpu, Some(1));
         assert_eq!(c.inference.on_failure, OnFailure::Continue);
         let e = SystemConfig::parse(Path::new("c.toml"), "[controller]\npriorty = 90\n")
