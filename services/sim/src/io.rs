@@ -15,12 +15,24 @@ pub struct SimDevice {
     /// The simulated world.
     pub sim: Simulator,
     world: Option<Pub<WorldSample>>,
+    /// World samples iceoryx2 refused (a lost ground-truth sample leaves a gap the recorder
+    /// reports; this says where it came from).
+    world_refused: ipc::Refusals,
 }
 
 impl SimDevice {
     /// `sim` at its first instant; the world publisher is opened by the kit's start-up.
     pub fn new(sim: Simulator) -> Self {
-        Self { sim, world: None }
+        Self {
+            sim,
+            world: None,
+            world_refused: ipc::Refusals::default(),
+        }
+    }
+
+    /// World samples iceoryx2 refused since the start.
+    pub fn world_sends_refused(&self) -> u64 {
+        self.world_refused.counts().sends
     }
 }
 
@@ -56,7 +68,7 @@ impl Device for SimDevice {
     #[inline]
     fn published(&mut self, _sample: &SensorSample) {
         if let Some(world) = &self.world {
-            ipc::send(world, self.sim.world());
+            self.world_refused.send(world, self.sim.world());
         }
     }
 

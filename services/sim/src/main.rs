@@ -95,6 +95,7 @@ fn run() -> Result<ExitCode> {
                 return Ok(ExitCode::SUCCESS);
             }
             write_trace(&device.sim, &trial.folder())?;
+            report_world_refusals(&device);
             trials.done(&trial);
         }
         session.close(&mut device, 0)?;
@@ -106,6 +107,7 @@ fn run() -> Result<ExitCode> {
         None => None,
     };
     driver_kit::run(&mut device, &options)?;
+    report_world_refusals(&device);
     if let Some(trace) = trace {
         finish_trace(&device.sim, trace)?;
     }
@@ -127,4 +129,12 @@ fn finish_trace(sim: &Simulator, mut trace: DatasetWriter<TraceRecord>) -> Resul
     let n = trace.finish()?;
     tracing::info!("sim: {} cycles, {n} marks", sim.cycle());
     Ok(())
+}
+
+/// Says how many world samples iceoryx2 refused (the recorder then finds the gap).
+fn report_world_refusals(device: &SimDevice) {
+    let refused = device.world_sends_refused();
+    if refused > 0 {
+        tracing::warn!("sim: iceoryx2 refused {refused} world samples since the process started");
+    }
 }
