@@ -4,15 +4,29 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 onnx="$(dirname "$here")"
 demos="$(dirname "$onnx")/runs/demos"
 export MODELS_DIR=retrain CHECKPOINTS_DIR=retrain SELECT_JOBS=1
+# Letter B's SM2SM on the 40-letter set with 8 s windows from anywhere, into retrain/pilot/NAME.
+long_window_b() {
+    local name=$1
+    shift
+    mkdir -p "$here/pilot"
+    cd "$onnx"
+    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/writing-40" --layers 6 --units 50 \
+        --window 400 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
+        --t0-windows 10 --window-starts any --where letter=B --kind sm2sm --select-split writing-between \
+        --select-jobs 1 "$@" --out "retrain/pilot/$name.onnx" --checkpoint "retrain/pilot/$name.pt" --resume
+}
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
+# The whole script is one function, parsed before it runs: editing this file while a job runs
+# it cannot make the running job read a changed file from its old offset.
+main() {
 case "${1:-}" in
     erasing)
         VARIANTS="$first" bash "$onnx/train-erasing.sh" "$demos/erasing" 2 4
@@ -54,26 +68,24 @@ case "${1:-}" in
         # start let the LSTM tell the stem from the bowls by the time since its zero state (the
         # stem at 0 s, the bowls at 1.1 s), which a 20 s closed-loop run cannot use. Windows of
         # 8 s (two letters and more) from anywhere leave only the memory of the last stroke.
-        mkdir -p "$here/pilot"
-        cd "$onnx"
-        nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/writing-40" --layers 6 --units 50 \
-            --window 400 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
-            --t0-windows 10 --window-starts any --where letter=B --kind sm2sm --training teacher-forcing \
-            --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --select-split writing-between \
-            --select-jobs 1 --out retrain/pilot/writing-40letters-B-long-sm2sm-wo-ar.onnx \
-            --checkpoint retrain/pilot/writing-40letters-B-long-sm2sm-wo-ar.pt --resume
+        long_window_b writing-40letters-B-long-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 20
         ;;
     pilot-writing-b-long-ar)
         # AR from that pick, on the same 8 s windows from anywhere (after pilot-writing-b-long).
-        mkdir -p "$here/pilot"
-        cd "$onnx"
-        nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/writing-40" --layers 6 --units 50 \
-            --window 400 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
-            --t0-windows 10 --window-starts any --where letter=B --kind sm2sm --training autoregressive \
-            --ar-reset-steps 10 --epochs 100 --patience 100 --lr 1e-4 --select-every 10 --select-split writing-between \
-            --select-jobs 1 --init-from retrain/pilot/writing-40letters-B-long-sm2sm-wo-ar.pt \
-            --out retrain/pilot/writing-40letters-B-long-sm2sm-ar.onnx \
-            --checkpoint retrain/pilot/writing-40letters-B-long-sm2sm-ar.pt --resume
+        long_window_b writing-40letters-B-long-sm2sm-ar --training autoregressive --ar-reset-steps 10 \
+            --epochs 100 --patience 100 --lr 1e-4 --select-every 10 \
+            --init-from retrain/pilot/writing-40letters-B-long-sm2sm-wo-ar.pt
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar" >&2; exit 2 ;;
+    pilot-writing-b-long-ar60)
+        # The same AR with a free run of 1.2 s, longer than the pen lift (≈ 0.6 s): the 10-step
+        # free run of pilot-writing-b-long-ar washed the stroke memory out.
+        long_window_b writing-40letters-B-long-ar60-sm2sm-ar --training autoregressive --ar-reset-steps 60 \
+            --epochs 100 --patience 100 --lr 1e-4 --select-every 10 \
+            --init-from retrain/pilot/writing-40letters-B-long-sm2sm-wo-ar.pt
+        ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60" >&2; exit 2 ;;
 esac
+}
+main "$@"
+exit
