@@ -346,7 +346,7 @@ impl SystemConfig {
         if let Some(lead) = c
             .hardware
             .phase_lead_us
-            .filter(|l| !(0.0..=800.0).contains(l))
+            .filter(|l| !(0.0..=settings::MAX_PHASE_LEAD_US).contains(l))
         {
             return Err(bad(
                 "hardware.phase_lead_us",

@@ -83,6 +83,9 @@ pub const MAX_COMMAND_AGE_CYCLES_LIMIT: u64 = 1000;
 /// Largest range margin a configuration may allow (fraction of the trained range a prediction
 /// may leave it by): beyond twice the range the out-of-range check protects nothing.
 pub const RANGE_MARGIN_LIMIT: f64 = 2.0;
+/// Largest hardware phase lead a configuration may set, µs: the encoder read must come after
+/// the previous command was written (one 1 ms period less the command's own margin).
+pub const MAX_PHASE_LEAD_US: f64 = 800.0;
 
 /// How far outside its trained range, as a fraction of the range, a model's prediction may
 /// lie before inference refuses it.

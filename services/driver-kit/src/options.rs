@@ -54,8 +54,9 @@ pub const COMMAND_SPIN_MARGIN_NS: u64 = 150_000;
 /// controller and stepped on the next tick; nothing is lost).
 pub const DEFAULT_PHASE_LEAD_NS: u64 = 200_000;
 
-/// The largest phase lead, ns: the read must come after the previous command was written.
-pub const MAX_PHASE_LEAD_NS: u64 = 800_000;
+/// The largest phase lead, ns: the read must come after the previous command was written
+/// (the configuration refuses a larger `phase_lead_us`).
+pub const MAX_PHASE_LEAD_NS: u64 = (shared::settings::MAX_PHASE_LEAD_US * 1e3) as u64;
 
 impl DriverOptions {
     /// Defaults for `clock` under `prefix`: 5 ms watchdog, 2 s lockstep timeout, Touch limits,
