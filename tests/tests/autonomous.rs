@@ -367,17 +367,29 @@ fn the_shipped_sm2sm_ar_model_draws_along_the_ruler() {
             "--out",
             rt.to_str().unwrap(),
         ]);
-        assert!(o.status.success(), "{}", text(&o));
         let trial = rt.join("trial-000");
         let s = bilateral_tests::summary(&trial);
-        if s["success"] == true {
+        if o.status.success() {
+            assert_eq!(s["success"], true, "a clean realtime run must draw: {s}");
+            assert!(s["safe_stop_s"].is_null(), "{s}");
             return;
         }
-        let report = std::fs::read_to_string(trial.join("report.txt")).unwrap();
+        // The only failure this test forgives is a safe stop the machine's timing caused, and
+        // the record must say which.
+        let reason = s["safe_stop_reason"].as_str().unwrap_or("");
+        let timing = [
+            "deadline-miss policy",
+            "stale sensor",
+            "hardware watchdog",
+            "inference stale",
+        ];
         assert!(
-            report.contains("safe stop at"),
-            "realtime failed without a timing fault: {s}\n{report}"
+            o.status.code() == Some(1) && timing.iter().any(|t| reason.contains(t)),
+            "realtime failed without a timing fault (reason {reason:?}): {s}\n{}",
+            text(&o)
         );
+        let report = std::fs::read_to_string(trial.join("report.txt")).unwrap();
+        assert!(report.contains("safe stop at"), "{report}");
         last = report;
     }
     panic!("three realtime attempts ended in a safe stop; the last report:\n{last}");

@@ -352,7 +352,13 @@ impl BilateralController {
         } else {
             None
         };
-        self.output(cycle, self.last_timestamp_ns, faults, entered)
+        // No state is published for this tick, so a safe stop's cause latched on it (or just
+        // before it, by the deadline-miss policy) must reach the next recorded state instead:
+        // the record's first safe-stop sample has to say why.
+        let carried = self.pending_faults;
+        let out = self.output(cycle, self.last_timestamp_ns, faults, entered);
+        self.pending_faults |= carried;
+        out
     }
 
     fn enter_safe_stop(&mut self, cause: FaultFlags, cycle: u64) -> Option<FaultFlags> {

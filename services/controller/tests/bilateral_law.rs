@@ -157,6 +157,40 @@ fn missing_samples_trigger_a_safe_stop_after_the_tolerance() {
     assert_eq!(out.entered_safe_stop, Some(FaultFlags::STALE_SENSOR));
 }
 
+/// The deadline-miss policy latches its safe stop between cycles; when the tick after it has
+/// no sensor sample (the very preemption that fired the policy), no state is published for
+/// it, and the cause must reach the first recorded safe-stop state, or the report cannot say
+/// why the trial stopped.
+#[test]
+fn a_safe_stop_latched_on_a_tick_without_a_sample_names_its_cause_in_the_next_state() {
+    let mut pair = Pair::new(THETA0);
+    let mut ctrl = BilateralController::new(ControllerConfig::default(), &pair.sample());
+    let mut out = ctrl.step(&pair.sample());
+    for _ in 0..10 {
+        pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
+        out = ctrl.step(&pair.sample());
+    }
+    assert_eq!(
+        ctrl.request_safe_stop(FaultFlags::DEADLINE_POLICY),
+        Some(FaultFlags::DEADLINE_POLICY)
+    );
+    let unpublished = ctrl.missed();
+    assert_eq!(unpublished.state.mode, ControlMode::SafeStop as u32);
+    pair.step(&unpublished.command, &[0.0; 3], &[0.0; 3]);
+    let recorded = ctrl.step(&pair.sample());
+    assert_eq!(recorded.state.mode, ControlMode::SafeStop as u32);
+    let faults = FaultFlags::from_bits(recorded.state.faults);
+    assert!(
+        faults.contains(FaultFlags::DEADLINE_POLICY),
+        "first recorded safe-stop state says {}",
+        faults.describe()
+    );
+    // Reported once: the state after it carries only its own cycle's faults.
+    pair.step(&recorded.command, &[0.0; 3], &[0.0; 3]);
+    let next = ctrl.step(&pair.sample());
+    assert!(!FaultFlags::from_bits(next.state.faults).contains(FaultFlags::DEADLINE_POLICY));
+}
+
 #[test]
 fn non_finite_angles_never_reach_the_motors() {
     let pair = Pair::new(THETA0);
