@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -84,7 +84,14 @@ case "${1:-}" in
             --epochs 100 --patience 100 --lr 1e-4 --select-every 10 \
             --init-from retrain/pilot/writing-40letters-B-long-sm2sm-wo-ar.pt
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60" >&2; exit 2 ;;
+    pilot-writing-b-long-t0)
+        # pilot-writing-b-long remembers the strokes across the lift but starts with the bowls
+        # from rest: 10 windows a batch from t = 0 are its only view of the rest before the
+        # first stem. The same run with 30 a batch from t = 0, nothing else changed.
+        long_window_b writing-40letters-B-long-t0-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30
+        ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0" >&2; exit 2 ;;
 esac
 }
 main "$@"

@@ -1,16 +1,20 @@
 //! `bilateral`: the one command a user runs. Each subcommand validates its arguments into a
-//! request before any process starts, then hands it to the library.
+//! request before any process starts, then hands it to the crate that does the job: the trial
+//! runner (`trials`: sets and eval sweeps through the real processes), the offline `analysis`
+//! (reports), the `driver-conformance` suite, or the exporter ([`export`]).
+
+mod export;
 
 use anyhow::{Context, Result};
-use bilateral::binaries::Binaries;
-use bilateral::model::check_model;
-use bilateral::set::{run_set, SetOutcome, SetRequest};
 use clap::{Parser, Subcommand};
 use shared::clock::ClockMode;
 use shared::config::SystemConfig;
 use shared::task::{Condition, Task};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use trials::binaries::Binaries;
+use trials::model::check_model;
+use trials::set::{run_set, SetOutcome, SetRequest};
 
 /// Bilateral control-based imitation learning on (simulated) Touch robots.
 #[derive(Debug, Parser)]
@@ -130,7 +134,7 @@ enum Command {
     Export {
         /// lerobot, robomimic or act.
         #[arg(long, value_enum)]
-        format: bilateral::export::ExportFormat,
+        format: export::ExportFormat,
         /// Output folder (new or empty; see --force).
         #[arg(long)]
         out: PathBuf,
@@ -319,7 +323,7 @@ fn run() -> Result<ExitCode> {
             let bins = Binaries::beside_current_exe()?;
             let model = check_model(&bins, &model, req.task, interpolate)?;
             if !model.conditions.is_empty() {
-                let planned = bilateral::set::plans(&req);
+                let planned = trials::set::plans(&req);
                 if let Some(p) = planned.iter().find(|p| !model.trained_for(&p.condition)) {
                     anyhow::bail!(
                         "model {} was trained for {} only; trial {} would run {} (pass --condition with {})",
@@ -360,7 +364,7 @@ fn run() -> Result<ExitCode> {
             let jobs = jobs.unwrap_or_else(|| {
                 std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1))
             });
-            let req = bilateral::eval::EvalRequest {
+            let req = trials::eval::EvalRequest {
                 task,
                 models,
                 trials_per_condition: trials,
@@ -369,7 +373,7 @@ fn run() -> Result<ExitCode> {
                 out,
                 config,
             };
-            let results = bilateral::eval::eval(&req)?;
+            let results = trials::eval::eval(&req)?;
             print!(
                 "{}",
                 std::fs::read_to_string(req.out.join("results.md")).unwrap_or_default()
@@ -399,7 +403,7 @@ fn run() -> Result<ExitCode> {
             force,
             sets,
         } => {
-            let status = bilateral::export::export(&bilateral::export::ExportRequest {
+            let status = export::export(&export::ExportRequest {
                 format,
                 out,
                 rate_hz,
