@@ -168,3 +168,14 @@ impl LiveSet {
         self.child.wait().expect("waiting for bilateral")
     }
 }
+
+/// One realtime trial at a time within a test binary. cargo runs a binary's tests on parallel
+/// threads, and three realtime trials at once (four processes each, two of them spinning) on a
+/// 2-core machine preempt one another past the controller's stale-sensor limit of 6 cycles: a
+/// safe stop the test harness caused, not the system under test. Lockstep tests still run
+/// beside the one realtime trial.
+pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    static SLOT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    // A test that panicked while holding it leaves nothing to protect.
+    SLOT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
