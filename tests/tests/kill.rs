@@ -69,8 +69,45 @@ fn start_run(out: &Path, duration_s: &str, config: Option<&Path>) -> std::proces
     child
 }
 
-/// Runs a 3 s realtime autonomous trial with `config`, kills `binary` 1 s in.
+/// Runs a 3 s realtime autonomous trial with `config`, kills `binary` 1 s in. A loaded machine
+/// can preempt the simulator past the controller's stale-sensor limit (6 cycles) before the
+/// kill; that safe stop, recorded with its cause and time, leaves nothing for the test to
+/// observe, and only that attempt is rerun (3 attempts at most).
 fn run_and_kill(dir: &Path, binary: &str, config: &str) -> Killed {
+    let mut attempt = 0;
+    loop {
+        let k = run_and_kill_once(&dir.join(format!("attempt-{attempt}")), binary, config);
+        attempt += 1;
+        if attempt == 3 || !starved_before_the_kill(&k.trial, binary) {
+            return k;
+        }
+    }
+}
+
+fn starved_before_the_kill(trial: &Path, binary: &str) -> bool {
+    let Ok(text) = std::fs::read_to_string(trial.join("report.json")) else {
+        return false;
+    };
+    let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let role = match binary {
+        "bilateral-sim" => "hardware",
+        other => other.trim_start_matches("bilateral-"),
+    };
+    let Some(killed) = r["exits"]
+        .as_array()
+        .and_then(|x| x.iter().find(|x| x["role"] == role))
+        .and_then(|x| x["t_s"].as_f64())
+    else {
+        return false;
+    };
+    // 50 ms before the death was seen: a hardware death itself ends in a stale-sensor stop,
+    // which the supervisor's exit polling may log a few ms after the controller's.
+    first_fault(&r, "controller", "safe stop")
+        .is_some_and(|(t, what)| what.contains("stale sensor") && t < killed - 0.05)
+}
+
+fn run_and_kill_once(dir: &Path, binary: &str, config: &str) -> Killed {
+    std::fs::create_dir_all(dir).unwrap();
     let out = dir.join("run");
     let cfg = dir.join("config.toml");
     std::fs::write(&cfg, config).unwrap();
