@@ -160,3 +160,49 @@ fn a_sweep_with_faulted_trials_exits_one() {
     );
     assert!(out.join("results.md").is_file());
 }
+
+/// A sweep whose trials are lost (here: a hardware program that exits before it is ready)
+/// exits 1 and names each lost trial, its process and its reason on the console, so a sweep
+/// in a CI log says what failed without its folder; an empty log is said to be empty.
+#[test]
+fn a_sweep_with_lost_trials_names_them_and_their_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("config.toml");
+    std::fs::write(&cfg, "[hardware]\nprogram = \"/bin/false\"\n").unwrap();
+    let model = repo_file("services/inference/tests/fixtures/hold.onnx");
+    let out = dir.path().join("sweep");
+    let o = bilateral(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "eval",
+        "--task",
+        "drawing",
+        "--model",
+        model.to_str().unwrap(),
+        "--trials",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let console = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{console}");
+    assert!(console.contains("36 were lost"), "{console}");
+    let first = console
+        .lines()
+        .find(|l| l.starts_with("LOST ") && l.contains("trial-000"))
+        .unwrap_or_else(|| panic!("trial-000 is not named: {console}"));
+    assert!(
+        first.contains("hardware exited before it was ready (exit status: 1)"),
+        "{first}"
+    );
+    assert!(console.contains("the log is empty"), "{console}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert!(json["trials"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|t| t["run_error"]
+            .as_str()
+            .is_some_and(|e| e.contains("hardware"))));
+}

@@ -388,6 +388,17 @@ fn run() -> Result<ExitCode> {
             let lost = results.iter().filter(|t| t.run_error.is_some()).count();
             let stopped = results.iter().filter(|t| t.safe_stop).count();
             if lost + stopped > 0 {
+                // A lost trial's reason belongs on the console too: a sweep in a CI log must
+                // say which process failed and why without its folder.
+                for t in results.iter().filter(|t| t.run_error.is_some()).take(10) {
+                    println!(
+                        "LOST {} ({}, seed {}): {}",
+                        t.dir.display(),
+                        t.condition,
+                        t.seed,
+                        t.run_error.as_deref().unwrap_or_default()
+                    );
+                }
                 println!(
                     "{stopped} of {} trials ended in safe stop and {lost} were lost (reasons in results.json); exit status {EXIT_SOME_TRIALS_FAULTED}",
                     results.len()

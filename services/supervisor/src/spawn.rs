@@ -98,6 +98,12 @@ pub fn log_tail(path: &Path, lines: usize) -> String {
     let mut text = String::new();
     let _ = f.read_to_string(&mut text);
     let all: Vec<&str> = text.lines().collect();
+    if all.iter().all(|l| l.trim().is_empty()) {
+        // Said plainly: a process that died without a word (killed, exec'd a program that
+        // prints nothing, or could not write its log on a full disk) must not read as a cut-off
+        // message.
+        return String::from("(the log is empty: the process wrote nothing before it ended)");
+    }
     all[all.len().saturating_sub(lines)..].join("\n")
 }
 
