@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-drawing-seed2   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -91,7 +91,23 @@ case "${1:-}" in
         long_window_b writing-40letters-B-long-t0-sm2sm-wo-ar --training teacher-forcing \
             --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0" >&2; exit 2 ;;
+    pilot-drawing-seed2)
+        # Drawing SM2SM-AR picked in closed loop draws 88.9 % of the protocol (issue: ≥ 95 %):
+        # the same procedure (README, "Made with") with a second training seed.
+        mkdir -p "$here/pilot"
+        cd "$onnx"
+        local common=(--data "$demos/drawing" --layers 6 --units 50 --window 150 --batch 100 --seed 2
+                      --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 --kind sm2sm
+                      --select-split drawing-offgrid)
+        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training teacher-forcing \
+            --epochs 150 --patience 150 --lr 3e-3 --select-every 10 \
+            --out retrain/pilot/drawing-seed2-sm2sm-wo-ar.onnx --checkpoint retrain/pilot/drawing-seed2-sm2sm-wo-ar.pt --resume
+        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training autoregressive \
+            --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4 --select-every 5 \
+            --init-from retrain/pilot/drawing-seed2-sm2sm-wo-ar.pt \
+            --out retrain/pilot/drawing-seed2-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-seed2-sm2sm-ar.pt --resume
+        ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-drawing-seed2" >&2; exit 2 ;;
 esac
 }
 main "$@"
