@@ -123,6 +123,11 @@ SPLITS: dict[str, Split] = {s.name: s for s in (
     _split("drawing-offgrid", "drawing",
            [f"inclination={a},line={line}" for a in (-25, -15, -5, 15, 35, 55, 65, 75) for line in "ABC"],
            seed=10001, trials=2),
+    # Weighted to the ends of the range (6 of 8 inclinations beyond the demonstrated 0–40°'s
+    # reach), where every closed-loop pick still fails and where seeds differed on the protocol.
+    _split("drawing-ends", "drawing",
+           [f"inclination={a},line={line}" for a in (-35, -25, -15, -5, 55, 65, 75, 85) for line in "ABC"],
+           seed=10001, trials=2),
     _split("drawing-pilot", "drawing",  # the issue's pilot split (36 trials)
            [f"inclination={a},line={line}" for a in (-25, -5, 15, 35, 55, 75) for line in "ABC"],
            seed=10001, trials=2),

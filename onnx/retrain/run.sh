@@ -4,24 +4,25 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-drawing-seed2   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 onnx="$(dirname "$here")"
 demos="$(dirname "$onnx")/runs/demos"
 export MODELS_DIR=retrain CHECKPOINTS_DIR=retrain SELECT_JOBS=1
-# Letter B's SM2SM on the 40-letter set with 8 s windows from anywhere, into retrain/pilot/NAME.
-long_window_b() {
-    local name=$1
-    shift
+# A letter's SM2SM on the 40-letter set with 8 s windows from anywhere, into retrain/pilot/NAME.
+long_window() {
+    local letter=$1 name=$2
+    shift 2
     mkdir -p "$here/pilot"
     cd "$onnx"
     nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/writing-40" --layers 6 --units 50 \
         --window 400 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
-        --t0-windows 10 --window-starts any --where letter=B --kind sm2sm --select-split writing-between \
+        --t0-windows 10 --window-starts any --where "letter=$letter" --kind sm2sm --select-split writing-between \
         --select-jobs 1 "$@" --out "retrain/pilot/$name.onnx" --checkpoint "retrain/pilot/$name.pt" --resume
 }
+long_window_b() { long_window B "$@"; }
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
 # The whole script is one function, parsed before it runs: editing this file while a job runs
@@ -107,7 +108,41 @@ case "${1:-}" in
             --init-from retrain/pilot/drawing-seed2-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-seed2-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-seed2-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-drawing-seed2" >&2; exit 2 ;;
+    pilot-writing-a-long-t0)
+        # pilot-writing-b-long-t0 starts letter B with its stem and writes B after B in stroke
+        # order (too narrow to pass): the same recipe for letter A.
+        long_window A writing-40letters-A-long-t0-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30
+        ;;
+    pilot-drawing-ends)
+        # Seed 1's procedure selected on a split weighted to the ends of the range (drawing-ends:
+        # −35 … −5° and 55 … 85°), where its protocol misses are; training is the same.
+        mkdir -p "$here/pilot"
+        cd "$onnx"
+        local common=(--data "$demos/drawing" --layers 6 --units 50 --window 150 --batch 100 --seed 1
+                      --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 --kind sm2sm
+                      --select-split drawing-ends)
+        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training teacher-forcing \
+            --epochs 150 --patience 150 --lr 3e-3 --select-every 10 \
+            --out retrain/pilot/drawing-ends-sm2sm-wo-ar.onnx --checkpoint retrain/pilot/drawing-ends-sm2sm-wo-ar.pt --resume
+        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training autoregressive \
+            --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4 --select-every 5 \
+            --init-from retrain/pilot/drawing-ends-sm2sm-wo-ar.pt \
+            --out retrain/pilot/drawing-ends-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ends-sm2sm-ar.pt --resume
+        ;;
+    pilot-drawing-ar-long)
+        # AR for longer at a lower rate from seed 1's teacher-forcing pick (the shipped retrain's
+        # start), selected on the ends-weighted split.
+        mkdir -p "$here/pilot"
+        cd "$onnx"
+        nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/drawing" --layers 6 --units 50 \
+            --window 150 --batch 100 --seed 1 --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
+            --kind sm2sm --select-split drawing-ends --training autoregressive \
+            --ar-reset-steps 10 --epochs 150 --patience 150 --lr 5e-5 --select-every 10 \
+            --init-from retrain/drawing-sm2sm-wo-ar.pt \
+            --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
+        ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
 esac
 }
 main "$@"
