@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -108,6 +108,14 @@ case "${1:-}" in
             --init-from retrain/pilot/drawing-seed2-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-seed2-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-seed2-sm2sm-ar.pt --resume
         ;;
+    pilot-writing-b-long-t0-ar)
+        # AR from the t0 pick (which writes B after B in stroke order, a little too narrow) at a
+        # third of the procedure's rate: at 1e-4 the AR phase unlearned the stroke memory of
+        # pilot-writing-b-long; at low rates drawing's AR kept improving for 70+ epochs.
+        long_window_b writing-40letters-B-long-t0-ar-sm2sm-ar --training autoregressive --ar-reset-steps 10 \
+            --epochs 100 --patience 100 --lr 3e-5 --select-every 10 --t0-windows 30 \
+            --init-from retrain/pilot/writing-40letters-B-long-t0-sm2sm-wo-ar.pt
+        ;;
     pilot-writing-a-long-t0)
         # pilot-writing-b-long-t0 starts letter B with its stem and writes B after B in stroke
         # order (too narrow to pass): the same recipe for letter A.
@@ -142,7 +150,7 @@ case "${1:-}" in
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
 esac
 }
 main "$@"
