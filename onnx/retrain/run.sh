@@ -25,8 +25,10 @@ long_window() {
 long_window_b() { long_window B "$@"; }
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
-# The whole script is one function, parsed before it runs: editing this file while a job runs
-# it cannot make the running job read a changed file from its old offset.
+# The whole script is one function, parsed before it runs, and the call and the exit are one
+# line, read whole before main starts: bash reads a script by offset, so with `exit` on a line
+# of its own an edit made while a job runs had the job read and run a fragment of the new file
+# once main returned (seen: a padded test script ran a mid-line fragment).
 main() {
 case "${1:-}" in
     erasing)
@@ -153,5 +155,4 @@ case "${1:-}" in
     *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
 esac
 }
-main "$@"
-exit
+main "$@"; exit
