@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -118,6 +118,12 @@ case "${1:-}" in
             --epochs 100 --patience 100 --lr 3e-5 --select-every 10 --t0-windows 30 \
             --init-from retrain/pilot/writing-40letters-B-long-t0-sm2sm-wo-ar.pt
         ;;
+    pilot-writing-b-long-t0-seed2)
+        # pilot-writing-b-long-t0 with a second training seed (the later --seed wins): is the
+        # stroke order from rest the recipe's or the seed's?
+        long_window_b writing-40letters-B-long-t0-seed2-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30 --seed 2
+        ;;
     pilot-writing-a-long-t0)
         # pilot-writing-b-long-t0 starts letter B with its stem and writes B after B in stroke
         # order (too narrow to pass): the same recipe for letter A.
@@ -152,7 +158,7 @@ case "${1:-}" in
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit
