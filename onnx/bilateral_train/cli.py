@@ -15,7 +15,7 @@ from .contract import ContractError
 from .dataset import DatasetError
 from .export import ExportError, export_checkpoint
 from .selection import SPLITS, SelectionError
-from .train import WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
+from .train import WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -56,6 +56,10 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--window-starts", choices=WINDOW_STARTS, default="any",
                      help="where random windows start: anywhere (default) or where a letter starts "
                           "(writing; from samples.npy's plan_segment)")
+    fit.add_argument("--window-history", choices=WINDOW_HISTORIES, default="prime",
+                     help="what a window's LSTM state starts from: zeros and the P steps before it (prime, "
+                          "default) or every step of its trial before it, teacher-forced without gradient "
+                          "(trial: zeros only at t = 0, as in closed loop)")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")
@@ -142,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
                 prime_steps=args.prime_steps,
                 t0_windows=args.t0_windows,
                 window_starts=args.window_starts,
+                window_history=args.window_history,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

@@ -29,6 +29,13 @@ VERIFY_STEPS = 150  # steps of real data kept in the checkpoint for the export's
 N_SLAVE = len(contract.SLAVE)
 VALIDATION_RESET_STEPS = 10  # s2s validation: the recorded state put back every 200 ms
 WINDOW_STARTS = ("any", "letters")
+# What a window's LSTM state starts from: "prime", zeros and the P steps before the window (at
+# t = 0 the priming copies); "trial", the state after every step of its trial before it,
+# teacher-forced without gradient. A closed-loop run starts from zeros only at t = 0, so with
+# "prime" a window that begins mid-trial after a pause at rest (the pen back at the top of a
+# letter, before its second stroke) looks to the model exactly like t = 0 and teaches it to
+# start a letter with the wrong stroke.
+WINDOW_HISTORIES = ("prime", "trial")
 
 
 class ConfigError(ValueError):
@@ -59,6 +66,7 @@ class Recipe:
     prime_steps: int = 0  # the first input fed this many times before the first step (CONTRACT.md)
     t0_windows: int = 0  # windows per mini-batch that start at a trial's t = 0
     window_starts: str = "any"  # "letters": windows start where a letter starts (writing)
+    window_history: str = "prime"  # "trial": a window starts from its trial's state before it
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -96,6 +104,8 @@ class Recipe:
             raise ConfigError(f"--t0-windows must be 0 … --batch ({self.batch}), got {self.t0_windows}")
         if self.window_starts not in WINDOW_STARTS:
             raise ConfigError(f"--window-starts {self.window_starts!r}: expected one of {list(WINDOW_STARTS)}")
+        if self.window_history not in WINDOW_HISTORIES:
+            raise ConfigError(f"--window-history {self.window_history!r}: expected one of {list(WINDOW_HISTORIES)}")
         if (self.select_every is None) != (self.select_split is None):
             raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
         if self.select_every is not None and self.select_every < 1:
@@ -167,6 +177,25 @@ class WindowSampler:
 
     def draw(self, rng: np.random.Generator, batch: int) -> torch.Tensor:
         """[prime_steps + window + 1, batch, 18]"""
+        return self._window(*self._pick(rng, batch))
+
+    def draw_with_history(self, rng: np.random.Generator, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The windows `draw` gives for the same generator state, with each one's history: the
+        primed sequence before the window's first input (prime_steps + start steps), zero-padded
+        to the longest, [longest, batch, 18], and its lengths [batch]."""
+        which, starts = self._pick(rng, batch)
+        lengths = self.prime + starts
+        longest = int(lengths.max())
+        history = self.data[which[:, None], np.arange(longest)].transpose(1, 0, 2).copy()
+        history[np.arange(longest)[:, None] >= lengths[None, :]] = 0.0
+        return self._window(which, starts), torch.from_numpy(history), torch.from_numpy(lengths)
+
+    def _window(self, which: np.ndarray, starts: np.ndarray) -> torch.Tensor:
+        steps = starts[:, None] + np.arange(self.prime + self.window + 1)
+        return torch.from_numpy(self.data[which[:, None], steps].transpose(1, 0, 2).copy())
+
+    def _pick(self, rng: np.random.Generator, batch: int) -> tuple[np.ndarray, np.ndarray]:
+        """(sequence, start step) of each window of a mini-batch."""
         if self.starts is not None:
             picked = self.starts[rng.integers(0, len(self.starts), size=batch)]
             which, starts = picked[:, 0], picked[:, 1]
@@ -180,8 +209,21 @@ class WindowSampler:
             order = np.concatenate([rng.permutation(self.trials) for _ in range(-(-n // self.trials))])[:n]
             which[:n] = order * contract.RECORDS_PER_STEP + rng.integers(0, contract.RECORDS_PER_STEP, size=n)
             starts[:n] = 0
-        steps = starts[:, None] + np.arange(self.prime + self.window + 1)
-        return torch.from_numpy(self.data[which[:, None], steps].transpose(1, 0, 2).copy())
+        return which, starts
+
+
+def history_state(policy: Policy, history: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """The LSTM state after each row's `lengths` steps of `history` [longest, batch, n_in]
+    (zeros where a row has none), teacher-forced and without gradient: the state a closed-loop
+    run is in when it reaches the window."""
+    if int(lengths.max()) == 0:
+        return None
+    with torch.no_grad():
+        packed = torch.nn.utils.rnn.pack_padded_sequence(history, lengths.clamp(min=1), enforce_sorted=False)
+        _, (h, c) = policy.lstm(packed)
+        none = lengths == 0
+        h[:, none], c[:, none] = 0.0, 0.0
+    return h, c
 
 
 def validation_sequences(trials: Sequence[Trial], normaliser: Normaliser, kind: str) -> torch.Tensor:
@@ -423,14 +465,20 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         policy.train()
         losses = []
         for _ in range(checkpoint["batches_per_epoch"]):
-            window = sampler.draw(np_rng, recipe.batch)
-            inputs, targets = window[:-1][..., in_columns], window[prime + 1:][..., out_columns]
+            if recipe.window_history == "trial":
+                window, history, lengths = sampler.draw_with_history(np_rng, recipe.batch)
+                state = history_state(policy, history[..., in_columns], lengths)
+                window, first = window[prime:], 0  # the trial before it replaces its P steps
+            else:
+                window, state, first = sampler.draw(np_rng, recipe.batch), None, prime
+            inputs, targets = window[:-1][..., in_columns], window[first + 1:][..., out_columns]
             if recipe.training == "autoregressive":
                 # The priming (or the steps before a later window) teacher-forced, no loss on it.
-                state = policy.lstm(inputs[:prime])[1] if prime else None
-                predicted = rollout(policy, inputs[prime:], 0, recipe.ar_reset_steps, state=state)
+                if first:
+                    state = policy.lstm(inputs[:first])[1]
+                predicted = rollout(policy, inputs[first:], 0, recipe.ar_reset_steps, state=state)
             else:
-                predicted = policy(inputs)[prime:]
+                predicted = policy(inputs, state)[first:]
             loss = torch.nn.functional.mse_loss(predicted, targets)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()

@@ -19,6 +19,7 @@ from bilateral_train import contract, export, selection, train as training
 from bilateral_train.cli import main
 from bilateral_train.dataset import DatasetError, Normaliser, letter_start_records, load_dataset
 from bilateral_train.selection import SPLITS, SelectionError, Split, check_split, get_split
+from bilateral_train.model import Policy
 from bilateral_train.train import Recipe, WindowSampler, load_checkpoint
 
 EPOCHS = 6
@@ -237,6 +238,33 @@ def test_primed_and_t0_windows(dataset: Path) -> None:
     # Without the options the draws are the old ones (old checkpoints resume bit for bit).
     plain = WindowSampler(trials, normaliser, 20)
     assert plain.draw(np.random.default_rng(0), 10).shape == (21, 10, 18)
+
+
+def test_window_history_is_the_trial_before_the_window(dataset: Path) -> None:
+    trials = load_dataset([dataset]).train
+    normaliser = Normaliser.fit(trials)
+    sampler = WindowSampler(trials, normaliser, 20, prime_steps=3, kind="sm2sm", t0_windows=4)
+    plain = sampler.draw(np.random.default_rng(0), 10)
+    window, history, lengths = sampler.draw_with_history(np.random.default_rng(0), 10)
+    assert torch.equal(window, plain)  # the same windows: only what comes before them is added
+    assert lengths.tolist()[:4] == [3] * 4 and int(lengths.max()) > 3
+    assert history.shape == (int(lengths.max()), 10, 18)
+    for b, length in enumerate(lengths.tolist()):
+        # The history ends where the window's P steps of context end, and is zero beyond.
+        tail = history[length - 3 : length, b] if length > 3 else history[:length, b]
+        assert torch.equal(tail, window[3 - len(tail) : 3, b])
+        assert not history[length:, b].any()
+
+    policy = Policy(18, 18, 2, 8)
+    lengths[1] = 0  # a row with no history starts from zeros
+    h, c = training.history_state(policy, history, lengths)
+    for b, length in enumerate(lengths.tolist()):
+        if length == 0:
+            assert not h[:, b].any() and not c[:, b].any()
+            continue
+        _, (h_b, c_b) = policy.lstm(history[:length, b : b + 1])
+        torch.testing.assert_close(h[:, b], h_b[:, 0])
+        torch.testing.assert_close(c[:, b], c_b[:, 0])
 
 
 def test_letter_starts_from_the_plan_segments(tmp_path: Path) -> None:

@@ -22,10 +22,11 @@ def train(dataset: Path, out: Path, kind: str, training: str, epochs: int, *extr
                  "--epochs", str(epochs), "--out", str(out), *SMALL, *extra])
 
 
+@pytest.mark.parametrize("history", ["prime", "trial"])
 @pytest.mark.parametrize("training", ["teacher-forcing", "autoregressive"])
-def test_training_lowers_the_loss(dataset: Path, tmp_path: Path, training: str) -> None:
+def test_training_lowers_the_loss(dataset: Path, tmp_path: Path, training: str, history: str) -> None:
     out = tmp_path / "s2s.onnx"
-    assert train(dataset, out, "s2s", training, 25) == 0
+    assert train(dataset, out, "s2s", training, 25, "--window-history", history, "--prime-steps", "2") == 0
     record = json.loads(out.with_suffix(".train.json").read_text())
     history = record["history"]
     assert history[-1]["train_loss"] < 0.3 * history[0]["train_loss"]
