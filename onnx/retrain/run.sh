@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -137,6 +137,12 @@ case "${1:-}" in
         long_window A writing-40letters-A-long-history-sm2sm-wo-ar --training teacher-forcing \
             --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30 --window-history trial
         ;;
+    pilot-writing-b-long-history)
+        # pilot-writing-b-long-t0 (stem first, B after B, too small) with every window starting
+        # from its trial's state before it, as pilot-writing-a-long-history.
+        long_window_b writing-40letters-B-long-history-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30 --window-history trial
+        ;;
     pilot-drawing-ends)
         # Seed 1's procedure selected on a split weighted to the ends of the range (drawing-ends:
         # −35 … −5° and 55 … 85°), where its protocol misses are; training is the same.
@@ -165,7 +171,7 @@ case "${1:-}" in
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit
