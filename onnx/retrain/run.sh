@@ -23,6 +23,24 @@ long_window() {
         --select-jobs 1 "$@" --out "retrain/pilot/$name.onnx" --checkpoint "retrain/pilot/$name.pt" --resume
 }
 long_window_b() { long_window B "$@"; }
+# The drawing procedure's SM2SM pair (README, "Made with": teacher forcing picked in closed
+# loop, then AR from its pick) with another training seed or selection split, into
+# retrain/pilot/NAME-sm2sm-{wo-ar,ar}.
+drawing_sm2sm_pilot() {
+    local name=$1 seed=$2 split=$3
+    mkdir -p "$here/pilot"
+    cd "$onnx"
+    local common=(--data "$demos/drawing" --layers 6 --units 50 --window 150 --batch 100 --seed "$seed"
+                  --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 --kind sm2sm
+                  --select-split "$split")
+    nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training teacher-forcing \
+        --epochs 150 --patience 150 --lr 3e-3 --select-every 10 \
+        --out "retrain/pilot/$name-sm2sm-wo-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-wo-ar.pt" --resume
+    nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training autoregressive \
+        --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4 --select-every 5 \
+        --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt" \
+        --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
+}
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
 # The whole script is one function, parsed before it runs, and the call and the exit are one
@@ -97,18 +115,7 @@ case "${1:-}" in
     pilot-drawing-seed2)
         # Drawing SM2SM-AR picked in closed loop draws 88.9 % of the protocol (issue: ≥ 95 %):
         # the same procedure (README, "Made with") with a second training seed.
-        mkdir -p "$here/pilot"
-        cd "$onnx"
-        local common=(--data "$demos/drawing" --layers 6 --units 50 --window 150 --batch 100 --seed 2
-                      --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 --kind sm2sm
-                      --select-split drawing-offgrid)
-        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training teacher-forcing \
-            --epochs 150 --patience 150 --lr 3e-3 --select-every 10 \
-            --out retrain/pilot/drawing-seed2-sm2sm-wo-ar.onnx --checkpoint retrain/pilot/drawing-seed2-sm2sm-wo-ar.pt --resume
-        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training autoregressive \
-            --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4 --select-every 5 \
-            --init-from retrain/pilot/drawing-seed2-sm2sm-wo-ar.pt \
-            --out retrain/pilot/drawing-seed2-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-seed2-sm2sm-ar.pt --resume
+        drawing_sm2sm_pilot drawing-seed2 2 drawing-offgrid
         ;;
     pilot-writing-b-long-t0-ar)
         # AR from the t0 pick (which writes B after B in stroke order, a little too narrow) at a
@@ -146,18 +153,7 @@ case "${1:-}" in
     pilot-drawing-ends)
         # Seed 1's procedure selected on a split weighted to the ends of the range (drawing-ends:
         # −35 … −5° and 55 … 85°), where its protocol misses are; training is the same.
-        mkdir -p "$here/pilot"
-        cd "$onnx"
-        local common=(--data "$demos/drawing" --layers 6 --units 50 --window 150 --batch 100 --seed 1
-                      --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 --kind sm2sm
-                      --select-split drawing-ends)
-        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training teacher-forcing \
-            --epochs 150 --patience 150 --lr 3e-3 --select-every 10 \
-            --out retrain/pilot/drawing-ends-sm2sm-wo-ar.onnx --checkpoint retrain/pilot/drawing-ends-sm2sm-wo-ar.pt --resume
-        nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training autoregressive \
-            --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4 --select-every 5 \
-            --init-from retrain/pilot/drawing-ends-sm2sm-wo-ar.pt \
-            --out retrain/pilot/drawing-ends-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ends-sm2sm-ar.pt --resume
+        drawing_sm2sm_pilot drawing-ends 1 drawing-ends
         ;;
     pilot-drawing-ar-long)
         # AR for longer at a lower rate from seed 1's teacher-forcing pick (the shipped retrain's
