@@ -132,6 +132,13 @@ fn a_writing_sweep_reports_both_letters_at_both_heights() {
         assert!(conditions.contains(&c), "{c} missing from {conditions:?}");
     }
     assert!(out.join("letters.png").is_file());
+    // An autonomous run is judged as the paper validates: five letters in a row, not the four
+    // a demonstration writes.
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("hold-writing/trial-000/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["letters_required"], 5, "{summary}");
 }
 
 /// A model whose every trial ends in safe stop is a verdict in its table, and the exit status

@@ -12,7 +12,7 @@ use dataset::{read_npy, SampleRecord, TraceRecord};
 use shared::clock::ClockMode;
 use shared::config::{OnFailure, SystemConfig};
 use shared::msg::TrialStart;
-use shared::task::{Condition, DEMONSTRATION_LETTERS};
+use shared::task::{Condition, DEMONSTRATION_LETTERS, VALIDATION_LETTERS};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -570,13 +570,20 @@ fn finish_trial(
             plan.cycles()
         );
     }
+    // A demonstration writes the letter 4 times; the paper's validation asks an autonomous
+    // run for 5 in a row (PAPER-NOTES, "success").
+    let letters_required = if plan.model.is_some() {
+        VALIDATION_LETTERS
+    } else {
+        DEMONSTRATION_LETTERS
+    };
     let mut summary = TrialSummary::compute(
         &samples,
         &marks,
         &plan.condition,
         plan.seed,
         &clock,
-        DEMONSTRATION_LETTERS,
+        letters_required,
     )?;
     if plan.model.is_some() {
         // Nobody holds the master: its figures would describe an idle arm.
