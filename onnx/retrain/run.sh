@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -57,6 +57,12 @@ case "${1:-}" in
         VARIANTS="$first" bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40
         VARIANTS="$first" bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 4
         VARIANTS="$rest" bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40 4
+        ;;
+    writing-4-rest)
+        # The writing-4 S2M and S2S models of `writing` for one letter (${2:-A|B}), so that the
+        # two letters train side by side, one per core; `writing` would do them in turn.
+        LETTERS="${2:?writing-4-rest needs a letter, A or B}" VARIANTS="$rest" \
+            nice -n 15 bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 4
         ;;
     pilot-writing)
         # Does the window start matter? The writing models of the procedure (windows from the

@@ -69,6 +69,10 @@ pub struct EvalTrial {
     /// The controller entered safe stop during the trial (a fault, not a verdict).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub safe_stop: bool,
+    /// Drawing: the pen passed over the ruler's body before its first mark on the paper
+    /// (summary.json `over_ruler_before_ink`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub over_ruler_before_ink: Option<bool>,
 }
 
 /// One reversal of an erasing trial, as its summary.json lists it.
@@ -151,6 +155,7 @@ impl EvalTrial {
             reversals: Vec::new(),
             ink_inside_outline: (task == Task::Writing).then_some(0.0),
             safe_stop: false,
+            over_ruler_before_ink: None,
         }
     }
 
@@ -179,6 +184,9 @@ impl EvalTrial {
         }
         if task == Task::Writing {
             t.ink_inside_outline = Some(v["ink_inside_outline"].as_f64().unwrap_or(0.0));
+        }
+        if task == Task::Drawing {
+            t.over_ruler_before_ink = v["over_ruler_before_ink"].as_bool();
         }
         Ok(t)
     }

@@ -128,10 +128,17 @@ fn title(area: &Area, condition: &Condition, s: &TrialSummary) -> DrawResult {
         TaskMeasure::Drawing {
             ink_length_m,
             line_along_edge_m,
+            over_ruler_before_ink,
+            ..
         } => format!(
-            "line along edge {:.1} mm (≥ 50 needed), ink {:.1} mm",
+            "line along edge {:.1} mm (≥ 50 needed), ink {:.1} mm{}",
             line_along_edge_m * 1e3,
-            ink_length_m * 1e3
+            ink_length_m * 1e3,
+            if *over_ruler_before_ink {
+                ", over the ruler before any ink"
+            } else {
+                ""
+            }
         ),
         TaskMeasure::Erasing {
             erased_fraction,

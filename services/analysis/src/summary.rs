@@ -7,6 +7,7 @@
 use crate::demonstration::DemonstrationStats;
 use crate::judge::{self, CYCLE_S};
 use dataset::{SampleRecord, TraceRecord};
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use shared::kinematics::TouchKinematics;
 use shared::msg::{ControlMode, FaultFlags};
@@ -69,6 +70,20 @@ pub enum TaskMeasure {
         ink_length_m: f64,
         /// Longest line along the ruler edge, m.
         line_along_edge_m: f64,
+        /// Where the slave's tool tip starts, across the ruler's edge line, m: negative on
+        /// the open side (the paper), positive over the ruler's body. At steep inclinations
+        /// the edge passes close to the start, and a pen that moves before it is down crosses
+        /// onto the ruler ([`over_ruler_before_ink`](TaskMeasure::Drawing)).
+        #[serde(default)]
+        start_across_edge_m: f64,
+        /// Time of the first mark on the paper since the start of the trial, s; `None` without
+        /// ink.
+        #[serde(default)]
+        first_mark_s: Option<f64>,
+        /// The tip passed over the ruler's body before its first mark on the paper (or, without
+        /// ink, at all): the pen went onto the ruler rather than down beside it.
+        #[serde(default)]
+        over_ruler_before_ink: bool,
     },
     /// Erasing: the reciprocating motion.
     Erasing {
@@ -371,12 +386,26 @@ impl TrialSummary {
                 inclination_deg,
                 line,
             } => {
-                let v = judge::judge_drawing(marks, &Ruler::new(inclination_deg, line));
+                let ruler = Ruler::new(inclination_deg, line);
+                let v = judge::judge_drawing(marks, &ruler);
+                let first_mark = marks.first().map(|m| m.cycle);
+                let tip_xy = |r: &SampleRecord| {
+                    let p = kin.forward(&r.theta_s());
+                    Vector2::new(p.x, p.y)
+                };
+                let over_ruler_before_ink = samples
+                    .iter()
+                    .take_while(|r| first_mark.is_none_or(|c| r.cycle < c))
+                    .any(|r| ruler.covers(tip_xy(r)));
                 (
                     v.success,
                     TaskMeasure::Drawing {
                         ink_length_m: v.ink_length_m,
                         line_along_edge_m: v.line_along_edge_m,
+                        start_across_edge_m: ruler.into_body(tip_xy(first)),
+                        first_mark_s: first_mark
+                            .map(|c| c.saturating_sub(first.cycle) as f64 * CYCLE_S),
+                        over_ruler_before_ink,
                     },
                 )
             }

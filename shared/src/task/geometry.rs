@@ -94,6 +94,12 @@ impl Ruler {
     pub fn into_body(&self, p: Vector2<f64>) -> f64 {
         (p - self.pivot_m).dot(&self.normal)
     }
+
+    /// Whether `p` lies over the ruler's footprint on the paper.
+    pub fn covers(&self, p: Vector2<f64>) -> bool {
+        (-RULER_BEFORE_PIVOT_M..=RULER_LENGTH_M - RULER_BEFORE_PIVOT_M).contains(&self.along(p))
+            && (0.0..=RULER_WIDTH_M).contains(&self.into_body(p))
+    }
 }
 
 /// Where the pencil starts for every drawing condition (independent of the ruler: the model

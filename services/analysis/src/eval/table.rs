@@ -155,6 +155,9 @@ pub struct ModelRow {
     /// Writing: mean fraction of the ink inside the letter's outline.
     #[serde(skip_serializing_if = "Option::is_none")]
     ink_inside_outline: Option<f64>,
+    /// Drawing: (failed trials whose pen went onto the ruler before any ink, failed trials).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    failures_onto_ruler: Option<(usize, usize)>,
     /// Erasing: (reversals, out of the band, out of the band after [`START_UP_S`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     reversals: Option<(usize, usize, usize)>,
@@ -225,6 +228,16 @@ pub fn rows(req: &Sweep, results: &[EvalTrial]) -> Vec<ModelRow> {
                 ink_inside_outline: (req.task == Task::Writing).then(|| {
                     let f: Vec<f64> = mine.iter().filter_map(|t| t.ink_inside_outline).collect();
                     f.iter().sum::<f64>() / f.len().max(1) as f64
+                }),
+                failures_onto_ruler: (req.task == Task::Drawing).then(|| {
+                    let failed = mine.iter().filter(|t| !t.success);
+                    (
+                        failed
+                            .clone()
+                            .filter(|t| t.over_ruler_before_ink == Some(true))
+                            .count(),
+                        failed.count(),
+                    )
                 }),
                 run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
                 model: name,
@@ -360,6 +373,19 @@ fn drawing_tables(md: &mut String, rows: &[ModelRow]) {
             md.push('\n');
         }
         md.push_str("\nLearned inclinations: 0°, 20°, 40° on line B.\n");
+    }
+    let onto: Vec<String> = rows
+        .iter()
+        .filter_map(|r| {
+            let (onto, failed) = r.failures_onto_ruler?;
+            (failed > 0).then(|| format!("{} {onto} of {failed}", r.paper_name))
+        })
+        .collect();
+    if !onto.is_empty() {
+        md.push_str(&format!(
+            "\nFailures in which the pen passed over the ruler before its first mark on the paper (it started within a few mm of the edge and went onto the ruler rather than down beside it; summary.json `over_ruler_before_ink`): {}.\n",
+            onto.join(", ")
+        ));
     }
 }
 
@@ -540,6 +566,7 @@ mod tests {
             reversals: Vec::new(),
             ink_inside_outline: None,
             safe_stop: false,
+            over_ruler_before_ink: None,
         }
     }
 
@@ -566,6 +593,27 @@ mod tests {
         let mut md = String::new();
         erasing_table(&mut md, Task::Erasing, &rows);
         assert!(md.contains("| SM2SM-AR (proposed) | 2 | 0/1 | 1/1 | 0/0 | 0/0 | 0/0 | **50.0 %** (1/2) | 93.3 % | 100.0 % (2/2) | 100 % | 2/4 (1) |"), "{md}");
+    }
+
+    #[test]
+    fn drawing_rows_count_the_failures_that_went_onto_the_ruler() {
+        let name = "drawing-sm2sm-ar";
+        let req = request(Task::Drawing, &[name]);
+        let mut onto = trial(name, "inclination=80,line=B", false);
+        onto.over_ruler_before_ink = Some(true);
+        let mut short = trial(name, "inclination=10,line=C", false);
+        short.over_ruler_before_ink = Some(false);
+        let mut ok = trial(name, "inclination=20,line=B", true);
+        ok.over_ruler_before_ink = Some(true); // a success is not counted, wherever it went
+        let rows = rows(&req, &[onto, short, ok]);
+        assert_eq!(rows[0].failures_onto_ruler, Some((1, 2)));
+        let mut md = String::new();
+        drawing_tables(&mut md, &rows);
+        assert!(
+            md.contains("before its first mark on the paper")
+                && md.contains("SM2SM-AR (proposed) 1 of 2"),
+            "{md}"
+        );
     }
 
     #[test]

@@ -229,6 +229,54 @@ fn drawing_and_writing_summaries_use_their_judges() {
 }
 
 #[test]
+fn a_drawing_summary_says_where_the_pen_started_and_whether_it_went_onto_the_ruler() {
+    let c = drawing();
+    let (mut s, m) = synthetic(&c, 3.0);
+    let d = TrialSummary::compute(&s, &m, &c, 1, "lockstep", 5).unwrap();
+    let TaskMeasure::Drawing {
+        start_across_edge_m,
+        first_mark_s,
+        over_ruler_before_ink,
+        ..
+    } = d.measure
+    else {
+        panic!("{d:#?}")
+    };
+    // The start lies 3 cm in front of the pivot: 3 cm × cos 20° on the open side.
+    let expected = -0.03 * 20f64.to_radians().cos();
+    assert!(
+        (start_across_edge_m - expected).abs() < 1e-6,
+        "{start_across_edge_m}"
+    );
+    // Down at the edge after 0.4 s of approach and 0.2 s of descent.
+    assert!(
+        (first_mark_s.unwrap() - 0.6).abs() < 0.01,
+        "{first_mark_s:?}"
+    );
+    assert!(
+        !over_ruler_before_ink,
+        "the synthetic pen goes down beside the edge"
+    );
+
+    // The same trial, but its first 0.3 s spent above the ruler's body, 1 cm into it.
+    let r = Ruler::new(20.0, ReferenceLine::B);
+    let above = r.pivot_m + r.direction * 0.02 + r.normal * 0.01;
+    let z = geometry::paper_height_m(&c) + 0.008;
+    let q = TouchKinematics::TOUCH
+        .inverse(&Vector3::new(above.x, above.y, z))
+        .unwrap();
+    for rec in s.iter_mut().take(300) {
+        [rec.theta_s1, rec.theta_s2, rec.theta_s3] = q;
+    }
+    let d = TrialSummary::compute(&s, &m, &c, 1, "lockstep", 5).unwrap();
+    assert!(
+        matches!(d.measure, TaskMeasure::Drawing { over_ruler_before_ink: true, start_across_edge_m, .. }
+            if (start_across_edge_m - 0.01).abs() < 1e-6),
+        "{d:#?}"
+    );
+}
+
+#[test]
 fn json_is_flat_and_round_trips() {
     let dir = std::env::temp_dir().join(format!("bilateral-summary-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
