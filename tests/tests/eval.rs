@@ -82,13 +82,13 @@ fn an_erasing_sweep_counts_the_band_and_the_stops_per_height() {
     let (md, json) = sweep("erasing", "hold-erasing.onnx", &out);
     // The paper's Table: learned heights starred, the band and the kept-running columns.
     assert!(
-        md.contains("| model | LSTM layers | 35 mm* | 45 mm | 55 mm* | 65 mm | 75 mm* | in the band | paper (real robot) | kept running | paper (real robot) | reversals out of the band (after 2 s) |"),
+        md.contains("| model | LSTM layers | 35 mm* | 45 mm | 55 mm* | 65 mm | 75 mm* | in the band | paper (real robot) | kept running | paper (real robot) | reversals out of the band (after 2 s) | in the band, start-up excused |"),
         "{md}"
     );
     // An eraser held where it starts never reverses: it stopped, so it neither kept running
     // nor stayed in the band.
     assert!(
-        md.contains("| hold-erasing | – | 0/1 | 0/1 | 0/1 | 0/1 | 0/1 | **0.0 %** (0/5) | – | 0.0 % (0/5) | – | 0/0 (0) |"),
+        md.contains("| hold-erasing | – | 0/1 | 0/1 | 0/1 | 0/1 | 0/1 | **0.0 %** (0/5) | – | 0.0 % (0/5) | – | 0/0 (0) | 0.0 % (0/5) |"),
         "{md}"
     );
     let trials = json["trials"].as_array().unwrap();

@@ -63,6 +63,9 @@ pub struct EvalTrial {
     /// Erasing: every reversal the judge found, in time order.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub reversals: Vec<ReversalPoint>,
+    /// Erasing: the reversals the run length requires (summary.json `reversals_required`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reversals_required: Option<usize>,
     /// Writing: fraction of the ink inside the letter's outline (0 when the run failed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ink_inside_outline: Option<f64>,
@@ -153,10 +156,24 @@ impl EvalTrial {
             reused: false,
             kept_running: (task == Task::Erasing).then_some(false),
             reversals: Vec::new(),
+            reversals_required: None,
             ink_inside_outline: (task == Task::Writing).then_some(0.0),
             safe_stop: false,
             over_ruler_before_ink: None,
         }
+    }
+
+    /// Erasing, the second measure the issue asks for beside the paper's (never the headline):
+    /// in the band with the start-up excused. No stop, at least the required reversals, and
+    /// every reversal after [`START_UP_S`](table::START_UP_S) inside its band; the first strokes
+    /// from rest may fall anywhere.
+    pub fn in_band_start_up_excused(&self) -> bool {
+        self.kept_running == Some(true)
+            && self.reversals.len() >= self.reversals_required.unwrap_or(usize::MAX)
+            && self
+                .reversals
+                .iter()
+                .all(|r| r.in_band || r.t_s < table::START_UP_S)
     }
 
     /// The verdict as the finished trial in `dir` wrote it (its summary.json): a resumed sweep
@@ -181,6 +198,7 @@ impl EvalTrial {
         if task == Task::Erasing {
             t.kept_running = Some(v["kept_running"].as_bool().unwrap_or(false));
             t.reversals = reversals_of(&v);
+            t.reversals_required = v["reversals_required"].as_u64().map(|n| n as usize);
         }
         if task == Task::Writing {
             t.ink_inside_outline = Some(v["ink_inside_outline"].as_f64().unwrap_or(0.0));

@@ -158,6 +158,9 @@ pub struct ModelRow {
     /// Drawing: (failed trials whose pen went onto the ruler before any ink, failed trials).
     #[serde(skip_serializing_if = "Option::is_none")]
     failures_onto_ruler: Option<(usize, usize)>,
+    /// Erasing: trials in the band with the start-up excused ([`EvalTrial::in_band_start_up_excused`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    in_band_start_up_excused: Option<usize>,
     /// Erasing: (reversals, out of the band, out of the band after [`START_UP_S`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     reversals: Option<(usize, usize, usize)>,
@@ -216,6 +219,8 @@ pub fn rows(req: &Sweep, results: &[EvalTrial]) -> Vec<ModelRow> {
                 by_inclination,
                 kept_running: (req.task == Task::Erasing)
                     .then(|| mine.iter().filter(|t| t.kept_running == Some(true)).count()),
+                in_band_start_up_excused: (req.task == Task::Erasing)
+                    .then(|| mine.iter().filter(|t| t.in_band_start_up_excused()).count()),
                 reversals: (req.task == Task::Erasing).then(|| {
                     let all = mine.iter().flat_map(|t| t.reversals.iter());
                     let out = all.clone().filter(|r| !r.in_band);
@@ -437,24 +442,27 @@ fn erasing_table(md: &mut String, task: Task, rows: &[ModelRow]) {
     let Some(first) = rows.first() else { return };
     md.push_str("| model | LSTM layers |");
     md.push_str(&condition_titles(task, first));
-    md.push_str(" in the band | paper (real robot) | kept running | paper (real robot) | reversals out of the band (after 2 s) |\n|---|---|");
-    md.push_str(&"---|".repeat(first.by_condition.len() + 5));
+    md.push_str(" in the band | paper (real robot) | kept running | paper (real robot) | reversals out of the band (after 2 s) | in the band, start-up excused |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 6));
     md.push('\n');
     for r in rows {
         md.push_str(&row_start(r));
         let kept = r.kept_running.unwrap_or(0);
         let (all, out, late) = r.reversals.unwrap_or((0, 0, 0));
+        let excused = r.in_band_start_up_excused.unwrap_or(0);
         md.push_str(&format!(
-            " **{}** ({}) | {} | {} ({}) | {} | {out}/{all} ({late}) |\n",
+            " **{}** ({}) | {} | {} ({}) | {} | {out}/{all} ({late}) | {} ({}) |\n",
             percent(r.successes, r.trials),
             ratio(r.successes, r.trials),
             r.paper.success.unwrap_or("–"),
             percent(kept, r.trials),
             ratio(kept, r.trials),
             r.paper.kept_running.unwrap_or("–"),
+            percent(excused, r.trials),
+            ratio(excused, r.trials),
         ));
     }
-    md.push_str("\n*: learned height. In the band: every reversal inside the success band and no stop; kept running: no stop, wherever the reversals fell. Reversals out of the band: of all the model's reversals; in brackets those after the first 2 s (the start from rest).\n");
+    md.push_str("\n*: learned height. In the band: every reversal inside the success band and no stop; kept running: no stop, wherever the reversals fell. Reversals out of the band: of all the model's reversals; in brackets those after the first 2 s (the start from rest). In the band, start-up excused (a second measure, not the paper's): no stop, the required reversals, and every reversal after the first 2 s inside its band.\n");
 }
 
 fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
@@ -564,6 +572,7 @@ mod tests {
             reused: false,
             kept_running: None,
             reversals: Vec::new(),
+            reversals_required: None,
             ink_inside_outline: None,
             safe_stop: false,
             over_ruler_before_ink: None,
@@ -583,16 +592,28 @@ mod tests {
         let mut a = trial(name, "height=35", false);
         a.kept_running = Some(true);
         a.reversals = vec![point(0.8, false), point(1.4, true), point(3.0, false)];
+        a.reversals_required = Some(3);
         let mut b = trial(name, "height=45", true);
         b.kept_running = Some(true);
         b.reversals = vec![point(0.9, true)];
-        let rows = rows(&req, &[a, b]);
-        assert_eq!(rows[0].reversals, Some((4, 2, 1)));
-        assert_eq!(rows[0].kept_running, Some(2));
+        b.reversals_required = Some(1);
+        // Out of the band only at the start from rest: excused.
+        let mut c = trial(name, "height=55", false);
+        c.kept_running = Some(true);
+        c.reversals = vec![point(0.7, false), point(2.5, true), point(4.0, true)];
+        c.reversals_required = Some(3);
+        let rows = rows(&req, &[a, b, c]);
+        assert_eq!(rows[0].reversals, Some((7, 3, 1)));
+        assert_eq!(rows[0].kept_running, Some(3));
+        assert_eq!(
+            rows[0].in_band_start_up_excused,
+            Some(2),
+            "b and c, not a (out at 3 s)"
+        );
         assert_eq!(rows[0].paper.success, Some("93.3 %"));
         let mut md = String::new();
         erasing_table(&mut md, Task::Erasing, &rows);
-        assert!(md.contains("| SM2SM-AR (proposed) | 2 | 0/1 | 1/1 | 0/0 | 0/0 | 0/0 | **50.0 %** (1/2) | 93.3 % | 100.0 % (2/2) | 100 % | 2/4 (1) |"), "{md}");
+        assert!(md.contains("| SM2SM-AR (proposed) | 2 | 0/1 | 1/1 | 0/1 | 0/0 | 0/0 | **33.3 %** (1/3) | 93.3 % | 100.0 % (3/3) | 100 % | 3/7 (1) | 66.7 % (2/3) |"), "{md}");
     }
 
     #[test]
