@@ -66,6 +66,13 @@ impl ModelId {
         digits.parse().ok()
     }
 
+    /// The letter of a one-letter writing model (`40letters-B` → B), which the paper trained
+    /// apart.
+    pub fn letter(&self) -> Option<&str> {
+        let (_, letter) = self.group.as_deref()?.rsplit_once('-')?;
+        matches!(letter, "A" | "B").then_some(letter)
+    }
+
     fn paper_name(&self, stem: &str) -> String {
         self.variant
             .map_or_else(|| stem.to_string(), |i| VARIANTS[i].1.to_string())
@@ -428,9 +435,12 @@ fn condition_titles(task: Task, first: &ModelRow) -> String {
 
 /// A row's start: the variant, its group's number (layers, letters) and one cell per condition.
 fn row_start(r: &ModelRow) -> String {
-    let group =
+    let mut group =
         r.id.group_number()
             .map_or_else(|| "–".into(), |n| n.to_string());
+    if let Some(letter) = r.id.letter() {
+        group.push_str(&format!(", letter {letter}"));
+    }
     let mut cells = format!("| {} | {group} |", r.paper_name);
     for (_, ok, n) in &r.by_condition {
         cells.push_str(&format!(" {} |", ratio(*ok, *n)));
@@ -526,6 +536,15 @@ mod tests {
         let id = ModelId::of(Task::Writing, "writing-40letters-s2s-ar");
         assert_eq!(id.variant, Some(1));
         assert_eq!(id.group_number(), Some(40));
+        let id = ModelId::of(Task::Writing, "writing-4letters-B-sm2sm-ar");
+        assert_eq!(
+            (id.variant, id.group_number(), id.letter()),
+            (Some(4), Some(4), Some("B"))
+        );
+        assert_eq!(
+            ModelId::of(Task::Erasing, "erasing-4layers-s2m-wo-ar").letter(),
+            None
+        );
         let id = ModelId::of(Task::Drawing, "drawing-s2s-wo-ar");
         assert_eq!((id.variant, id.group), (Some(0), None));
         // "s2s-ar" must not be read out of "sm2sm-ar".
