@@ -69,6 +69,9 @@ pub struct EvalTrial {
     /// Writing: fraction of the ink inside the letter's outline (0 when the run failed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ink_inside_outline: Option<f64>,
+    /// Writing: correct letters wherever they begin (summary.json `letters_correct_anywhere`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub letters_correct_anywhere: Option<usize>,
     /// The controller entered safe stop during the trial (a fault, not a verdict).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub safe_stop: bool,
@@ -158,6 +161,7 @@ impl EvalTrial {
             reversals: Vec::new(),
             reversals_required: None,
             ink_inside_outline: (task == Task::Writing).then_some(0.0),
+            letters_correct_anywhere: (task == Task::Writing).then_some(0),
             safe_stop: false,
             over_ruler_before_ink: None,
         }
@@ -202,6 +206,11 @@ impl EvalTrial {
         }
         if task == Task::Writing {
             t.ink_inside_outline = Some(v["ink_inside_outline"].as_f64().unwrap_or(0.0));
+            t.letters_correct_anywhere = Some(
+                v["letters_correct_anywhere"]
+                    .as_u64()
+                    .map_or(0, |n| n as usize),
+            );
         }
         if task == Task::Drawing {
             t.over_ruler_before_ink = v["over_ruler_before_ink"].as_bool();

@@ -114,6 +114,9 @@ pub enum TaskMeasure {
         letters_attempted: usize,
         /// Why the first wrong letter was wrong.
         first_failure: Option<String>,
+        /// Correct letters wherever they begin (`WritingVerdict::letters_correct_anywhere`).
+        #[serde(default)]
+        letters_correct_anywhere: usize,
         /// Fraction of the ink inside the letter's outline (`judge::writing::ink_inside_outline`).
         #[serde(default)]
         ink_inside_outline: f64,
@@ -437,6 +440,7 @@ impl TrialSummary {
                         letters_required,
                         letters_correct_in_a_row: v.longest_correct_run,
                         letters_attempted: v.letters_attempted,
+                        letters_correct_anywhere: v.letters_correct_anywhere,
                         first_failure: v.first_failure,
                         ink_inside_outline: judge::writing::ink_inside_outline(marks, letter),
                     },

@@ -66,11 +66,13 @@ impl ModelId {
         digits.parse().ok()
     }
 
-    /// The letter of a one-letter writing model (`40letters-B` → B), which the paper trained
-    /// apart.
+    /// The letter of a one-letter writing model (`40letters-B`, `40letters-B-long` → B),
+    /// which the paper trained apart.
     pub fn letter(&self) -> Option<&str> {
-        let (_, letter) = self.group.as_deref()?.rsplit_once('-')?;
-        matches!(letter, "A" | "B").then_some(letter)
+        self.group
+            .as_deref()?
+            .split('-')
+            .find(|t| matches!(*t, "A" | "B"))
     }
 
     fn paper_name(&self, stem: &str) -> String {
@@ -162,6 +164,9 @@ pub struct ModelRow {
     /// Writing: mean fraction of the ink inside the letter's outline.
     #[serde(skip_serializing_if = "Option::is_none")]
     ink_inside_outline: Option<f64>,
+    /// Writing: correct letters wherever they begin, over all the model's trials.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    letters_correct_anywhere: Option<usize>,
     /// Drawing: (failed trials whose pen went onto the ruler before any ink, failed trials).
     #[serde(skip_serializing_if = "Option::is_none")]
     failures_onto_ruler: Option<(usize, usize)>,
@@ -251,6 +256,8 @@ pub fn rows(req: &Sweep, results: &[EvalTrial]) -> Vec<ModelRow> {
                         failed.count(),
                     )
                 }),
+                letters_correct_anywhere: (req.task == Task::Writing)
+                    .then(|| mine.iter().filter_map(|t| t.letters_correct_anywhere).sum()),
                 run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
                 model: name,
                 id,
@@ -509,19 +516,20 @@ fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
     }
     md.push_str("\nEach model on its own (letters per height and letter it was trained on):\n\n| model | training letters |");
     md.push_str(&condition_titles(task, first));
-    md.push_str(" total | ink inside the outline |\n|---|---|");
-    md.push_str(&"---|".repeat(first.by_condition.len() + 2));
+    md.push_str(" total | ink inside the outline | correct letters, anywhere |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 3));
     md.push('\n');
     for r in rows {
         md.push_str(&row_start(r));
         md.push_str(&format!(
-            " **{}** ({}) | {:.0} % |\n",
+            " **{}** ({}) | {:.0} % | {} |\n",
             percent(r.successes, r.trials),
             ratio(r.successes, r.trials),
-            100.0 * r.ink_inside_outline.unwrap_or(0.0)
+            100.0 * r.ink_inside_outline.unwrap_or(0.0),
+            r.letters_correct_anywhere.unwrap_or(0)
         ));
     }
-    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs. Ink inside the outline: the mean over the model's trials of the fraction of ink within the outline's 4 mm of the letter's template, whatever the stroke order (not part of the verdict; it says how near a failed letter came).\n");
+    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs. Ink inside the outline: the mean over the model's trials of the fraction of ink within the outline's 4 mm of the letter's template, whatever the stroke order. Correct letters, anywhere: over all the model's trials, the letters that pass every stroke check wherever they begin, the strokes re-synchronised after a wrong one. Neither is part of the verdict; they say how near a failed letter came.\n");
 }
 
 #[cfg(test)]
@@ -593,6 +601,7 @@ mod tests {
             reversals: Vec::new(),
             reversals_required: None,
             ink_inside_outline: None,
+            letters_correct_anywhere: None,
             safe_stop: false,
             over_ruler_before_ink: None,
         }

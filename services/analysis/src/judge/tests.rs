@@ -257,6 +257,7 @@ fn five_clean_letters_succeed_for_both_letters() {
         );
         assert_eq!(v.letters_attempted, 5, "{letter:?} {v:?}");
         assert_eq!(v.longest_correct_run, 5, "{letter:?} {v:?}");
+        assert_eq!(v.letters_correct_anywhere, 5, "{letter:?} {v:?}");
         assert!(v.success && v.first_failure.is_none(), "{v:?}");
     }
 }
@@ -300,6 +301,30 @@ fn wrong_stroke_order_breaks_the_run_and_says_where() {
     assert!(!v.success);
     let why = v.first_failure.unwrap();
     assert!(why.starts_with("letter 3, stroke 1 of 3: starts"), "{why}");
+}
+
+#[test]
+fn an_extra_stroke_breaks_the_run_but_not_the_letters_counted_anywhere() {
+    // A stray stem before letter 2 of five B's: every later stroke is out of place for the
+    // verdict, but letters 2–5 are still correct letters.
+    let mut marks = write_letters(Letter::B, 1, |_, _, _| {});
+    let stem = letter_strokes(Letter::B).remove(0);
+    let after = marks.last().unwrap().cycle + 300;
+    let stray = polyline(&stem, after);
+    let next = stray.last().unwrap().cycle + 300;
+    marks.extend(stray);
+    marks.extend(
+        write_letters(Letter::B, 4, |_, _, _| {})
+            .into_iter()
+            .map(|m| TraceRecord {
+                cycle: m.cycle + next,
+                ..m
+            }),
+    );
+    let v = judge_writing(&marks, Letter::B, VALIDATION_LETTERS);
+    assert!(!v.success, "{v:?}");
+    assert_eq!(v.longest_correct_run, 1, "{v:?}");
+    assert_eq!(v.letters_correct_anywhere, 5, "{v:?}");
 }
 
 #[test]

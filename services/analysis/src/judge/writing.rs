@@ -32,6 +32,12 @@ pub struct WritingVerdict {
     pub first_failure: Option<String>,
     /// `longest_correct_run ≥ required`.
     pub success: bool,
+    /// Correct letter instances wherever they begin: the strokes are scanned in order, and a
+    /// run of the template's stroke count that passes every stroke check counts as one letter
+    /// and is consumed whole; otherwise the scan moves on by one stroke. Not part of the
+    /// verdict, which does not re-synchronise. It says how many letters a failed trial wrote
+    /// correctly even when one extra or missing stroke put every later one out of order.
+    pub letters_correct_anywhere: usize,
 }
 
 /// The strokes of `marks`: split wherever the cycle numbers jump by more than one (the pen
@@ -102,7 +108,26 @@ pub fn judge_writing(marks: &[TraceRecord], letter: Letter, required: usize) -> 
         longest_correct_run: best,
         first_failure,
         success: best >= required,
+        letters_correct_anywhere: letters_correct_anywhere(&all, &template),
     }
+}
+
+fn letters_correct_anywhere(all: &[&[TraceRecord]], template: &[Stroke]) -> usize {
+    let (mut i, mut correct) = (0, 0);
+    while i + template.len() <= all.len() {
+        let letter = &all[i..i + template.len()];
+        if letter
+            .iter()
+            .zip(template)
+            .all(|(ink, tpl)| check_stroke(ink, tpl).is_ok())
+        {
+            correct += 1;
+            i += template.len();
+        } else {
+            i += 1;
+        }
+    }
+    correct
 }
 
 fn mm(m: f64) -> String {
