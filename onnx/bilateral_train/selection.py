@@ -177,8 +177,10 @@ Scorer = Callable[[Path, Split], dict[str, Any]]
 def secondary_measure(task: str, summary: dict[str, Any]) -> float:
     """A finer score of one trial in [0, 1] than its success, from its summary.json: drawing the
     line along the ruler edge against the 5 cm needed; erasing the share of reversals in their
-    band (of at least as many as required); writing half the correct letters in a row against
-    those required, half the ink inside the outline (no model writes a letter yet)."""
+    band (of at least as many as required); writing a quarter the correct letters in a row
+    against those required, a quarter the correct letters wherever they begin (the judge's
+    `letters_correct_anywhere`: one wrong stroke does not hide the letters after it) against
+    the same, and half the ink inside the outline."""
     try:
         if task == "drawing":
             return min(float(summary["line_along_edge_m"]) / 0.05, 1.0)
@@ -186,8 +188,10 @@ def secondary_measure(task: str, summary: dict[str, Any]) -> float:
             needed = max(int(summary["reversals"]), int(summary["reversals_required"]), 1)
             return int(summary["reversals_in_band"]) / needed
         if task == "writing":
-            letters = min(int(summary["letters_correct_in_a_row"]) / max(int(summary["letters_required"]), 1), 1.0)
-            return 0.5 * letters + 0.5 * float(summary.get("ink_inside_outline", 0.0))
+            required = max(int(summary["letters_required"]), 1)
+            in_a_row = min(int(summary["letters_correct_in_a_row"]) / required, 1.0)
+            anywhere = min(int(summary.get("letters_correct_anywhere", 0)) / required, 1.0)
+            return 0.25 * in_a_row + 0.25 * anywhere + 0.5 * float(summary.get("ink_inside_outline", 0.0))
     except (KeyError, TypeError, ValueError) as error:
         raise SelectionError(f"a {task} trial summary without its measures ({error})") from error
     raise SelectionError(f"unknown task {task!r}")

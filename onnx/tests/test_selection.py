@@ -105,6 +105,19 @@ def test_ties_go_to_the_lower_validation_loss(dataset: Path, tmp_path: Path) -> 
     assert not selection.better({"successes": 3, "val_loss": 0.2}, {"successes": 3, "val_loss": 0.1})
 
 
+def test_the_writing_measure_counts_correct_letters_that_no_run_shows() -> None:
+    # One wrong stroke early puts every later letter out of order for the verdict (no run),
+    # yet three letters were correct: that trial must score above one with more ink inside
+    # the outline and no correct letter.
+    base = {"letters_required": 5, "letters_correct_in_a_row": 0}
+    letters = selection.secondary_measure("writing", base | {"letters_correct_anywhere": 3, "ink_inside_outline": 0.8})
+    ink = selection.secondary_measure("writing", base | {"letters_correct_anywhere": 0, "ink_inside_outline": 0.9})
+    assert letters > ink
+    assert selection.secondary_measure("writing", base | {"ink_inside_outline": 0.9}) == ink  # older summaries
+    full = {"letters_required": 5, "letters_correct_in_a_row": 5, "letters_correct_anywhere": 5, "ink_inside_outline": 1.0}
+    assert selection.secondary_measure("writing", full) == 1.0
+
+
 def test_ties_in_successes_go_to_the_higher_secondary_measure() -> None:
     # No snapshot succeeds anywhere (early erasing and writing): how close they came decides,
     # before the offline loss.
