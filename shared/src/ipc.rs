@@ -512,6 +512,31 @@ pub fn wait_next<T>(timeout: Duration, mut poll: impl FnMut() -> Option<T>) -> N
     }
 }
 
+/// [`wait_next`] for a lockstep process that shares its core with the one it waits for (the
+/// controller and inference, see `realtime::pin_lockstep`): it gives the core away after every
+/// look instead of spinning first, so the partner runs at once. A spin there would hold the
+/// core the answer has to be computed on; alone on a core, this is a poll at system-call speed.
+#[inline]
+pub fn wait_next_yielding<T>(timeout: Duration, mut poll: impl FnMut() -> Option<T>) -> Next<T> {
+    let started = std::time::Instant::now();
+    loop {
+        crate::process::watchdog_ping();
+        if crate::process::termination_requested() {
+            return Next::Terminated;
+        }
+        if let Some(message) = poll() {
+            return Next::Message(message);
+        }
+        if started.elapsed() > timeout {
+            return match poll() {
+                Some(message) => Next::Message(message),
+                None => Next::TimedOut,
+            };
+        }
+        std::thread::yield_now();
+    }
+}
+
 /// What iceoryx2 refused during a loop — sends (no sample to loan, or the send failed) and
 /// event notifications — counted without allocating (`Cell`s, so the ports can stay shared)
 /// and reported when the loop ends. A lossless publisher in lockstep waits instead of
@@ -562,14 +587,17 @@ pub fn subscriber_count<T: Topic>(node: &Node<Ipc>) -> Result<usize, IpcError> {
     Ok(T::service(node)?.dynamic_config().number_of_subscribers())
 }
 
+/// Most notifiers and most listeners of one event: every process of a set and a probe.
+const EVENT_PORTS: usize = 8;
+
 /// An event notifier on `service` (e.g. [`topics::COMMAND_READY`]).
 pub fn notifier(node: &Node<Ipc>, service: &'static str) -> Result<Notify, IpcError> {
     let e = service_err(service);
     let name = ServiceName::new(service).map_err(|x| e(cause(x)))?;
     node.service_builder(&name)
         .event()
-        .max_notifiers(4)
-        .max_listeners(4)
+        .max_notifiers(EVENT_PORTS)
+        .max_listeners(EVENT_PORTS)
         .open_or_create()
         .map_err(|x| e(cause(x)))?
         .notifier_builder()
@@ -590,8 +618,8 @@ pub fn listener(
     let name = ServiceName::new(service).map_err(|x| e(cause(x)))?;
     node.service_builder(&name)
         .event()
-        .max_notifiers(4)
-        .max_listeners(4)
+        .max_notifiers(EVENT_PORTS)
+        .max_listeners(EVENT_PORTS)
         .open_or_create()
         .map_err(|x| e(cause(x)))?
         .listener_builder()

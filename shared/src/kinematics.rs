@@ -33,6 +33,31 @@ pub enum IkError {
     },
 }
 
+/// Sine and cosine of each joint angle, computed once where several functions of the same
+/// angles are needed (the simulator evaluates tip, Jacobian and gravity ten times a period per
+/// arm). The values are those of `f64::sin_cos`, so every result stays bit for bit the same.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointTrig {
+    /// sin θᵢ.
+    pub sin: JointVec,
+    /// cos θᵢ.
+    pub cos: JointVec,
+}
+
+impl JointTrig {
+    /// The sines and cosines of `q`.
+    #[inline]
+    pub fn of(q: &JointVec) -> Self {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s3, c3) = q[2].sin_cos();
+        Self {
+            sin: [s1, s2, s3],
+            cos: [c1, c2, c3],
+        }
+    }
+}
+
 impl TouchKinematics {
     /// The geometry every simulated Touch uses.
     pub const TOUCH: Self = Self {
@@ -42,26 +67,38 @@ impl TouchKinematics {
     };
 
     /// Horizontal reach r of the tip from the base axis, m.
-    fn reach(&self, q: &JointVec) -> f64 {
-        self.l1_m * q[1].cos() + self.l2_m * q[2].sin()
+    #[inline]
+    fn reach(&self, t: &JointTrig) -> f64 {
+        self.l1_m * t.cos[1] + self.l2_m * t.sin[2]
     }
 
     /// Tool-tip position, m.
     pub fn forward(&self, q: &JointVec) -> Vector3<f64> {
-        let r = self.reach(q);
+        self.forward_trig(&JointTrig::of(q))
+    }
+
+    /// [`forward`](Self::forward) from the joints' sines and cosines.
+    #[inline]
+    pub fn forward_trig(&self, t: &JointTrig) -> Vector3<f64> {
+        let r = self.reach(t);
         Vector3::new(
-            -r * q[0].sin(),
-            r * q[0].cos(),
-            self.l1_m * q[1].sin() - self.l2_m * q[2].cos() + self.base_height_m,
+            -r * t.sin[0],
+            r * t.cos[0],
+            self.l1_m * t.sin[1] - self.l2_m * t.cos[2] + self.base_height_m,
         )
     }
 
     /// Tip Jacobian ∂p/∂θ (3×3). Tip forces F enter the joints as τ = Jᵀ·F.
     pub fn jacobian(&self, q: &JointVec) -> Matrix3<f64> {
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
-        let (s3, c3) = q[2].sin_cos();
-        let r = self.reach(q);
+        self.jacobian_trig(&JointTrig::of(q))
+    }
+
+    /// [`jacobian`](Self::jacobian) from the joints' sines and cosines.
+    #[inline]
+    pub fn jacobian_trig(&self, t: &JointTrig) -> Matrix3<f64> {
+        let [s1, s2, s3] = t.sin;
+        let [c1, c2, c3] = t.cos;
+        let r = self.reach(t);
         let (l1, l2) = (self.l1_m, self.l2_m);
         Matrix3::new(
             -r * c1,

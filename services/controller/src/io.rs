@@ -18,6 +18,9 @@ pub struct Ports {
     pub command_ready: Notify,
     /// Full state for the recorder and the inference process.
     pub state: Pub<BilateralState>,
+    /// Lockstep: wakes the recorder every [`topics::RECORDED_NOTIFY_CYCLES`] states and after
+    /// the last (realtime recorders drain on their own clock: `None`).
+    pub recorded_ready: Option<Notify>,
     /// Faults and deadline misses for the supervisor.
     pub events: Pub<ControlEvent>,
     /// Model commands from the inference process (autonomous mode only).
@@ -40,6 +43,10 @@ impl Ports {
             command: MotorCommand::publisher(&node, Delivery::NeverBlock)?,
             command_ready: ipc::notifier(&node, topics::COMMAND_READY)?,
             state: BilateralState::publisher(&node, delivery)?,
+            recorded_ready: match clock {
+                ClockMode::Lockstep => Some(ipc::notifier(&node, topics::RECORDED_READY)?),
+                ClockMode::Realtime => None,
+            },
             events: ControlEvent::publisher(&node, Delivery::NeverBlock)?,
             model_command: if autonomous {
                 Some(ModelCommand::subscriber(&node)?)

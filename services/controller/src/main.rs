@@ -8,6 +8,7 @@ use controller::rt::{self, LoopEnd, LoopOptions, MissPolicy};
 use shared::clock::ClockMode;
 use shared::config::SystemConfig;
 use shared::msg::ProcessKind;
+use shared::realtime::LockstepSide;
 use shared::realtime::{self, RealtimeRequest};
 use shared::trials::TrialPorts;
 use std::path::{Path, PathBuf};
@@ -20,6 +21,10 @@ struct Args {
     /// realtime: wake every 1 ms on CLOCK_MONOTONIC; lockstep: step on each sensor sample.
     #[arg(long, default_value = "lockstep")]
     clock: ClockMode,
+    /// Lockstep: the core to keep to (the hardware process keeps to another). Default: the
+    /// `[controller] cpu` setting, else the first core this process may use.
+    #[arg(long)]
+    lockstep_cpu: Option<usize>,
     /// iceoryx2 prefix of this run (default: $BILATERAL_IOX_PREFIX or "bilateral_").
     #[arg(long)]
     prefix: Option<String>,
@@ -87,6 +92,12 @@ fn run() -> Result<std::process::ExitCode> {
         report.warn_missing();
         if let Err(missing) = realtime::hold_cpu_latency(0) {
             tracing::warn!("realtime guarantee missing: {missing}");
+        }
+    } else {
+        match realtime::pin_lockstep(LockstepSide::Controller, args.lockstep_cpu.or(settings.cpu)) {
+            Ok(Some(cpu)) => tracing::debug!("controller: lockstep on core {cpu}"),
+            Ok(None) => {}
+            Err(e) => tracing::warn!("controller: lockstep handoffs may slow down: {e}"),
         }
     }
     let ports = Ports::open(&prefix, args.clock, args.autonomous)

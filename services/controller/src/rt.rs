@@ -12,6 +12,7 @@ use shared::params::CONTROL_PERIOD_NS;
 use shared::process::{termination_requested, watchdog_ping};
 use shared::time::{monotonic_ns, sleep_until_ns};
 use shared::timing::CycleStats;
+use shared::topics;
 use std::time::Duration;
 
 pub use crate::miss::{MissAction, MissPolicy, DEGRADED_GAIN_SCALE, RECOVERY_CYCLES};
@@ -167,6 +168,17 @@ fn lockstep(
         publish(ports, &out, last, true, None);
         report.stats.record_compute(monotonic_ns() - t0);
         report.stepped += 1;
+        // A system call every 2048 cycles, not every cycle: the recorder sleeps until a batch
+        // is waiting instead of taking a core from this loop and the hardware's on its own clock.
+        if let Some(ready) = &ports.recorded_ready {
+            if last
+                || report
+                    .stepped
+                    .is_multiple_of(topics::RECORDED_NOTIFY_CYCLES)
+            {
+                ports.refused.notify(ready);
+            }
+        }
         if last {
             report.end = LoopEnd::Finished;
             return;
@@ -201,7 +213,8 @@ fn wait_model_command(
     opts: &LoopOptions,
     report: &mut LoopReport,
 ) -> bool {
-    let got = wait_next(opts.lockstep_inference_timeout, || {
+    // Inference shares this core in lockstep: give it the core at once.
+    let got = ipc::wait_next_yielding(opts.lockstep_inference_timeout, || {
         ipc::receive(ports.model_command.as_ref()?).filter(|c| c.cycle >= cycle)
     });
     match got {

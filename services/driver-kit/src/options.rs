@@ -38,6 +38,10 @@ pub struct DriverOptions {
     /// [`COMMAND_SPIN_EARLY_NS`] before the tick and then spins for it until
     /// [`COMMAND_SPIN_MARGIN_NS`] after, before it sleeps on the event again.
     pub phase_lead_ns: u64,
+    /// Lockstep: the core to keep to, beside the controller on its own
+    /// (`shared::realtime::pin_lockstep`; the supervisor names one per job of a set). `None`:
+    /// the `[hardware] cpu` setting, else the second allowed core.
+    pub lockstep_cpu: Option<usize>,
 }
 
 /// How long before the controller's tick the phased wait starts spinning for its command:
@@ -75,6 +79,7 @@ impl DriverOptions {
                 lock_memory: true,
             },
             phase_lead_ns: DEFAULT_PHASE_LEAD_NS,
+            lockstep_cpu: None,
         }
     }
 }
@@ -116,6 +121,10 @@ pub struct DriverArgs {
     /// Commands beyond it are clamped before the device sees them.
     #[arg(long, default_value = "0.45")]
     pub max_torque_nm: String,
+    /// Lockstep: the core to keep to (the controller keeps to another). Default: the
+    /// `[hardware] cpu` setting, else the second core this process may use.
+    #[arg(long)]
+    pub lockstep_cpu: Option<usize>,
 }
 
 impl DriverArgs {
@@ -174,6 +183,7 @@ impl DriverArgs {
                 lock_memory: true,
             },
             phase_lead_ns: lead_ns,
+            lockstep_cpu: self.lockstep_cpu,
         })
     }
 }

@@ -110,6 +110,16 @@ impl Session {
         if opts.clock == ClockMode::Realtime {
             let report = shared::realtime::apply(&opts.realtime);
             report.warn_missing();
+        } else {
+            use shared::realtime::{pin_lockstep, LockstepSide};
+            match pin_lockstep(
+                LockstepSide::Hardware,
+                opts.lockstep_cpu.or(opts.realtime.cpu),
+            ) {
+                Ok(Some(cpu)) => tracing::debug!("{name}: lockstep on core {cpu}"),
+                Ok(None) => {}
+                Err(e) => tracing::warn!("{name}: lockstep handoffs may slow down: {e}"),
+            }
         }
         let ports = Ports::open(&opts.prefix)?;
         device.open_ports(&ports.node, opts.clock)?;

@@ -26,6 +26,10 @@ struct Args {
     /// realtime: step every 20 ms on CLOCK_MONOTONIC; lockstep: answer every 20th state.
     #[arg(long, default_value = "lockstep")]
     clock: ClockMode,
+    /// Lockstep: the core to keep to, the controller's (they take turns on it). Default: the
+    /// `[inference] cpu` setting, else the first core this process may use.
+    #[arg(long)]
+    lockstep_cpu: Option<usize>,
     /// Refuse a model trained on another task.
     #[arg(long)]
     task: Option<String>,
@@ -138,6 +142,15 @@ fn run() -> Result<ExitCode> {
             lock_memory: true,
         });
         report.warn_missing();
+    } else {
+        match realtime::pin_lockstep(
+            realtime::LockstepSide::Inference,
+            args.lockstep_cpu.or(settings.cpu),
+        ) {
+            Ok(Some(cpu)) => tracing::debug!("inference: lockstep on core {cpu}"),
+            Ok(None) => {}
+            Err(e) => tracing::warn!("inference: lockstep handoffs may slow down: {e}"),
+        }
     }
     let prefix = args
         .prefix

@@ -12,7 +12,7 @@ use crate::io::Ports;
 use crate::policy::{Policy, StepModel};
 use crate::session::StepError;
 use shared::clock::ClockMode;
-use shared::ipc::{wait_next, Next, RefusalCounts};
+use shared::ipc::{wait_next, wait_next_yielding, Next, RefusalCounts};
 use shared::msg::{BilateralState, ControlEvent, EventKind, ModelCommand, ModelFault, ProcessKind};
 use shared::process::{termination_requested, watchdog_ping};
 use shared::time::{monotonic_ns, sleep_until_ns};
@@ -155,7 +155,8 @@ fn lockstep<M: StepModel>(
             report.end = LoopEnd::Finished;
             return;
         }
-        match wait_next(opts.state_timeout, || ports.next_state()) {
+        // The controller shares this core in lockstep: never hold it while waiting.
+        match wait_next_yielding(opts.state_timeout, || ports.next_state()) {
             Next::Message(next) => state = next,
             Next::Terminated => {
                 report.end = LoopEnd::Terminated;

@@ -5,6 +5,7 @@ use clap::Parser;
 use dataset::{DatasetWriter, SampleRecord};
 use recorder::join::Joiner;
 use recorder::record::{self, Ports, RecordError, Timeouts};
+use shared::clock::ClockMode;
 use shared::msg::ProcessKind;
 use shared::task::{Condition, Task};
 use shared::trials::TrialPorts;
@@ -35,6 +36,11 @@ struct Args {
     /// Also record the simulator's ground truth (off for a real driver).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     world: bool,
+    /// The controller's clock. lockstep: drain when the controller says a batch waits
+    /// (bilateral/controller/recorded-ready); realtime: every 2 ms. Realtime pacing works
+    /// with either controller, only slower in lockstep.
+    #[arg(long, default_value = "realtime")]
+    clock: ClockMode,
     /// iceoryx2 prefix of this run (default: $BILATERAL_IOX_PREFIX or "bilateral_").
     #[arg(long)]
     prefix: Option<String>,
@@ -64,7 +70,8 @@ fn run() -> Result<ExitCode> {
         .prefix
         .clone()
         .unwrap_or_else(shared::ipc::prefix_from_env);
-    let ports = Ports::open(&prefix, args.world).context("opening the recorder's ports")?;
+    let ports =
+        Ports::open(&prefix, args.world, args.clock).context("opening the recorder's ports")?;
     let timeouts = Timeouts {
         first: Duration::from_secs_f64(args.first_timeout_s),
         between: Duration::from_secs_f64(args.stall_timeout_s),

@@ -3,10 +3,20 @@
 use crate::join::{JoinError, Joiner};
 use dataset::{DatasetError, DatasetWriter, SampleRecord};
 use iceoryx2::prelude::Node;
-use shared::ipc::{self, Ipc, IpcError, Sub, Topic};
+use shared::clock::ClockMode;
+use shared::ipc::{self, Ipc, IpcError, Sub, Topic, Wake};
 use shared::msg::{BilateralState, WorldSample};
 use shared::process::termination_requested;
+use shared::topics;
 use std::time::{Duration, Instant};
+
+/// Realtime: drain every 2 ms (the buffers hold 8 s; the machine idles between cycles).
+const DRAIN_PERIOD: Duration = Duration::from_millis(2);
+/// Lockstep: the longest sleep between the controller's notifications (a stall is still
+/// noticed within [`Timeouts::between`], a signal at once: it interrupts the wait).
+const NOTIFIED_WAIT: Duration = Duration::from_millis(100);
+/// Lockstep, every state in: the world samples still due follow within microseconds.
+const LAST_NAP: Duration = Duration::from_micros(100);
 
 /// The recorder's ports.
 pub struct Ports {
@@ -16,11 +26,17 @@ pub struct Ports {
     pub state: Sub<BilateralState>,
     /// Simulator ground truth (absent with a real driver).
     pub world: Option<Sub<WorldSample>>,
+    /// Lockstep: the controller's notification that a batch of states waits
+    /// ([`topics::RECORDED_READY`]). Draining on a clock instead would make the recorder
+    /// wake every few hundred cycles and take a core from the two processes that spin for
+    /// each other; measured on 2 cores, its drains then sat on the controller's core for
+    /// 0.2–0.3 ms every 2 ms of a 3 s drawing trial.
+    pub recorded_ready: Option<Wake>,
 }
 
 impl Ports {
-    /// Subscribes under `prefix`.
-    pub fn open(prefix: &str, with_world: bool) -> Result<Self, IpcError> {
+    /// Subscribes under `prefix`, for a controller on `clock`.
+    pub fn open(prefix: &str, with_world: bool, clock: ClockMode) -> Result<Self, IpcError> {
         let node = ipc::node("recorder", prefix)?;
         Ok(Self {
             state: BilateralState::subscriber(&node)?,
@@ -29,8 +45,25 @@ impl Ports {
             } else {
                 None
             },
+            recorded_ready: match clock {
+                ClockMode::Lockstep => Some(Wake::open(&node, topics::RECORDED_READY)?),
+                ClockMode::Realtime => None,
+            },
             node,
         })
+    }
+
+    /// Waits before the next drain: realtime, [`DRAIN_PERIOD`]; lockstep, until the
+    /// controller says a batch waits (or, once every state is in, briefly for the last world
+    /// samples).
+    fn pause(&self, states_in: bool) {
+        match &self.recorded_ready {
+            None => std::thread::sleep(DRAIN_PERIOD),
+            Some(_) if states_in => std::thread::sleep(LAST_NAP),
+            Some(ready) => {
+                ready.wait(NOTIFIED_WAIT);
+            }
+        }
     }
 }
 
@@ -127,6 +160,10 @@ pub fn record(
         }
         if progress {
             last_progress = Instant::now();
+            if ports.recorded_ready.is_some() {
+                // Lockstep: what is left comes in a batch; wait for it.
+                ports.pause(joiner.states_received() >= expected);
+            }
         } else {
             let limit = if written == 0 && joiner.states_received() == 0 {
                 timeouts.first
@@ -142,7 +179,7 @@ pub fn record(
                     idle_s: idle.as_secs_f64(),
                 });
             }
-            std::thread::sleep(Duration::from_millis(2));
+            ports.pause(joiner.states_received() >= expected);
         }
     };
     writer.finish()?;

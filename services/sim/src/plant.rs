@@ -8,6 +8,7 @@
 
 use crate::config::PlantVariation;
 use rand::Rng;
+use shared::kinematics::JointTrig;
 use shared::params::{JointVec, PlantParams, JOINTS};
 
 /// Mechanical end stops, a little outside the controller's soft limits, rad.
@@ -81,8 +82,14 @@ impl ArmParams {
 
     /// Gravity load on each joint at `q`, N·m (the paper's form).
     pub fn gravity_torque(&self, q: &JointVec) -> JointVec {
+        self.gravity_torque_trig(&JointTrig::of(q))
+    }
+
+    /// [`gravity_torque`](Self::gravity_torque) from the joints' sines and cosines.
+    #[inline]
+    pub fn gravity_torque_trig(&self, t: &JointTrig) -> JointVec {
         let [g1, g2, g3] = self.gravity_nm;
-        [0.0, g1 * q[1].cos() + g2 * q[2].sin(), g3 * q[2].sin()]
+        [0.0, g1 * t.cos[1] + g2 * t.sin[2], g3 * t.sin[2]]
     }
 }
 
@@ -129,18 +136,20 @@ pub fn saturate(params: &ArmParams, command_nm: &JointVec) -> (JointVec, bool) {
 
 /// One semi-implicit Euler sub-step of `dt_s`: velocity from this instant's torques, then the
 /// angle from the new velocity (symplectic, so contact springs neither gain nor lose energy
-/// artificially).
+/// artificially). `trig` holds the sines and cosines of `state.theta_rad` (computed once
+/// for the tip and the Jacobian of the same instant).
 #[inline]
 pub fn substep(
     params: &ArmParams,
     state: &mut ArmState,
+    trig: &JointTrig,
     motor_nm: &JointVec,
     external_nm: &JointVec,
     dt_s: f64,
 ) {
     let q = state.theta_rad;
     let dq = state.dtheta_rad_s;
-    let gravity = params.gravity_torque(&q);
+    let gravity = params.gravity_torque_trig(trig);
     for j in 0..JOINTS {
         let coulomb = params.coulomb_nm[j] * (dq[j] / params.coulomb_smoothing_rad_s).tanh();
         let stop = if q[j] < STOP_MIN_RAD[j] {
@@ -198,7 +207,8 @@ mod tests {
         let mut s = ArmState::at_rest([0.1, 0.4, 0.3]);
         let hold = p.gravity_torque(&s.theta_rad);
         for _ in 0..10_000 {
-            substep(&p, &mut s, &hold, &[0.0; 3], 1e-4);
+            let trig = JointTrig::of(&s.theta_rad);
+            substep(&p, &mut s, &trig, &hold, &[0.0; 3], 1e-4);
         }
         assert!(s.dtheta_rad_s.iter().all(|v| v.abs() < 1e-12), "{s:?}");
     }
@@ -208,7 +218,8 @@ mod tests {
         let p = params();
         let mut s = ArmState::at_rest([0.0, 0.3, 0.3]);
         for _ in 0..50_000 {
-            substep(&p, &mut s, &[0.0; 3], &[0.0; 3], 1e-4);
+            let trig = JointTrig::of(&s.theta_rad);
+            substep(&p, &mut s, &trig, &[0.0; 3], &[0.0; 3], 1e-4);
         }
         assert!(s.is_finite());
         assert!(s.theta_rad[1] < STOP_MIN_RAD[1] + 0.1 || s.theta_rad[1] > 0.3);

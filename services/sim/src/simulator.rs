@@ -13,7 +13,7 @@ use crate::world::{Environment, TraceMark};
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shared::kinematics::TouchKinematics;
+use shared::kinematics::{JointTrig, TouchKinematics};
 use shared::msg::{MotorCommand, SensorSample, WorldSample};
 use shared::params::{JointVec, CONTROL_PERIOD_NS, CONTROL_PERIOD_S};
 
@@ -236,22 +236,24 @@ impl Simulator {
         };
         let k = self.kinematics;
         for _ in 0..n {
-            let (p, v, jac) = tip_motion(&k, &self.master);
+            let (trig, p, v, jac) = tip_motion(&k, &self.master);
             let hand = self.operator.hand_force(&p, &v);
             let tau_hand = jac.transpose() * hand;
             substep(
                 &self.master_params,
                 &mut self.master,
+                &trig,
                 &master_tau,
                 &[tau_hand.x, tau_hand.y, tau_hand.z],
                 dt,
             );
-            let (p, v, jac) = tip_motion(&k, &self.slave);
+            let (trig, p, v, jac) = tip_motion(&k, &self.slave);
             let contact = self.env.force(&p, &v);
             let tau_env = jac.transpose() * contact.force_n;
             substep(
                 &self.slave_params,
                 &mut self.slave,
+                &trig,
                 &slave_tau,
                 &[tau_env.x, tau_env.y, tau_env.z],
                 dt,
@@ -312,13 +314,20 @@ impl Simulator {
     }
 }
 
-/// Tip position, velocity and Jacobian of an arm.
+/// The joints' sines and cosines (once: the tip, the Jacobian and gravity all need them), tip
+/// position, velocity and Jacobian of an arm.
 #[inline]
 fn tip_motion(
     k: &TouchKinematics,
     s: &ArmState,
-) -> (Vector3<f64>, Vector3<f64>, nalgebra::Matrix3<f64>) {
-    let jac = k.jacobian(&s.theta_rad);
+) -> (
+    JointTrig,
+    Vector3<f64>,
+    Vector3<f64>,
+    nalgebra::Matrix3<f64>,
+) {
+    let trig = JointTrig::of(&s.theta_rad);
+    let jac = k.jacobian_trig(&trig);
     let dq = Vector3::new(s.dtheta_rad_s[0], s.dtheta_rad_s[1], s.dtheta_rad_s[2]);
-    (k.forward(&s.theta_rad), jac * dq, jac)
+    (trig, k.forward_trig(&trig), jac * dq, jac)
 }

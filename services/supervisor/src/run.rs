@@ -130,6 +130,9 @@ fn role_kind(role: &str) -> Option<ProcessKind> {
 
 /// Grace period between SIGTERM and SIGKILL when stopping.
 const STOP_GRACE: Duration = Duration::from_secs(2);
+/// While a served trial runs, how long the supervisor sleeps between looks at its children
+/// when no answer wakes it: a killed process is named within this (and its trial fails).
+const ANSWER_LOOK: Duration = Duration::from_millis(5);
 
 impl Run {
     /// Removes stale resources of dead nodes under `prefix`, then starts `specs` in order
@@ -307,7 +310,10 @@ impl Run {
                 self.stop();
                 return Err(err);
             }
-            std::thread::sleep(Duration::from_millis(1));
+            // Woken by each answer; otherwise a look every few ms for a dead child or the limit,
+            // not every millisecond: each look takes a core from the two spinning processes.
+            let serving = self.serving.as_ref().expect("serving");
+            serving.announcer.wait_answer(ANSWER_LOOK);
         }
     }
 

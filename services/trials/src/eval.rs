@@ -110,11 +110,13 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     let first_error = Mutex::new(None::<anyhow::Error>);
     let t0 = Instant::now();
     std::thread::scope(|s| {
-        for _ in 0..req.jobs.max(1) {
+        for job in 0..req.jobs.max(1) {
+            let (bins, queue, results, first_error, bar) =
+                (&bins, &queue, &results, &first_error, &bar);
             // Each job runs its trials through one set of processes per model (started again
             // after a trial whose processes failed).
-            s.spawn(|| {
-                let mut runner = TrialRunner::new(&bins, &req.config);
+            s.spawn(move || {
+                let mut runner = TrialRunner::new(bins, &req.config, job);
                 loop {
                     if shared::process::termination_requested() {
                         return;

@@ -204,7 +204,7 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
     let _lock = prepare_out(&req.out, &plans, req.resume)?;
     dataset::schema::write_schema(&req.out)
         .with_context(|| format!("writing {}/schema.json", req.out.display()))?;
-    let mut runner = TrialRunner::new(&bins, &req.config);
+    let mut runner = TrialRunner::new(&bins, &req.config, 0);
     let mut entries = Vec::with_capacity(plans.len());
     let mut safe_stops = 0;
     for plan in &plans {

@@ -128,7 +128,7 @@ fn process_specs(
         None => v.push(os("--serve-trials")),
     };
     let settings = || [os("--config"), config_file.as_os_str().to_owned()];
-    let mut recorder = vec![os("--task"), os(&task)];
+    let mut recorder = vec![os("--task"), os(&task), os("--clock"), os(&clock)];
     out(&mut recorder);
     if partial.is_some() {
         recorder.extend([
@@ -204,6 +204,25 @@ fn process_specs(
         continue_on_failure: hw.on_failure == OnFailure::Continue,
     });
     specs
+}
+
+/// Served lockstep sets: `--lockstep-cpu` for the controller and inference (the pair's first
+/// core) and the simulator (its second), wherever the configuration names no core itself.
+fn keep_to_cores(
+    specs: &mut [ProcessSpec],
+    config: &SystemConfig,
+    (first, second): (usize, usize),
+) {
+    for spec in specs {
+        let core = match spec.role {
+            "controller" if config.controller.cpu.is_none() => first,
+            "inference" if config.inference.cpu.is_none() => first,
+            "hardware" if config.hardware.cpu.is_none() => second,
+            _ => continue,
+        };
+        spec.args
+            .extend([os("--lockstep-cpu"), os(core.to_string())]);
+    }
 }
 
 /// Writes the run's event log (`events.json`).
@@ -362,8 +381,20 @@ struct Live {
 pub struct TrialRunner<'a> {
     bins: &'a Binaries,
     config: &'a SystemConfig,
+    /// This job's lockstep cores (see [`job_cores`]).
+    cores: Option<(usize, usize)>,
     live: Option<Live>,
     sessions: u64,
+}
+
+/// The (controller and inference, hardware) cores of lockstep job `job`, for the processes
+/// whose `cpu` setting names none ([`shared::realtime::lockstep_cores`]): jobs side by side
+/// keep to pairs of their own instead of every job's pair taking the same two cores.
+fn job_cores(job: usize) -> Option<(usize, usize)> {
+    shared::realtime::lockstep_cores(job)
+        .inspect_err(|e| tracing::warn!("lockstep processes left where the kernel puts them: {e}"))
+        .ok()
+        .flatten()
 }
 
 fn session_key(plan: &TrialPlan) -> String {
@@ -389,11 +420,13 @@ fn copy_log_slices(logs: &[(&'static str, PathBuf)], from: &[u64], dir: &Path) {
 }
 
 impl<'a> TrialRunner<'a> {
-    /// A runner with no processes started yet.
-    pub fn new(bins: &'a Binaries, config: &'a SystemConfig) -> Self {
+    /// A runner with no processes started yet, for job `job` of those running side by side
+    /// (0 when there is one).
+    pub fn new(bins: &'a Binaries, config: &'a SystemConfig, job: usize) -> Self {
         Self {
             bins,
             config,
+            cores: job_cores(job),
             live: None,
             sessions: 0,
         }
@@ -494,7 +527,10 @@ impl<'a> TrialRunner<'a> {
             .config
             .write_resolved(&logs)
             .with_context(|| format!("writing the configuration into {}", logs.display()))?;
-        let specs = process_specs(self.bins, self.config, &config_file, plan, None);
+        let mut specs = process_specs(self.bins, self.config, &config_file, plan, None);
+        if let Some(cores) = self.cores {
+            keep_to_cores(&mut specs, self.config, cores);
+        }
         let ready = Duration::from_secs_f64(self.config.supervisor.ready_timeout_s);
         tracing::info!(
             "processes of the set under iceoryx2 prefix {prefix} (their logs: {0}; inspect live: cd {0} && iox2 service list)",
