@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Records the paper's demonstration sets (where missing) and trains all 25 models of the three
+# Records the paper's demonstration sets (where missing) and trains all 35 models of the three
 # experiments into onnx/models/, two runs at a time (one per core), then prints the budget
 # table (python -m bilateral_train budget). Resumable: finished models are skipped, unfinished
 # ones resume from onnx/checkpoints/; rerun after an interruption.
