@@ -463,25 +463,29 @@ fn throughput_rows(
             ));
             continue;
         };
-        let (wall, _) = throughput::eval_sweep(bins, task, &model, trials, jobs, false)?;
+        let (wall, robot_s) = throughput::eval_sweep(bins, task, &model, trials, jobs, false)?;
         let (before, _) = throughput::eval_sweep(bins, task, &model, trials, jobs, true)?;
         let name = model.file_stem().unwrap_or_default().to_string_lossy();
-        let conditions = task.validation_conditions().len();
-        rows.push(
-            Row::new(
-                "throughput",
-                Entry::value(
-                    format!(
-                        "bilateral eval --task {task}, {name}: {conditions} conditions × {trials}, {jobs} jobs, one set of processes per job"
-                    ),
-                    wall,
+        // From the sweep's own results: a one-letter writing model runs its letter's
+        // conditions only.
+        let swept = (robot_s / task.validation_duration_s()).round() as usize;
+        let row = Row::new(
+            "throughput",
+            Entry::value(
+                format!(
+                    "bilateral eval --task {task}, {name}: {swept} trials ({trials} per condition), {jobs} jobs, one set of processes per job"
                 ),
-                Entry::value("same sweep, fresh processes for every trial", before),
-                Metric::Lower,
-                "s per sweep",
-            )
-            .note("issue 18's target for drawing: a third of the 22 s before"),
+                wall,
+            ),
+            Entry::value("same sweep, fresh processes for every trial", before),
+            Metric::Lower,
+            "s per sweep",
         );
+        rows.push(if task == Task::Drawing {
+            row.note("issue 18's target: a third of the 22 s before")
+        } else {
+            row
+        });
     }
     let data = args.train_data.clone().or_else(|| {
         [
