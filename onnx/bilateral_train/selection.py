@@ -16,6 +16,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -38,6 +39,23 @@ VALIDATION_DURATION_S = {"drawing": 3.0, "erasing": 8.0, "writing": 20.0}
 
 class SelectionError(RuntimeError):
     """A selection split that cannot be used, or a closed-loop scoring run that failed."""
+
+
+class ScoringUnavailable(SelectionError):
+    """The system could not give a snapshot its score: trials lost (a process died, or the
+    machine was too loaded for a lockstep trial to finish in time) or a run that gave no result
+    in time, on every attempt. Not the model's score: the snapshot stays unscored, and training
+    goes on."""
+
+
+# Attempts at scoring a snapshot before it is left unscored, and the pause between them. A
+# lockstep trial needs its two processes on two cores at once: behind a build at a higher
+# priority (the trainer runs at nice 15) it crawls (measured: an 8 s erasing trial at 1/15 of
+# real time behind two nice-0 busy loops, lost at the supervisor's limit), and the next
+# attempt may find the machine free again. Lockstep trials are deterministic, so a retry
+# gives the same score the first attempt would have.
+SCORE_ATTEMPTS = 3
+RETRY_PAUSE_S = 60.0
 
 
 # What the inference process says when it refuses the model itself at its warm-up (the model's
@@ -285,7 +303,8 @@ class BilateralScorer:
     each condition `split.trials` times with the split's seeds, exactly the trials one run per
     condition made; reads every trial-NNN/summary.json."""
 
-    def __init__(self, binary: Path = DEFAULT_BINARY, jobs: int = 2, keep: Path | None = None) -> None:
+    def __init__(self, binary: Path = DEFAULT_BINARY, jobs: int = 2, keep: Path | None = None,
+                 attempts: int = SCORE_ATTEMPTS, retry_pause_s: float = RETRY_PAUSE_S) -> None:
         if not binary.is_file() or not os.access(binary, os.X_OK):
             raise SelectionError(
                 f"{binary}: the closed-loop selection runs the real system and needs this binary "
@@ -294,6 +313,7 @@ class BilateralScorer:
         if jobs < 1:
             raise SelectionError(f"--select-jobs must be at least 1, got {jobs}")
         self.jobs, self.keep = jobs, keep
+        self.attempts, self.retry_pause_s = max(attempts, 1), retry_pause_s
         self.binary = _private_copy(binary)
         self.env = os.environ | {"ORT_DYLIB_PATH": ort_dylib_path()}
 
@@ -309,7 +329,7 @@ class BilateralScorer:
         try:
             result = subprocess.run(command, env=self.env, capture_output=True, text=True, timeout=limit, check=False)
         except subprocess.TimeoutExpired as error:
-            raise SelectionError(f"{' '.join(command)}: no result after {limit:.0f} s") from error
+            raise ScoringUnavailable(f"{' '.join(command)}: no result after {limit:.0f} s") from error
         if result.returncode not in (0, EXIT_SOME_TRIALS_FAULTED):
             output = result.stderr + result.stdout
             tail = output.strip().splitlines()[-5:]
@@ -329,6 +349,23 @@ class BilateralScorer:
     def __call__(self, model: Path, split: Split) -> dict[str, Any]:
         check_split(split)  # whoever made the split: never a reported condition or seed
         started = time.perf_counter()
+        problems: list[str] = []
+        for attempt in range(1, self.attempts + 1):
+            try:
+                score = self._score_once(model, split)
+            except ScoringUnavailable as error:
+                problems.append(str(error))
+            else:
+                if not score.get("lost"):
+                    return score | {"seconds": time.perf_counter() - started, "attempts": attempt}
+                problems.append(f"{len(score['lost'])} of {score['trials']} trials lost, the first: {score['lost'][0]}")
+            if attempt < self.attempts:
+                print(f"warning: scoring {model.name}: attempt {attempt} of {self.attempts} failed "
+                      f"({problems[-1]}); again in {self.retry_pause_s:.0f} s", file=sys.stderr, flush=True)
+                time.sleep(self.retry_pause_s)
+        raise ScoringUnavailable(f"not scored in {self.attempts} attempts: " + " | ".join(problems))
+
+    def _score_once(self, model: Path, split: Split) -> dict[str, Any]:
         work = Path(tempfile.mkdtemp(prefix="bilateral-select-"))
         groups = [list(split.conditions[i::self.jobs]) for i in range(min(self.jobs, len(split.conditions)))]
         try:
@@ -341,8 +378,7 @@ class BilateralScorer:
         finally:
             shutil.rmtree(work, ignore_errors=True)
         by_condition = {c: [t for t in trials if t["condition"] == c] for c in split.conditions}
-        score = score_trials(trials, by_condition)
-        return score | {"seconds": time.perf_counter() - started}
+        return score_trials(trials, by_condition)
 
 
 # Secondary scores closer than this are a tie (they are means of per-trial fractions; a real

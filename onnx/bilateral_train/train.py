@@ -23,7 +23,8 @@ from . import contract
 from .dataset import Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset
 from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
 from .model import Policy, rollout
-from .selection import DEFAULT_BINARY, BilateralScorer, Scorer, SelectionError, Split, better, get_split
+from .selection import (DEFAULT_BINARY, BilateralScorer, Scorer, ScoringUnavailable, SelectionError, Split,
+                        better, get_split)
 
 VERIFY_STEPS = 150  # steps of real data kept in the checkpoint for the export's self-check
 N_SLAVE = len(contract.SLAVE)
@@ -368,7 +369,8 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
                     scorer: Scorer, split: Split) -> dict[str, Any]:
     """Exports the current weights to a temporary file and scores them in closed loop on the
     split; records the score in checkpoint["selection"] and makes the snapshot the pick if it is
-    better. A snapshot whose export check fails is logged and skipped, never the run's end."""
+    better. A snapshot whose export check fails, or that the system could not score
+    (ScoringUnavailable), is logged and skipped, never the run's end."""
     selection = checkpoint["selection"]
     state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
     snapshot: dict[str, Any] = {"epoch": epoch, "val_loss": val_loss}
@@ -381,8 +383,14 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
             snapshot["skipped"] = str(error)
             selection["snapshots"].append(snapshot)
             return snapshot
-        score = scorer(path, split)
-    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition", "refused", "lost") if k in score}
+        try:
+            score = scorer(path, split)
+        except ScoringUnavailable as error:
+            tqdm.write(f"warning: epoch {epoch}: snapshot left unscored, training goes on: {error}")
+            snapshot["skipped"] = f"not scored: {error}"
+            selection["snapshots"].append(snapshot)
+            return snapshot
+    snapshot |= {k: score[k] for k in ("successes", "trials", "secondary", "per_condition", "refused", "lost", "attempts") if k in score}
     snapshot["seconds"] = float(score.get("seconds", 0.0))
     selection["snapshots"].append(snapshot)
     if better(snapshot, selection["pick"]):

@@ -176,6 +176,74 @@ def test_a_failed_snapshot_export_is_skipped_the_final_one_refused(dataset: Path
     assert "differs from PyTorch by 1" in capsys.readouterr().err
 
 
+def test_a_snapshot_the_system_cannot_score_is_skipped_and_training_goes_on(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    stub = StubScorer({GOOD_EPOCH: 30, 3: 4})
+
+    def overloaded(model: Path, split: Split) -> dict[str, Any]:
+        if int(model.stem.split("-")[1]) == GOOD_EPOCH:
+            raise selection.ScoringUnavailable("not scored in 3 attempts: 1 of 48 trials lost, the first: "
+                                               "the run did not finish within 54.0 s")
+        return stub(model, split)
+
+    record = training.train(recipe(dataset), tmp_path / "m.onnx", tmp_path / "m.pt", False, "test",
+                            scorer=overloaded)
+    assert record is not None and record["epochs_used"] == EPOCHS
+    skipped = [s for s in record["selection"]["snapshots"] if s.get("skipped")]
+    assert [s["epoch"] for s in skipped] == [GOOD_EPOCH] and "did not finish within" in skipped[0]["skipped"]
+    # The pick is among the scored snapshots only.
+    assert record["shipped_epoch"] == 3
+    assert "left unscored, training goes on" in capsys.readouterr().out
+
+
+def fake_system(tmp_path: Path, lost_runs: int) -> Path:
+    """A `bilateral` that loses its trial (index.json, exit status 1, as after a trial the
+    supervisor gave up on) on its first `lost_runs` calls, then runs it; with the process
+    binaries beside it, as the scorer's private copy needs."""
+    release = tmp_path / "release"
+    release.mkdir()
+    calls = tmp_path / "calls"
+    script = f"""#!/bin/sh
+out=""
+while [ $# -gt 0 ]; do [ "$1" = "--out" ] && out="$2"; shift; done
+mkdir -p "$out"
+echo x >> {calls}
+if [ "$(wc -l < {calls})" -le {lost_runs} ]; then
+  echo '{{"trials": [{{"trial": "trial-000", "success": false, "lost": "trial 0 (inclination=-25,line=B, seed 10001): the run did not finish within 18.0 s"}}]}}' > "$out/index.json"
+  exit 1
+fi
+mkdir -p "$out/trial-000"
+echo '{{"success": true, "condition": "inclination=-25,line=B", "seed": 10001, "line_along_edge_m": 0.06}}' > "$out/trial-000/summary.json"
+"""
+    (release / "bilateral").write_text(script)
+    (release / "bilateral").chmod(0o755)
+    for name in selection.PROCESS_BINARIES:
+        (release / name).write_text("#!/bin/sh\n")
+        (release / name).chmod(0o755)
+    return release / "bilateral"
+
+
+def test_lost_trials_are_scored_again_then_the_snapshot_is_left_unscored(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(selection, "ort_dylib_path", lambda: "/nonexistent/libonnxruntime.so")
+    split = get_split("drawing-one", "drawing")
+    model = tmp_path / "epoch-0001.onnx"
+    model.write_bytes(b"")
+    # Lost once: the second attempt's score, with the attempts it took.
+    once = tmp_path / "once"
+    once.mkdir()
+    score = selection.BilateralScorer(fake_system(once, lost_runs=1), jobs=1, retry_pause_s=0.0)(model, split)
+    assert (score["successes"], score["trials"], score["attempts"]) == (1, 1, 2) and "lost" not in score
+    assert "attempt 1 of 3 failed" in capsys.readouterr().err
+    # Lost every time: not the model's score, so no score at all.
+    always = tmp_path / "always"
+    always.mkdir()
+    scorer = selection.BilateralScorer(fake_system(always, lost_runs=99), jobs=1, retry_pause_s=0.0)
+    with pytest.raises(selection.ScoringUnavailable, match="not scored in 3 attempts.*did not finish within"):
+        scorer(model, split)
+    assert (always / "calls").read_text().count("x") == 3
+
+
 def test_the_export_tolerance_is_one_float32_can_meet() -> None:
     # 1.02e-5 (a correct snapshot that used to kill a run) passes; an export bug's 1e-2 does not.
     assert 1.02e-5 <= export.TOLERANCE < 1e-2
