@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -23,22 +23,49 @@ long_window() {
         --select-jobs 1 "$@" --out "retrain/pilot/$name.onnx" --checkpoint "retrain/pilot/$name.pt" --resume
 }
 long_window_b() { long_window B "$@"; }
-# The drawing procedure's SM2SM pair (README, "Made with": teacher forcing picked in closed
-# loop, then AR from its pick) with another training seed or selection split, into
-# retrain/pilot/NAME-sm2sm-{wo-ar,ar}.
-drawing_sm2sm_pilot() {
+# The procedure's SM2SM pair (README, "Made with": teacher forcing 150 epochs at 3e-3 picked
+# in closed loop, then AR 60 epochs at 1e-4 from its pick) into retrain/pilot/NAME-sm2sm-
+# {wo-ar,ar}: NAME SEED SPLIT, then the data and network options of the task's procedure.
+sm2sm_pilot() {
     local name=$1 seed=$2 split=$3
+    shift 3
     mkdir -p "$here/pilot"
     cd "$onnx"
-    local common=(--data "$demos/drawing" --layers 6 --units 50 --window 150 --batch 100 --seed "$seed"
-                  --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 --kind sm2sm
-                  --select-split "$split")
+    local common=("$@" --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10
+                  --select-jobs 1 --kind sm2sm --select-split "$split")
     nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training teacher-forcing \
         --epochs 150 --patience 150 --lr 3e-3 --select-every 10 \
         --out "retrain/pilot/$name-sm2sm-wo-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-wo-ar.pt" --resume
     nice -n 15 ../.venv/bin/python -m bilateral_train train "${common[@]}" --training autoregressive \
         --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4 --select-every 5 \
         --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt" \
+        --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
+}
+# Drawing with another training seed or selection split: NAME SEED SPLIT.
+drawing_sm2sm_pilot() {
+    sm2sm_pilot "$1" "$2" "$3" --data "$demos/drawing" --layers 6 --units 50 --window 150
+}
+# Erasing with LAYERS and another training seed, into retrain/pilot/erasing-LAYERSlayers-
+# seedSEED-sm2sm-{wo-ar,ar}: the spread over seeds of the 2-layer proposed model (40.0 % on
+# the protocol with seed 1, the paper 93.3 %).
+erasing_sm2sm_pilot() {
+    sm2sm_pilot "erasing-$1layers-seed$2" "$2" erasing-between --data "$demos/erasing" --layers "$1" \
+        --units 50 --window 300
+}
+# AR for EPOCHS (the procedure: 60) at 1e-4 from the teacher-forcing pick of the erasing
+# SM2SM run with LAYERS and SEED (seed 1: the procedure's own run in retrain/, else the seed
+# pilot's), into retrain/pilot/erasing-LAYERSlayers-seedSEED-arEPOCHS-sm2sm-ar.
+erasing_ar_long() {
+    local layers=$1 seed=$2 epochs=$3
+    local from="retrain/pilot/erasing-${layers}layers-seed$seed-sm2sm-wo-ar.pt"
+    [[ $seed == 1 ]] && from="retrain/erasing-${layers}layers-sm2sm-wo-ar.pt"
+    local name="erasing-${layers}layers-seed$seed-ar$epochs"
+    mkdir -p "$here/pilot"
+    cd "$onnx"
+    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/erasing" --layers "$layers" --units 50 \
+        --window 300 --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
+        --kind sm2sm --select-split erasing-between --training autoregressive --ar-reset-steps 10 \
+        --epochs "$epochs" --patience "$epochs" --lr 1e-4 --select-every 5 --init-from "$from" \
         --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
 }
 first="sm2sm-wo-ar sm2sm-ar"
@@ -130,6 +157,14 @@ case "${1:-}" in
         long_window A writing-40letters-A-long-history-select10-sm2sm-wo-ar --training teacher-forcing \
             --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30 --window-history trial
         ;;
+    pilot-erasing-ar-long)
+        # pilot-erasing-ar-long LAYERS SEED EPOCHS, e.g. 2 1 150 and 2 2 150 side by side.
+        erasing_ar_long "${2:?layers}" "${3:?seed}" "${4:?epochs}"
+        ;;
+    pilot-erasing-seed)
+        # pilot-erasing-seed LAYERS SEED, e.g. 2 2 and 2 3 side by side, one per core.
+        erasing_sm2sm_pilot "${2:?layers}" "${3:?seed}"
+        ;;
     pilot-drawing-seed2)
         # Drawing SM2SM-AR picked in closed loop draws 88.9 % of the protocol (issue: ≥ 95 %):
         # the same procedure (README, "Made with") with a second training seed.
@@ -185,7 +220,7 @@ case "${1:-}" in
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long" >&2; exit 2 ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit
