@@ -8,8 +8,10 @@
 # Two cores: run `train-erasing.sh DIR 2` and `train-erasing.sh DIR 4` side by side
 # (onnx/train-all.sh does). Resumable like train-drawing.sh, and the same procedure (issue 14):
 # teacher forcing at 3e-3 cosine with a closed-loop score every 10 epochs on the erasing split
-# (40, 50, 60, 70 mm: between the protocol's heights, seeds from 10001), then AR at 1e-4 for 60
-# epochs from the pick, scored every 5; the first state primed for 10 steps (in erasing every
+# (40, 50, 60, 70 mm: between the protocol's heights, seeds from 10001), then AR at 1e-4 for 150
+# epochs from the pick, scored every 5 (150, not 60: measured on two training seeds, the AR
+# phase's split score still rose after epoch 60, and the picks did better on the protocol;
+# onnx/retrain/README.md, sixth sitting); the first state primed for 10 steps (in erasing every
 # out-of-band reversal of the shipped models was in the first 2 s), 10 windows a batch from t = 0.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -25,7 +27,7 @@ source "$here/train-lib.sh"
 # shellcheck disable=SC2034  # common, tf, ar, select_tf and select_ar are read by train-lib.sh
 
 tf=(--training teacher-forcing --epochs 150 --patience 150 --lr 3e-3)
-ar=(--training autoregressive --ar-reset-steps 10 --epochs 60 --patience 60 --lr 1e-4)
+ar=(--training autoregressive --ar-reset-steps 10 --epochs 150 --patience 150 --lr 1e-4)
 select_tf=(--select-every 10 --select-split erasing-between)
 select_ar=(--select-every 5 --select-split erasing-between)
 for l in "${layers[@]}"; do
