@@ -5,6 +5,8 @@
 # (6 trials per paper height 35, 55, 75 mm: the last of each validates, the other 15 train —
 # the paper's 15 demonstrations).
 # Usage: onnx/train-erasing.sh [DEMO_FOLDER] [LAYERS...]   (default: runs/demos/erasing, 2 4)
+# TRAIN_SEED (default 1): the training seed; another seed names its models
+# erasing-LAYERSlayers-seedSEED-VARIANT (the seed sweep of onnx/retrain/run.sh erasing-seeds).
 # Two cores: run `train-erasing.sh DIR 2` and `train-erasing.sh DIR 4` side by side
 # (onnx/train-all.sh does). Resumable like train-drawing.sh, and the same procedure (issue 14):
 # teacher forcing at 3e-3 cosine with a closed-loop score every 10 epochs on the erasing split
@@ -30,8 +32,11 @@ tf=(--training teacher-forcing --epochs 150 --patience 150 --lr 3e-3)
 ar=(--training autoregressive --ar-reset-steps 10 --epochs 150 --patience 150 --lr 1e-4)
 select_tf=(--select-every 10 --select-split erasing-between)
 select_ar=(--select-every 5 --select-split erasing-between)
+seed="${TRAIN_SEED:-1}"
+suffix=""
+[[ $seed == 1 ]] || suffix="-seed$seed"
 for l in "${layers[@]}"; do
-    common=(--data "$demo" --layers "$l" --units 50 --window 300 --batch 100 --seed 1 --threads 1
+    common=(--data "$demo" --layers "$l" --units 50 --window 300 --batch 100 --seed "$seed" --threads 1
         --prime-steps 10 --t0-windows 10)
-    five_variants "erasing-${l}layers"
+    five_variants "erasing-${l}layers$suffix"
 done

@@ -443,7 +443,20 @@ pub struct DatasetWriter<R: NpyRecord> {
     header_len: usize,
     count: u64,
     scratch: Vec<u8>,
+    sync: Durability,
     _record: PhantomData<fn(&R)>,
+}
+
+/// Who makes a finished dataset durable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    /// [`DatasetWriter::finish`] fsyncs the file and its folder before it returns.
+    OnFinish,
+    /// `finish` writes, flushes and renames but leaves the fsyncs to whoever commits the
+    /// folder ([`make_durable`]): a lockstep set's supervisor, which syncs a trial's files
+    /// while it analyses the trial, before the rename that makes the trial count. The
+    /// processes then answer the trial's end without waiting 2–4 ms for the disk.
+    Committer,
 }
 
 impl<R: NpyRecord> DatasetWriter<R> {
@@ -470,8 +483,15 @@ impl<R: NpyRecord> DatasetWriter<R> {
             header_len,
             count: 0,
             scratch: Vec::with_capacity(record_size::<R>()),
+            sync: Durability::OnFinish,
             _record: PhantomData,
         })
+    }
+
+    /// Leaves the fsyncs of [`finish`](Self::finish) to `durability`'s party.
+    pub fn durability(mut self, durability: Durability) -> Self {
+        self.sync = durability;
+        self
     }
 
     /// Appends one record (buffered; errors of the OS may show up here or at `finish`). Every
@@ -532,6 +552,7 @@ impl<R: NpyRecord> DatasetWriter<R> {
 
     /// Writes the real record count into the header, flushes, fsyncs, renames the file to its
     /// final name (and fsyncs the folder so the rename survives a power cut). Returns the count.
+    /// With [`Durability::Committer`] the two fsyncs are the committer's ([`make_durable`]).
     pub fn finish(self) -> Result<u64, DatasetError> {
         let p = &self.partial_path;
         let head = self.header()?;
@@ -542,18 +563,46 @@ impl<R: NpyRecord> DatasetWriter<R> {
         file.seek(SeekFrom::Start(0))
             .map_err(io_err(DatasetOp::Seek, p))?;
         file.write_all(&head).map_err(io_err(DatasetOp::Write, p))?;
-        file.sync_all().map_err(io_err(DatasetOp::Sync, p))?;
+        if self.sync == Durability::OnFinish {
+            file.sync_all().map_err(io_err(DatasetOp::Sync, p))?;
+        }
         drop(file);
         fs::rename(p, &self.final_path).map_err(io_err(DatasetOp::Rename, &self.final_path))?;
-        let dir = match self.final_path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        File::open(dir)
-            .and_then(|d| d.sync_all())
-            .map_err(io_err(DatasetOp::Sync, dir))?;
+        if self.sync == Durability::OnFinish {
+            sync_folder(folder_of(&self.final_path))?;
+        }
         Ok(self.count)
     }
+}
+
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+fn sync_folder(dir: &Path) -> Result<(), DatasetError> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(io_err(DatasetOp::Sync, dir))
+}
+
+/// Makes finished datasets durable, whoever wrote them: fsyncs every file of `paths`, then each
+/// folder that holds one (so their renames survive a power cut too). What a
+/// [`Durability::Committer`] does before it commits the folder.
+pub fn make_durable(paths: &[&Path]) -> Result<(), DatasetError> {
+    let mut folders: Vec<&Path> = Vec::with_capacity(paths.len());
+    for path in paths {
+        File::open(path)
+            .and_then(|f| f.sync_all())
+            .map_err(io_err(DatasetOp::Sync, path))?;
+        let dir = folder_of(path);
+        if !folders.contains(&dir) {
+            folders.push(dir);
+        }
+    }
+    folders.into_iter().try_for_each(sync_folder)
 }
 
 /// Reads a whole `.npy` file of `R` records, checking magic, version, that the dtype is

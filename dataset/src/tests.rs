@@ -507,3 +507,29 @@ fn a_full_disk_is_told_apart_by_the_exit_status() {
     assert_eq!(shared::process::failure_exit_code(&other), 1);
     assert!(shared::process::exit_reason(28).is_some_and(|r| r.contains("no space left")));
 }
+
+#[test]
+fn a_committer_dataset_is_complete_on_finish_and_its_committer_syncs_it() {
+    let dir = TestDir::new("committer");
+    let path = dir.path("samples.npy");
+    let mut w = DatasetWriter::<SampleRecord>::create(&path)
+        .unwrap()
+        .durability(Durability::Committer);
+    for i in 0..2500 {
+        w.append(&sample(i)).unwrap();
+    }
+    assert_eq!(w.finish().unwrap(), 2500);
+    assert!(!partial_path(&path).exists());
+    let back: Vec<SampleRecord> = read_npy(&path).unwrap();
+    assert_eq!(back.len(), 2500);
+    assert!(same_bits(&back[2499], &sample(2499)));
+    make_durable(&[path.as_path()]).unwrap();
+
+    let missing = dir.path("trace.npy");
+    let e = make_durable(&[path.as_path(), missing.as_path()]).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("fsync") && text.contains("trace.npy"),
+        "{text}"
+    );
+}

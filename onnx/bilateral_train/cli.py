@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|budget …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|budget|pick-seed …`."""
 
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
 from .export import ExportError, export_checkpoint
+from .seeds import SeedPickError, copy_winner, pick_seed
+from .seeds import report as seed_report
 from .selection import SPLITS, SelectionError
 from .train import WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
@@ -96,6 +98,11 @@ def _parser() -> argparse.ArgumentParser:
 
     budget = commands.add_parser("budget", help="the training time of finished models, as a markdown table")
     budget.add_argument("records", type=Path, nargs="+", help="NAME.train.json files")
+
+    seeds = commands.add_parser("pick-seed",
+                                help="which training seed of one variant to ship, by its closed-loop split score")
+    seeds.add_argument("records", type=Path, nargs="+", help="NAME.train.json of the same recipe, one per seed")
+    seeds.add_argument("--out", type=Path, help="copy the winner's .onnx, .train.json and .loss.png to this NAME.onnx")
     return parser
 
 
@@ -167,9 +174,16 @@ def main(argv: list[str] | None = None) -> int:
             print(report(first_command_errors(args.model, args.data, args.steps, tuple(args.where))))
         elif args.command == "budget":
             print(table(args.records))
+        elif args.command == "pick-seed":
+            winner, rows = pick_seed(args.records)
+            print(seed_report(winner, rows))
+            if args.out:
+                for path in copy_winner(winner, args.out):
+                    print(f"wrote {path}")
         else:
             _inspect(args.model)
-    except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError) as error:
+    except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError,
+            SeedPickError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0

@@ -69,6 +69,19 @@ def refused_by_inference(output: str) -> bool:
     return "warming up" in output and any(reason in output for reason in MODEL_REFUSED)
 
 
+def model_refused_mid_trial(lost_reason: str) -> str | None:
+    """The inference's refusal line when a trial was lost because the model's own prediction
+    left its trained range or was not finite during the trial (the inference process stops,
+    as it must): the snapshot drove the robot there, deterministically in lockstep, so the
+    trial is a failure of the model, not a lost trial of the system to be scored again."""
+    if "inference failed" not in lost_reason:
+        return None
+    for line in lost_reason.splitlines():
+        if "ERROR inference" in line and "refused" in line and any(r in line for r in MODEL_REFUSED):
+            return line.strip()
+    return None
+
+
 def _drawing(inclination: float, line: str) -> tuple[str, float, str]:
     return ("drawing", float(inclination), line)
 
@@ -231,8 +244,9 @@ def read_trials(task: str, folder: Path, expected: int) -> list[dict[str, Any]]:
     for index in range(expected):
         name = f"trial-{index:03d}"
         if name in lost:
-            trials.append({"condition": None, "seed": None, "success": False, "secondary": 0.0,
-                           "lost": lost[name]})
+            refusal = model_refused_mid_trial(lost[name])
+            outcome = {"refused": refusal} if refusal else {"lost": lost[name]}
+            trials.append({"condition": None, "seed": None, "success": False, "secondary": 0.0} | outcome)
             continue
         path = folder / name / "summary.json"
         try:

@@ -392,6 +392,36 @@ def test_a_lost_trial_is_a_failure_with_its_reason(tmp_path: Path) -> None:
         selection.read_trials("drawing", tmp_path, 2)
 
 
+def test_a_trial_lost_to_the_models_own_refused_prediction_is_a_failure_not_scored_again(tmp_path: Path) -> None:
+    # Mid-trial the inference refuses a prediction out of the trained range and stops (as it
+    # must); lockstep makes that the same on every attempt, so it is the model failing the
+    # trial, not a lost trial to score again (a retry would lose it again and leave the
+    # snapshot unscored). The reason is what `bilateral run` writes into index.json.
+    (tmp_path / "trial-000").mkdir()
+    (tmp_path / "trial-000" / "summary.json").write_text(json.dumps(
+        {"success": True, "condition": "height=40", "seed": 10001, "reversals": 6, "reversals_required": 5,
+         "reversals_in_band": 6}))
+    refusal = ("2026-12-23T12:39:08.691462Z ERROR inference: /tmp/bilateral-snapshot-gj3n0efr/epoch-0080.onnx: "
+               "step at cycle 7780 refused: predicted theta_s3 = 0.1712 is outside the trained range "
+               "[0.2337, 0.3534] by more than 0.5 of the range; the controller holds safe stop")
+    reason = ("trial 1 (height=40, seed 10002): inference failed (exit status: 1); its log "
+              "(/tmp/s/g00/.trial-001.partial/logs/inference.log) ends:\n"
+              "2026-12-23T12:39:08.146873Z  INFO inference: Finished after 401 steps, 0 deadline misses\n" + refusal)
+    (tmp_path / "index.json").write_text(json.dumps({"trials": [
+        {"trial": "trial-000", "success": True}, {"trial": "trial-001", "success": False, "lost": reason}]}))
+    trials = selection.read_trials("erasing", tmp_path, 2)
+    assert [t["success"] for t in trials] == [True, False]
+    assert trials[1]["refused"] == refusal and "lost" not in trials[1]
+    score = selection.score_trials(trials, {"c": trials})
+    assert (score["successes"], score["trials"]) == (1, 2) and "lost" not in score
+    # The same process lost to a signal, or a log that says nothing of the model, stays lost.
+    for other in ["trial 1 (height=40, seed 10002): inference failed (signal: 9 (SIGKILL))",
+                  "trial 1 (height=40, seed 10002): hardware failed (exit status: 1); its log ends:\n" + refusal]:
+        (tmp_path / "index.json").write_text(json.dumps({"trials": [
+            {"trial": "trial-000", "success": True}, {"trial": "trial-001", "success": False, "lost": other}]}))
+        assert selection.read_trials("erasing", tmp_path, 2)[1]["lost"] == other
+
+
 
 @pytest.mark.skipif(not BINARY.is_file(), reason=f"{BINARY} not built (cargo build --release --bins)")
 def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> None:

@@ -46,14 +46,19 @@ fn iox2_sees_a_live_runs_services_from_its_config_folder() {
     let out = dir.path().join("live");
     let run = LiveSet::start(&out);
     // A lockstep set's processes serve its trials: their folder is .processes-<prefix>/.
-    let (logs, listed) = run.wait_until(|run| {
+    // The processes are up (their services listed) a moment before the supervisor announces
+    // trial 0 and writes its run.json: wait for both.
+    let run_json = out.join(".trial-000.partial/run.json");
+    let (logs, listed, run_json) = run.wait_until(|run| {
         let (logs, _) = run.processes()?;
         if !logs.join(shared::ipc::INSPECTION_CONFIG).is_file() {
             return None;
         }
+        let run_json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&run_json).ok()?).ok()?;
         let list = run_iox2(&iox2, &logs, &["service", "list"]);
         (list.contains("bilateral/sim/world") && list.contains("bilateral/controller/state"))
-            .then_some((logs, list))
+            .then_some((logs, list, run_json))
     });
     let config = logs.join(shared::ipc::INSPECTION_CONFIG);
     for service in [
@@ -63,9 +68,7 @@ fn iox2_sees_a_live_runs_services_from_its_config_folder() {
     ] {
         assert!(listed.contains(service), "{service} not in {listed}");
     }
-    let run_json = std::fs::read_to_string(out.join(".trial-000.partial/run.json")).unwrap();
-    let prefix: serde_json::Value = serde_json::from_str(&run_json).unwrap();
-    let prefix = prefix["iceoryx2_prefix"].as_str().unwrap().to_string();
+    let prefix = run_json["iceoryx2_prefix"].as_str().unwrap().to_string();
     assert!(
         std::fs::read_to_string(&config).unwrap().contains(&prefix),
         "the config names the run's prefix {prefix}"

@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use dataset::{DatasetWriter, SampleRecord};
+use dataset::{DatasetWriter, Durability, SampleRecord};
 use recorder::join::Joiner;
 use recorder::record::{self, Ports, RecordError, Timeouts};
 use shared::clock::ClockMode;
@@ -83,7 +83,9 @@ fn run() -> Result<ExitCode> {
         while let Some(trial) = trials.next() {
             let condition = Condition::parse(args.task, trial.condition())?;
             let path = trial.folder().join("samples.npy");
-            let writer = DatasetWriter::<SampleRecord>::create(&path)?;
+            // The supervisor syncs a set's trial while it analyses it (dataset::Durability).
+            let writer =
+                DatasetWriter::<SampleRecord>::create(&path)?.durability(Durability::Committer);
             let code = record_trial(
                 &ports,
                 &args,

@@ -65,11 +65,14 @@ impl Device for SimDevice {
         self.sim.cycle() >= self.sim.duration_cycles()
     }
 
+    /// Publishes the world of the instant just sampled, then starts the next period while the
+    /// controller computes its command (the world sample reads the person's plan first).
     #[inline]
     fn published(&mut self, _sample: &SensorSample) {
         if let Some(world) = &self.world {
             self.world_refused.send(world, self.sim.world());
         }
+        self.sim.prepare();
     }
 
     /// Integrates one control period under `torques` (the simulated amplifiers hold them).

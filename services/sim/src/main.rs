@@ -5,7 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use dataset::{DatasetWriter, TraceRecord};
+use dataset::{DatasetWriter, Durability, TraceRecord};
 use driver_kit::{DriverArgs, RunEnd, Session};
 use shared::clock::ClockMode;
 use shared::msg::ProcessKind;
@@ -114,11 +114,13 @@ fn run() -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Writes `dir/trace.npy`: every mark the trial left on the paper.
+/// Writes `dir/trace.npy` of a set's trial: every mark the trial left on the paper, made
+/// durable by the supervisor while it analyses the trial (dataset::Durability).
 fn write_trace(sim: &Simulator, dir: &Path) -> Result<()> {
     finish_trace(
         sim,
-        DatasetWriter::<TraceRecord>::create(dir.join("trace.npy"))?,
+        DatasetWriter::<TraceRecord>::create(dir.join("trace.npy"))?
+            .durability(Durability::Committer),
     )
 }
 

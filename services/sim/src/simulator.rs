@@ -63,6 +63,32 @@ pub struct Simulator {
     marks: Vec<TraceMark>,
     marks_dropped: u64,
     last: PeriodMeans,
+    /// The next period's command-independent start, computed early by [`Simulator::prepare`].
+    prepared: Option<PeriodStart>,
+}
+
+/// What one sub-step needs before the torques are applied: each arm's joint trigonometry and
+/// the external torque on it (the person's hand on the master, the table on the slave). None
+/// of it depends on the command.
+#[derive(Debug, Clone, Copy)]
+struct SubstepInputs {
+    master_trig: JointTrig,
+    hand_n: Vector3<f64>,
+    tau_hand_nm: JointVec,
+    slave_trig: JointTrig,
+    contact: crate::world::EnvironmentForce,
+    tau_env_nm: JointVec,
+}
+
+/// The start of a period up to its first sub-step's inputs: the person has looked at the
+/// slave (`Operator::begin_cycle`) and the environment has answered the first contact.
+#[derive(Debug, Clone, Copy)]
+struct PeriodStart {
+    /// The cycle it was computed for.
+    cycle: u64,
+    /// The environment before the first contact (the NaN roll-back restores it).
+    saved_env: Environment,
+    first: SubstepInputs,
 }
 
 impl Simulator {
@@ -115,6 +141,7 @@ impl Simulator {
             marks: Vec::with_capacity(duration_cycles as usize + 1),
             marks_dropped: 0,
             last: PeriodMeans::default(),
+            prepared: None,
         })
     }
 
@@ -205,6 +232,49 @@ impl Simulator {
         &self.marks
     }
 
+    /// Computes the part of the next [`step`](Self::step) that no command changes (the
+    /// person's look at the slave, the first sub-step's trigonometry and contact), so that a
+    /// lockstep simulator does it while the controller computes its command instead of after.
+    /// `step` gives the same result bit for bit with or without it.
+    pub fn prepare(&mut self) {
+        if self.prepared.is_none_or(|p| p.cycle != self.cycle) {
+            self.prepared = Some(self.period_start());
+        }
+    }
+
+    fn period_start(&mut self) -> PeriodStart {
+        let t_s = self.cycle as f64 * CONTROL_PERIOD_S;
+        let slave_tip = self.kinematics.forward(&self.slave.theta_rad);
+        self.operator.begin_cycle(t_s, &slave_tip);
+        let saved_env = self.env;
+        PeriodStart {
+            cycle: self.cycle,
+            saved_env,
+            first: self.substep_inputs(),
+        }
+    }
+
+    /// The next sub-step's inputs from the arms' state now (the contact advances its own
+    /// stick/slip state).
+    #[inline]
+    fn substep_inputs(&mut self) -> SubstepInputs {
+        let k = self.kinematics;
+        let (master_trig, p, v, jac) = tip_motion(&k, &self.master);
+        let hand_n = self.operator.hand_force(&p, &v);
+        let tau_hand = jac.transpose() * hand_n;
+        let (slave_trig, p, v, jac) = tip_motion(&k, &self.slave);
+        let contact = self.env.force(&p, &v);
+        let tau_env = jac.transpose() * contact.force_n;
+        SubstepInputs {
+            master_trig,
+            hand_n,
+            tau_hand_nm: [tau_hand.x, tau_hand.y, tau_hand.z],
+            slave_trig,
+            contact,
+            tau_env_nm: [tau_env.x, tau_env.y, tau_env.z],
+        }
+    }
+
     /// Applies `command`'s torques for one control period and advances the cycle.
     pub fn step(&mut self, command: &MotorCommand) -> StepReport {
         let mut report = StepReport {
@@ -224,44 +294,43 @@ impl Simulator {
         let (slave_tau, clip_s) = saturate(&self.slave_params, &slave_cmd);
         report.saturated = clip_m || clip_s;
 
-        let t_s = self.cycle as f64 * CONTROL_PERIOD_S;
-        let slave_tip = self.kinematics.forward(&self.slave.theta_rad);
-        self.operator.begin_cycle(t_s, &slave_tip);
-        let (saved_master, saved_slave, saved_env) = (self.master, self.slave, self.env);
+        let start = match self.prepared.take() {
+            Some(start) if start.cycle == self.cycle => start,
+            _ => self.period_start(),
+        };
+        let (saved_master, saved_slave, saved_env) = (self.master, self.slave, start.saved_env);
         let n = self.config.substeps;
         let dt = CONTROL_PERIOD_S / f64::from(n);
         let mut means = PeriodMeans {
             saturated: report.saturated,
             ..PeriodMeans::default()
         };
-        let k = self.kinematics;
-        for _ in 0..n {
-            let (trig, p, v, jac) = tip_motion(&k, &self.master);
-            let hand = self.operator.hand_force(&p, &v);
-            let tau_hand = jac.transpose() * hand;
+        for i in 0..n {
+            let inputs = if i == 0 {
+                start.first
+            } else {
+                self.substep_inputs()
+            };
             substep(
                 &self.master_params,
                 &mut self.master,
-                &trig,
+                &inputs.master_trig,
                 &master_tau,
-                &[tau_hand.x, tau_hand.y, tau_hand.z],
+                &inputs.tau_hand_nm,
                 dt,
             );
-            let (trig, p, v, jac) = tip_motion(&k, &self.slave);
-            let contact = self.env.force(&p, &v);
-            let tau_env = jac.transpose() * contact.force_n;
             substep(
                 &self.slave_params,
                 &mut self.slave,
-                &trig,
+                &inputs.slave_trig,
                 &slave_tau,
-                &[tau_env.x, tau_env.y, tau_env.z],
+                &inputs.tau_env_nm,
                 dt,
             );
-            means.operator_force_n += hand;
-            means.environment_force_n += contact.force_n;
-            means.paper_normal_n += contact.paper_normal_n;
-            means.ruler_normal_n += contact.ruler_normal_n;
+            means.operator_force_n += inputs.hand_n;
+            means.environment_force_n += inputs.contact.force_n;
+            means.paper_normal_n += inputs.contact.paper_normal_n;
+            means.ruler_normal_n += inputs.contact.ruler_normal_n;
         }
         let inv = 1.0 / f64::from(n);
         means.operator_force_n *= inv;

@@ -532,3 +532,59 @@ fn dump_trial() {
         .expect("write");
     }
 }
+
+/// The lockstep simulator starts each period while the controller computes
+/// (`Simulator::prepare`, after the world sample of the instant is taken): the trial must be
+/// the one a simulator that never prepares produces, bit for bit, for every task.
+#[test]
+fn a_period_prepared_early_steps_bit_for_bit_as_one_that_is_not() {
+    let bits = |w: &WorldSample| {
+        let mut v: Vec<u64> = [
+            w.operator_force_n,
+            w.environment_force_n,
+            w.master_tip_m,
+            w.slave_tip_m,
+            w.planned_tip_m,
+        ]
+        .iter()
+        .flatten()
+        .map(|x| x.to_bits())
+        .collect();
+        v.extend([w.paper_normal_force_n.to_bits(), u64::from(w.marking)]);
+        v
+    };
+    for task in [Task::Drawing, Task::Erasing, Task::Writing] {
+        let c = task.demonstration_conditions()[0];
+        let mut config = SimConfig::new(c, 3);
+        config.duration_s = Some(4.0);
+        let mut plain = Simulator::new(config).unwrap();
+        let mut early = Simulator::new(config).unwrap();
+        let mut ctrl = BilateralController::new(ControllerConfig::default(), &plain.sensor());
+        let mut marking = 0;
+        for cycle in 0..plain.duration_cycles() {
+            let (a, b) = (plain.sensor(), early.sensor());
+            assert_eq!(a, b, "{c}: sensor at cycle {cycle}");
+            assert_eq!(
+                bits(&plain.world()),
+                bits(&early.world()),
+                "{c}: world at cycle {cycle}"
+            );
+            early.prepare();
+            let command = ctrl.step(&a).command;
+            plain.step(&command);
+            early.step(&command);
+            marking += usize::from(plain.world().marking != 0);
+        }
+        assert!(
+            marking > 100,
+            "{c}: the trial should touch the paper ({marking} cycles)"
+        );
+        let marks = |s: &Simulator| {
+            s.marks()
+                .iter()
+                .map(|m| [m.x_m.to_bits(), m.y_m.to_bits(), m.normal_force_n.to_bits()])
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(marks(&plain), marks(&early), "{c}: marks");
+    }
+}

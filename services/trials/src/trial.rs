@@ -575,7 +575,9 @@ impl Drop for TrialRunner<'_> {
     }
 }
 
-/// Judges, summarises and plots a trial whose processes completed, and renames its folder.
+/// Judges, summarises and plots a trial whose processes completed, makes its recordings
+/// durable meanwhile, and renames its folder: the rename is what makes the trial count (a
+/// `--resume` skips it), so it waits for the fsyncs.
 fn finish_trial(
     out: &Path,
     plan: &TrialPlan,
@@ -583,11 +585,54 @@ fn finish_trial(
     prefix: &str,
     wall_s: f64,
 ) -> Result<TrialResult> {
+    let samples = partial.join("samples.npy");
+    // Only a simulator sees the marks on the paper; a real driver leaves no trace.npy.
+    let trace = partial.join("trace.npy");
+    let mut recordings = vec![samples.as_path()];
+    if trace.is_file() {
+        recordings.push(trace.as_path());
+    }
+    let summary = std::thread::scope(|scope| {
+        // A set's processes leave their fsyncs to the supervisor (dataset::Durability): the
+        // disk works while the trial is judged and plotted. Files a process synced itself
+        // (fresh processes, realtime) cost a few µs here.
+        let durable = scope.spawn(|| dataset::make_durable(&recordings));
+        let analysed = analyse_trial(plan, partial, prefix, wall_s);
+        let durable = durable.join().expect("the fsync thread does not panic");
+        let summary = analysed?;
+        durable.with_context(|| {
+            format!(
+                "trial {}: making its recordings durable before it counts",
+                plan.index
+            )
+        })?;
+        anyhow::Ok(summary)
+    })?;
+    let dir = plan.final_dir(out);
+    std::fs::rename(partial, &dir)
+        .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;
+    // Rewritten under the final name (the report names its folder).
+    analysis::reporting::report(&dir)?;
+    Ok(TrialResult {
+        summary,
+        dir,
+        wall_s,
+    })
+}
+
+/// Judges, summarises and plots the trial in `partial`; writes its summary, plot and
+/// `run.json` there.
+fn analyse_trial(
+    plan: &TrialPlan,
+    partial: &Path,
+    prefix: &str,
+    wall_s: f64,
+) -> Result<TrialSummary> {
     let t0 = Instant::now();
     let clock = plan.clock.to_string();
     let samples: Vec<SampleRecord> = read_npy(partial.join("samples.npy"))?;
-    // Only a simulator sees the marks on the paper; a real driver leaves no trace.npy, and
-    // then the judges see no ink (the recording itself is complete).
+    // Without a trace.npy (a hardware driver) the judges see no ink (the recording itself is
+    // complete).
     let trace = partial.join("trace.npy");
     let marks: Vec<TraceRecord> = if trace.is_file() {
         read_npy(&trace)?
@@ -645,14 +690,5 @@ fn finish_trial(
         serde_json::to_string_pretty(&run_json)?,
     )
     .with_context(|| format!("writing {}", partial.join("run.json").display()))?;
-    let dir = plan.final_dir(out);
-    std::fs::rename(partial, &dir)
-        .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))?;
-    // Rewritten under the final name (the report names its folder).
-    analysis::reporting::report(&dir)?;
-    Ok(TrialResult {
-        summary,
-        dir,
-        wall_s,
-    })
+    Ok(summary)
 }
