@@ -17,6 +17,19 @@ from .selection import better
 _MAY_DIFFER = ("seed", "init_from", "data")
 
 
+def _recipe_defaults() -> dict[str, Any]:
+    """The trainer's option defaults: a record written before an option existed lacks its key,
+    and it trained as that option's default does."""
+    from dataclasses import MISSING, fields
+
+    from .train import Recipe
+    return {f.name: f.default for f in fields(Recipe) if f.default is not MISSING}
+
+
+def _comparable(recipe: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in (defaults | recipe).items() if k not in _MAY_DIFFER}
+
+
 class SeedPickError(Exception):
     """Records that cannot be compared as seeds of one variant."""
 
@@ -37,14 +50,15 @@ def pick_seed(paths: list[Path]) -> tuple[Path, list[dict[str, Any]]]:
     except BudgetError as error:
         raise SeedPickError(str(error)) from error
     first_path, first = paths[0], records[0]
-    reference = {k: v for k, v in first["recipe"].items() if k not in _MAY_DIFFER}
+    defaults = _recipe_defaults()
+    reference = _comparable(first["recipe"], defaults)
     split = first["selection"]["split"]["name"] if first.get("selection") else None
     seen_seeds: dict[int, Path] = {}
     rows = []
     winner, winner_pick = None, None
     for path, record in zip(paths, records):
         pick = _pick(path, record)
-        recipe = {k: v for k, v in record["recipe"].items() if k not in _MAY_DIFFER}
+        recipe = _comparable(record["recipe"], defaults)
         differ = sorted(k for k in set(reference) | set(recipe) if reference.get(k) != recipe.get(k))
         if differ:
             raise SeedPickError(f"{path}: not the recipe of {first_path} but for its seed "

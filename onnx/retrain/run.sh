@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED|erasing-seeds-pick LAYERS   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -58,7 +58,7 @@ erasing_sm2sm_pilot() {
 erasing_ar_long() {
     local layers=$1 seed=$2 epochs=$3
     local from="retrain/pilot/erasing-${layers}layers-seed$seed-sm2sm-wo-ar.pt"
-    [[ $seed == 1 ]] && from="retrain/erasing-${layers}layers-sm2sm-wo-ar.pt"
+    [[ $seed == 1 ]] && from="retrain/seeds/erasing-${layers}layers-sm2sm-wo-ar.pt"
     local name="erasing-${layers}layers-seed$seed-ar$epochs"
     mkdir -p "$here/pilot"
     cd "$onnx"
@@ -163,29 +163,16 @@ case "${1:-}" in
         ;;
     erasing-seeds)
         # erasing-seeds LAYERS SEED: the five erasing variants by the procedure
-        # (train-erasing.sh) with training seed SEED into retrain/seeds/; the seed of each
-        # variant is then picked on the selection split (`bilateral_train pick-seed`), never
-        # on the protocol. Seed 2 and 3 side by side, one per core.
+        # (train-erasing.sh) with training seed SEED into retrain/seeds/, seeds 2 and 3 side by
+        # side, one per core; then `MODELS_DIR=retrain CHECKPOINTS_DIR=retrain
+        # onnx/train-erasing-seeds.sh runs/demos/erasing LAYERS` picks each variant's seed on
+        # the selection split into retrain/ (never on the protocol).
         mkdir -p "$here/seeds"
         # The proposed pair first (the seed spread pilots trained seeds 2 and 3 of its
         # teacher-forcing half and seed 2's AR half by this procedure; they are copied here).
         MODELS_DIR=retrain/seeds CHECKPOINTS_DIR=retrain/seeds TRAIN_SEED="${3:?seed}" \
             VARIANTS="sm2sm-wo-ar sm2sm-ar s2s-wo-ar s2s-ar s2m-wo-ar" \
             nice -n 15 bash "$onnx/train-erasing.sh" "$demos/erasing" "${2:?layers}"
-        ;;
-    erasing-seeds-pick)
-        # erasing-seeds-pick LAYERS: per variant, the seed (1: retrain/, 2 and 3: retrain/seeds/)
-        # whose closed-loop pick scores best on the selection split, copied to
-        # retrain/seeds/picked/erasing-LAYERSlayers-VARIANT.{onnx,train.json,loss.png}.
-        mkdir -p "$here/seeds/picked"
-        cd "$onnx"
-        for variant in s2s-wo-ar s2m-wo-ar sm2sm-wo-ar s2s-ar sm2sm-ar; do
-            name="erasing-${2:?layers}layers"
-            echo "## $name-$variant"
-            ../.venv/bin/python -m bilateral_train pick-seed "retrain/$name-$variant.train.json" \
-                "retrain/seeds/$name-seed2-$variant.train.json" "retrain/seeds/$name-seed3-$variant.train.json" \
-                --out "retrain/seeds/picked/$name-$variant.onnx"
-        done
         ;;
     pilot-erasing-seed)
         # pilot-erasing-seed LAYERS SEED, e.g. 2 2 and 2 3 side by side, one per core.
@@ -246,7 +233,7 @@ case "${1:-}" in
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED|erasing-seeds-pick LAYERS" >&2; exit 2 ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit

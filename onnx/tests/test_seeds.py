@@ -56,6 +56,15 @@ def test_runs_that_differ_in_more_than_the_seed_are_refused(tmp_path: Path) -> N
         pick_seed([a, a])
 
 
+def test_a_record_from_before_an_option_existed_trained_as_its_default(tmp_path: Path) -> None:
+    old = _record(tmp_path, 1, 6, 0.5, 1e-3)
+    new = _record(tmp_path, 2, 7, 0.5, 1e-3, window_history="prime")
+    assert pick_seed([old, new])[0] == new
+    other = _record(tmp_path, 3, 7, 0.5, 1e-3, window_history="trial")
+    with pytest.raises(SeedPickError, match="differs in window_history"):
+        pick_seed([old, other])
+
+
 def test_the_command_copies_the_winner(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     a = _record(tmp_path, 1, 4, 0.5, 1e-3)
     b = _record(tmp_path, 2, 10, 0.5, 1e-3)
