@@ -108,6 +108,15 @@ pub enum IpcError {
         #[source]
         source: Cause,
     },
+    /// A subscriber could not take a sample (not "nothing yet": a failure of the transport).
+    #[error("cannot receive on {service:?}: {source}")]
+    Receive {
+        /// Service name.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: Cause,
+    },
 }
 
 /// What a publisher does when a subscriber's buffer is full.
@@ -467,6 +476,20 @@ pub fn receive<T: Topic>(subscriber: &Sub<T>) -> Option<T> {
     match subscriber.receive() {
         Ok(Some(sample)) => Some(*sample),
         _ => None,
+    }
+}
+
+/// [`receive`], but an iceoryx2 failure (e.g. a publisher's data segment it cannot map) is
+/// returned instead of reading as "nothing yet", for a reader that must say why it saw no
+/// data (the recorder).
+#[inline]
+pub fn try_receive<T: Topic>(subscriber: &Sub<T>) -> Result<Option<T>, IpcError> {
+    match subscriber.receive() {
+        Ok(sample) => Ok(sample.map(|s| *s)),
+        Err(e) => Err(IpcError::Receive {
+            service: T::NAME,
+            source: cause(e),
+        }),
     }
 }
 

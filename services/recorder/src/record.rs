@@ -79,7 +79,10 @@ pub enum RecordError {
         source: JoinError,
     },
     /// Nothing arrived for too long.
-    #[error("no sample for {idle_s:.1} s after {written} records (state {states}, world {worlds} received): a publisher stopped")]
+    #[error("no sample for {idle_s:.1} s after {written} records (state {states}, world {worlds} received): {}", match receive_error {
+        Some(e) => format!("iceoryx2 failed to deliver ({e})"),
+        None => "a publisher stopped".to_string(),
+    })]
     Stalled {
         /// Records written.
         written: u64,
@@ -89,6 +92,9 @@ pub enum RecordError {
         worlds: u64,
         /// How long it waited, s.
         idle_s: f64,
+        /// The first failure iceoryx2 reported while receiving, if any: then the data may
+        /// have been sent but never reached this process.
+        receive_error: Option<String>,
     },
     /// SIGINT/SIGTERM before the run ended; the file holds what arrived.
     #[error("interrupted after {written} of {expected} records")]
@@ -112,6 +118,18 @@ pub struct Timeouts {
     pub between: Duration,
 }
 
+/// The sample a receive gave, if any; the first failure is kept in `first_error` (it says
+/// why a stream went silent when the recording stalls).
+fn take<T>(received: Result<Option<T>, IpcError>, first_error: &mut Option<String>) -> Option<T> {
+    match received {
+        Ok(sample) => sample,
+        Err(e) => {
+            first_error.get_or_insert_with(|| e.to_string());
+            None
+        }
+    }
+}
+
 /// Records `expected` cycles into `writer`. The file is finished (valid, with every record
 /// received) in every outcome but a dataset error; only the caller decides whether the trial
 /// counts as complete.
@@ -124,10 +142,12 @@ pub fn record(
 ) -> Result<u64, RecordError> {
     let mut written = 0u64;
     let mut last_progress = Instant::now();
+    // Kept, not logged at once: a failing receive repeats every poll.
+    let mut receive_error: Option<String> = None;
     let outcome = loop {
         let mut progress = false;
         let mut broken = None;
-        while let Some(s) = ipc::receive(&ports.state) {
+        while let Some(s) = take(ipc::try_receive(&ports.state), &mut receive_error) {
             progress = true;
             if let Err(e) = joiner.push_state(s) {
                 broken = Some(e);
@@ -135,7 +155,7 @@ pub fn record(
             }
         }
         if let Some(world) = &ports.world {
-            while let Some(w) = ipc::receive(world) {
+            while let Some(w) = take(ipc::try_receive(world), &mut receive_error) {
                 progress = true;
                 if let Err(e) = joiner.push_world(w) {
                     broken = Some(e);
@@ -177,6 +197,7 @@ pub fn record(
                     states: joiner.states_received(),
                     worlds: joiner.worlds_received(),
                     idle_s: idle.as_secs_f64(),
+                    receive_error: receive_error.clone(),
                 });
             }
             ports.pause(joiner.states_received() >= expected);
@@ -184,4 +205,44 @@ pub fn record(
     };
     writer.finish()?;
     outcome
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn failure(what: &str) -> IpcError {
+        IpcError::Receive {
+            service: "bilateral/sim/world",
+            source: Box::new(std::io::Error::other(what.to_string())),
+        }
+    }
+
+    #[test]
+    fn a_stall_says_whether_the_transport_failed_or_a_publisher_stopped() {
+        let mut first = None;
+        assert_eq!(take(Ok(Some(3)), &mut first), Some(3));
+        assert_eq!(
+            take::<u8>(Err(failure("cannot map the data segment")), &mut first),
+            None
+        );
+        assert_eq!(take::<u8>(Err(failure("a later one")), &mut first), None);
+        assert_eq!(take::<u8>(Ok(None), &mut first), None);
+        let stalled = |receive_error| RecordError::Stalled {
+            written: 0,
+            states: 501,
+            worlds: 0,
+            idle_s: 3.0,
+            receive_error,
+        };
+        let text = stalled(first).to_string();
+        assert!(
+            text.contains("iceoryx2 failed to deliver")
+                && text.contains("bilateral/sim/world")
+                && text.contains("cannot map the data segment")
+                && !text.contains("a later one"),
+            "{text}"
+        );
+        assert!(stalled(None).to_string().ends_with("a publisher stopped"));
+    }
 }
