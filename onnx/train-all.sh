@@ -40,9 +40,7 @@ lane() { # LOG COMMAND...
   lane "$logs/lane-1b.log" "$here/train-erasing-seeds.sh" "$demos/erasing" 2 &&
   lane "$logs/lane-1c.log" "$here/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 4 ) &
 one=$!
-# The shipped 4-layer erasing models are seed 1's: their seeds 2 and 3 are still training in
-# onnx/retrain/seeds (issue 14); the 2-layer ones are the seed picked of three.
-( ERASING_SEEDS=1 lane "$logs/lane-2.log" "$here/train-erasing-seeds.sh" "$demos/erasing" 4 &&
+( lane "$logs/lane-2.log" "$here/train-erasing-seeds.sh" "$demos/erasing" 4 &&
   lane "$logs/lane-2b.log" "$here/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40 ) &
 two=$!
 status=0
