@@ -595,7 +595,7 @@ fn finish_trial(
     let summary = std::thread::scope(|scope| {
         // A set's processes leave their fsyncs to the supervisor (dataset::Durability): the
         // disk works while the trial is judged and plotted. Files a process synced itself
-        // (fresh processes, realtime) cost a few µs here.
+        // (fresh processes, realtime) are synced again here, which finds nothing to write.
         let durable = scope.spawn(|| dataset::make_durable(&recordings));
         let analysed = analyse_trial(plan, partial, prefix, wall_s);
         let durable = durable.join().expect("the fsync thread does not panic");
