@@ -52,20 +52,17 @@ def pick_seed(paths: list[Path]) -> tuple[Path, list[dict[str, Any]]]:
     first_path, first = paths[0], records[0]
     defaults = _recipe_defaults()
     reference = _comparable(first["recipe"], defaults)
-    split = first["selection"]["split"]["name"] if first.get("selection") else None
     seen_seeds: dict[int, Path] = {}
     rows = []
     winner, winner_pick = None, None
     for path, record in zip(paths, records):
         pick = _pick(path, record)
         recipe = _comparable(record["recipe"], defaults)
+        # The split is part of the recipe (select_split): a run picked on another differs here.
         differ = sorted(k for k in set(reference) | set(recipe) if reference.get(k) != recipe.get(k))
         if differ:
             raise SeedPickError(f"{path}: not the recipe of {first_path} but for its seed "
                                 f"(differs in {', '.join(differ)})")
-        if record["selection"]["split"]["name"] != split:
-            raise SeedPickError(f"{path}: selected on {record['selection']['split']['name']}, "
-                                f"{first_path} on {split}")
         seed = record["recipe"]["seed"]
         if seed in seen_seeds:
             raise SeedPickError(f"{path}: seed {seed} again (also {seen_seeds[seed]})")
