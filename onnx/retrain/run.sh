@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -66,6 +66,25 @@ erasing_ar_long() {
         --window 300 --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
         --kind sm2sm --select-split erasing-between --training autoregressive --ar-reset-steps 10 \
         --epochs "$epochs" --patience "$epochs" --lr 1e-4 --select-every 5 --init-from "$from" \
+        --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
+}
+# The procedure's erasing AR phase (150 epochs at 1e-4 from the teacher-forcing pick of
+# retrain/seeds, scored every 5) with the recorded state put back every RESET steps instead of
+# 10, into retrain/pilot/erasing-LAYERSlayers-seedSEED-resetRESET-sm2sm-ar: LAYERS SEED RESET.
+# Every out-of-band reversal of the shipped 2-layer SM2SM-AR is its first, after a stroke begun
+# at 0.15-0.5 s where the person begins at 0.64-0.72 s, once pressing: a 10-step (200 ms) free
+# run never lets the model live through its own start from rest.
+erasing_ar_reset() {
+    local layers=$1 seed=$2 reset=$3
+    local from="retrain/seeds/erasing-${layers}layers-seed$seed-sm2sm-wo-ar.pt"
+    [[ $seed == 1 ]] && from="retrain/seeds/erasing-${layers}layers-sm2sm-wo-ar.pt"
+    local name="erasing-${layers}layers-seed$seed-reset$reset"
+    mkdir -p "$here/pilot"
+    cd "$onnx"
+    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/erasing" --layers "$layers" --units 50 \
+        --window 300 --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
+        --kind sm2sm --select-split erasing-between --training autoregressive --ar-reset-steps "$reset" \
+        --epochs 150 --patience 150 --lr 1e-4 --select-every 5 --init-from "$from" \
         --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
 }
 first="sm2sm-wo-ar sm2sm-ar"
@@ -161,6 +180,10 @@ case "${1:-}" in
         # pilot-erasing-ar-long LAYERS SEED EPOCHS, e.g. 2 1 150 and 2 2 150 side by side.
         erasing_ar_long "${2:?layers}" "${3:?seed}" "${4:?epochs}"
         ;;
+    pilot-erasing-ar-reset)
+        # pilot-erasing-ar-reset LAYERS SEED RESET, e.g. 2 1 25 and 2 2 25 side by side.
+        erasing_ar_reset "${2:?layers}" "${3:?seed}" "${4:?reset steps}"
+        ;;
     erasing-seeds)
         # erasing-seeds LAYERS SEED: the five erasing variants by the procedure
         # (train-erasing.sh) with training seed SEED into retrain/seeds/, seeds 2 and 3 side by
@@ -177,6 +200,23 @@ case "${1:-}" in
     pilot-erasing-seed)
         # pilot-erasing-seed LAYERS SEED, e.g. 2 2 and 2 3 side by side, one per core.
         erasing_sm2sm_pilot "${2:?layers}" "${3:?seed}"
+        ;;
+    drawing-first-touch)
+        # drawing-first-touch A|B: the five drawing models by the procedure (train-drawing.sh)
+        # on demonstrations whose person first touches the ruler at its pivot, as the paper
+        # defines the inclination, into retrain/first-touch/; A and B side by side, one per core
+        # (B's S2S teacher forcing is done long before A needs it for S2S-AR). Not the shipped
+        # person: `git apply onnx/retrain/first-touch/person.diff`, build, and record
+        # runs/demos/drawing with it first (README, eighth sitting: it did worse).
+        mkdir -p "$here/first-touch"
+        local variants
+        case "${2:-}" in
+            A) variants="sm2sm-wo-ar sm2sm-ar s2s-ar" ;;
+            B) variants="s2s-wo-ar s2m-wo-ar" ;;
+            *) echo "drawing-first-touch needs a queue, A or B" >&2; return 2 ;;
+        esac
+        MODELS_DIR=retrain/first-touch CHECKPOINTS_DIR=retrain/first-touch VARIANTS="$variants" \
+            nice -n 15 bash "$onnx/train-drawing.sh" "$demos/drawing"
         ;;
     pilot-drawing-seed2)
         # Drawing SM2SM-AR picked in closed loop draws 88.9 % of the protocol (issue: ≥ 95 %):
