@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -183,6 +183,18 @@ case "${1:-}" in
     pilot-erasing-ar-reset)
         # pilot-erasing-ar-reset LAYERS SEED RESET, e.g. 2 1 25 and 2 2 25 side by side.
         erasing_ar_reset "${2:?layers}" "${3:?seed}" "${4:?reset steps}"
+        ;;
+    erasing-rest)
+        # erasing-rest LAYERS SEED [VARIANTS...]: the erasing procedure (train-erasing.sh) on the
+        # demonstrations of the person who holds the eraser still before the first stroke
+        # (README, eighth sitting) with training seed SEED, into retrain/rest/seeds/; then
+        # `MODELS_DIR=retrain/rest CHECKPOINTS_DIR=retrain/rest onnx/train-erasing-seeds.sh
+        # runs/demos/erasing LAYERS` picks each variant's seed on the split.
+        mkdir -p "$here/rest/seeds"
+        local variants="${*:4}"
+        MODELS_DIR=retrain/rest/seeds CHECKPOINTS_DIR=retrain/rest/seeds TRAIN_SEED="${3:?seed}" \
+            VARIANTS="${variants:-sm2sm-wo-ar sm2sm-ar s2s-wo-ar s2s-ar s2m-wo-ar}" \
+            nice -n 15 bash "$onnx/train-erasing.sh" "$demos/erasing" "${2:?layers}"
         ;;
     erasing-seeds)
         # erasing-seeds LAYERS SEED: the five erasing variants by the procedure

@@ -399,7 +399,7 @@ impl Operator {
             let accel = (after.position_m + before.position_m - aim.position_m * 2.0) / (H * H);
             planned += accel * WRITING_SWING_S2;
         }
-        planned.x *= 1.0 + self.amplitude.gain();
+        planned.x = self.amplitude.widen(planned.x);
         // Physiological tremor moves the hand itself (its equilibrium), in every direction.
         self.tremor_m = self.tremor.step(&mut self.rng);
         self.target_m =
@@ -521,6 +521,11 @@ struct AmplitudeAdaptation {
     rising: Option<bool>,
     target_gain: f64,
     gain: f64,
+    /// Where the plan holds the eraser before the first stroke (x, m), once seen.
+    rest_x_m: Option<f64>,
+    /// How much of the gain the person applies yet: 0 while holding the eraser at rest at
+    /// the start, rising to 1 as the first stroke reaches the middle of the line.
+    engaged: f64,
 }
 
 impl AmplitudeAdaptation {
@@ -532,11 +537,29 @@ impl AmplitudeAdaptation {
             rising: None,
             target_gain: if enabled { AMPLITUDE_GAIN_PRIOR } else { 0.0 },
             gain: if enabled { AMPLITUDE_GAIN_PRIOR } else { 0.0 },
+            rest_x_m: None,
+            engaged: 0.0,
         }
     }
 
-    fn gain(&self) -> f64 {
-        self.gain
+    /// The planned x swept wider by the gain, about the middle of the line (x = 0). The
+    /// eraser held at rest before the first stroke stays where it is: a person who sweeps
+    /// wider does so while sweeping, not by dragging the eraser aside before starting (which
+    /// scaling the rest position moved it, 7-10 mm in 0.1 s). The gain comes in over the first
+    /// half-stroke, so the target stays continuous.
+    fn widen(&mut self, x_m: f64) -> f64 {
+        if !self.enabled {
+            return x_m;
+        }
+        let rest = *self.rest_x_m.get_or_insert(x_m);
+        if self.engaged < 1.0 {
+            self.engaged = if rest < 0.0 {
+                self.engaged.max(((x_m - rest) / -rest).clamp(0.0, 1.0))
+            } else {
+                1.0
+            };
+        }
+        x_m * (1.0 + self.gain * self.engaged)
     }
 
     /// One cycle of the seen slave x.

@@ -588,3 +588,40 @@ fn a_period_prepared_early_steps_bit_for_bit_as_one_that_is_not() {
         assert_eq!(marks(&plain), marks(&early), "{c}: marks");
     }
 }
+
+/// The erasing person sweeps wider than planned (the amplitude adaptation), but holds the
+/// eraser where it is before the first stroke: scaling the rest position dragged it 7–10 mm
+/// to the left in the first 0.1 s, and that drag was the first "reversal" of 17 of the 18
+/// demonstrations. The hand's aim stays put until the stroke begins, and the first reversal
+/// is the first stroke's, on the right.
+#[test]
+fn erasing_person_holds_the_eraser_still_before_the_first_stroke() {
+    for c in Task::Erasing.demonstration_conditions() {
+        for seed in 0..4 {
+            let t = run(SimConfig::new(c, seed));
+            // Where the eraser rests at the start; the plan holds it there for 0.4 s (the
+            // hand aims one lead ahead, so the first 0.3 s).
+            let rest = t.world[0].master_tip_m[0];
+            for (k, (aim, w)) in t.targets.iter().zip(&t.world).take(300).enumerate() {
+                for (what, x) in [
+                    ("the hand's aim", aim[0]),
+                    ("the master", w.master_tip_m[0]),
+                ] {
+                    assert!(
+                        (x - rest).abs() < 1e-3,
+                        "{c} seed {seed}: {what} {:+.1} mm from the rest at cycle {k}",
+                        (x - rest) * 1e3
+                    );
+                }
+            }
+            let x: Vec<f64> = t.world.iter().map(|w| w.slave_tip_m[0]).collect();
+            let v = judge_erasing(&x, 1, &t.marks);
+            let first = v.reversals.first().expect("the demonstration reverses");
+            assert!(
+                first.right && first.x_m > 0.0,
+                "{c} seed {seed}: first reversal at {:+.1} mm",
+                first.x_m * 1e3
+            );
+        }
+    }
+}
