@@ -52,6 +52,18 @@ erasing_sm2sm_pilot() {
     sm2sm_pilot "erasing-$1layers-seed$2" "$2" erasing-between --data "$demos/erasing" --layers "$1" \
         --units 50 --window 300
 }
+# An erasing SM2SM AR run at 1e-4 from a teacher-forcing checkpoint, scored every 5 epochs on
+# the erasing split, into retrain/pilot/NAME-sm2sm-ar: LAYERS SEED FROM NAME EPOCHS RESET.
+erasing_ar_pilot() {
+    local layers=$1 seed=$2 from=$3 name=$4 epochs=$5 reset=$6
+    mkdir -p "$here/pilot"
+    cd "$onnx"
+    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/erasing" --layers "$layers" --units 50 \
+        --window 300 --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
+        --kind sm2sm --select-split erasing-between --training autoregressive --ar-reset-steps "$reset" \
+        --epochs "$epochs" --patience "$epochs" --lr 1e-4 --select-every 5 --init-from "$from" \
+        --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
+}
 # AR for EPOCHS (the procedure: 60) at 1e-4 from the teacher-forcing pick of the erasing
 # SM2SM run with LAYERS and SEED (seed 1: the procedure's own run in retrain/, else the seed
 # pilot's), into retrain/pilot/erasing-LAYERSlayers-seedSEED-arEPOCHS-sm2sm-ar.
@@ -59,33 +71,19 @@ erasing_ar_long() {
     local layers=$1 seed=$2 epochs=$3
     local from="retrain/pilot/erasing-${layers}layers-seed$seed-sm2sm-wo-ar.pt"
     [[ $seed == 1 ]] && from="retrain/seeds/erasing-${layers}layers-sm2sm-wo-ar.pt"
-    local name="erasing-${layers}layers-seed$seed-ar$epochs"
-    mkdir -p "$here/pilot"
-    cd "$onnx"
-    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/erasing" --layers "$layers" --units 50 \
-        --window 300 --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
-        --kind sm2sm --select-split erasing-between --training autoregressive --ar-reset-steps 10 \
-        --epochs "$epochs" --patience "$epochs" --lr 1e-4 --select-every 5 --init-from "$from" \
-        --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
+    erasing_ar_pilot "$layers" "$seed" "$from" "erasing-${layers}layers-seed$seed-ar$epochs" "$epochs" 10
 }
-# The procedure's erasing AR phase (150 epochs at 1e-4 from the teacher-forcing pick of
-# retrain/seeds, scored every 5) with the recorded state put back every RESET steps instead of
-# 10, into retrain/pilot/erasing-LAYERSlayers-seedSEED-resetRESET-sm2sm-ar: LAYERS SEED RESET.
-# Every out-of-band reversal of the shipped 2-layer SM2SM-AR is its first, after a stroke begun
-# at 0.15-0.5 s where the person begins at 0.64-0.72 s, once pressing: a 10-step (200 ms) free
-# run never lets the model live through its own start from rest.
+# The procedure's erasing AR phase (150 epochs from the teacher-forcing pick of retrain/seeds)
+# with the recorded state put back every RESET steps instead of 10, into
+# retrain/pilot/erasing-LAYERSlayers-seedSEED-resetRESET-sm2sm-ar: LAYERS SEED RESET. The
+# question: does a 10-step (200 ms) free run keep the model from living through its own start
+# from rest (the shipped models began their first stroke too early)? Run on the erasing
+# demonstrations before the person's fix (README, eighth sitting: it was the demonstrations).
 erasing_ar_reset() {
     local layers=$1 seed=$2 reset=$3
     local from="retrain/seeds/erasing-${layers}layers-seed$seed-sm2sm-wo-ar.pt"
     [[ $seed == 1 ]] && from="retrain/seeds/erasing-${layers}layers-sm2sm-wo-ar.pt"
-    local name="erasing-${layers}layers-seed$seed-reset$reset"
-    mkdir -p "$here/pilot"
-    cd "$onnx"
-    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/erasing" --layers "$layers" --units 50 \
-        --window 300 --batch 100 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
-        --kind sm2sm --select-split erasing-between --training autoregressive --ar-reset-steps "$reset" \
-        --epochs 150 --patience 150 --lr 1e-4 --select-every 5 --init-from "$from" \
-        --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
+    erasing_ar_pilot "$layers" "$seed" "$from" "erasing-${layers}layers-seed$seed-reset$reset" 150 "$reset"
 }
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
