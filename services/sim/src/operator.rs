@@ -544,9 +544,9 @@ impl AmplitudeAdaptation {
 
     /// The planned x swept wider by the gain, about the middle of the line (x = 0). The
     /// eraser held at rest before the first stroke stays where it is: a person who sweeps
-    /// wider does so while sweeping, not by dragging the eraser aside before starting (which
-    /// scaling the rest position moved it, 7-10 mm in 0.1 s). The gain comes in over the first
-    /// half-stroke, so the target stays continuous.
+    /// wider does so while sweeping (scaling the rest position too dragged the eraser 7–10 mm
+    /// aside in the first 0.1 s). The gain comes in over the first half-stroke, so the target
+    /// stays continuous.
     fn widen(&mut self, x_m: f64) -> f64 {
         if !self.enabled {
             return x_m;
