@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -161,6 +161,21 @@ case "${1:-}" in
         # first stem. The same run with 30 a batch from t = 0, nothing else changed.
         long_window_b writing-40letters-B-long-t0-sm2sm-wo-ar --training teacher-forcing \
             --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30
+        ;;
+    pilot-writing-b-full-t0)
+        # The letter-B models carry no memory of the last stroke across the pen lift (the t0
+        # pick alternates stem and bowls in 28 of 61 transitions; ninth sitting): every window
+        # a whole trial from t = 0, as closed loop sees it (14.8 s, seven lifts), a batch of
+        # the 28 training trials.
+        long_window_b writing-40letters-B-full-t0-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --window 740 --batch 28 \
+            --t0-windows 28
+        ;;
+    pilot-writing-a-full-t0)
+        # The same for letter A (30 training trials).
+        long_window A writing-40letters-A-full-t0-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --window 740 --batch 30 \
+            --t0-windows 30
         ;;
     pilot-writing-b-long-t0-select10)
         # The same training run as pilot-writing-b-long-t0 (same seed: bit for bit), scored
