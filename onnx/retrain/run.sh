@@ -164,7 +164,7 @@ case "${1:-}" in
         ;;
     pilot-writing-b-full-t0)
         # The letter-B models carry no memory of the last stroke across the pen lift (the t0
-        # pick alternates stem and bowls in 28 of 61 transitions; ninth sitting): every window
+        # pick alternates stem and bowls in 26 of 61 pairs; ninth sitting): every window
         # a whole trial from t = 0, as closed loop sees it (14.8 s, seven lifts), a batch of
         # the 28 training trials.
         long_window_b writing-40letters-B-full-t0-sm2sm-wo-ar --training teacher-forcing \

@@ -72,6 +72,10 @@ pub struct EvalTrial {
     /// Writing: correct letters wherever they begin (summary.json `letters_correct_anywhere`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub letters_correct_anywhere: Option<usize>,
+    /// Writing: (consecutive stroke pairs in the template's order, pairs) (summary.json
+    /// `strokes_in_order`, `stroke_pairs`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stroke_order: Option<(usize, usize)>,
     /// The controller entered safe stop during the trial (a fault, not a verdict).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub safe_stop: bool,
@@ -162,6 +166,7 @@ impl EvalTrial {
             reversals_required: None,
             ink_inside_outline: (task == Task::Writing).then_some(0.0),
             letters_correct_anywhere: (task == Task::Writing).then_some(0),
+            stroke_order: (task == Task::Writing).then_some((0, 0)),
             safe_stop: false,
             over_ruler_before_ink: None,
         }
@@ -211,6 +216,8 @@ impl EvalTrial {
                     .as_u64()
                     .map_or(0, |n| n as usize),
             );
+            let count = |key: &str| v[key].as_u64().map_or(0, |n| n as usize);
+            t.stroke_order = Some((count("strokes_in_order"), count("stroke_pairs")));
         }
         if task == Task::Drawing {
             t.over_ruler_before_ink = v["over_ruler_before_ink"].as_bool();

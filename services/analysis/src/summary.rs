@@ -117,6 +117,12 @@ pub enum TaskMeasure {
         /// Correct letters wherever they begin (`WritingVerdict::letters_correct_anywhere`).
         #[serde(default)]
         letters_correct_anywhere: usize,
+        /// Consecutive stroke pairs in the template's order (`WritingVerdict::strokes_in_order`).
+        #[serde(default)]
+        strokes_in_order: usize,
+        /// Consecutive stroke pairs (`WritingVerdict::stroke_pairs`).
+        #[serde(default)]
+        stroke_pairs: usize,
         /// Fraction of the ink inside the letter's outline (`judge::writing::ink_inside_outline`).
         #[serde(default)]
         ink_inside_outline: f64,
@@ -441,6 +447,8 @@ impl TrialSummary {
                         letters_correct_in_a_row: v.longest_correct_run,
                         letters_attempted: v.letters_attempted,
                         letters_correct_anywhere: v.letters_correct_anywhere,
+                        strokes_in_order: v.strokes_in_order,
+                        stroke_pairs: v.stroke_pairs,
                         first_failure: v.first_failure,
                         ink_inside_outline: judge::writing::ink_inside_outline(marks, letter),
                     },

@@ -167,6 +167,10 @@ pub struct ModelRow {
     /// Writing: correct letters wherever they begin, over all the model's trials.
     #[serde(skip_serializing_if = "Option::is_none")]
     letters_correct_anywhere: Option<usize>,
+    /// Writing: (consecutive stroke pairs in the template's order, pairs), over all the
+    /// model's trials.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stroke_order: Option<(usize, usize)>,
     /// Drawing: (failed trials whose pen went onto the ruler before any ink, failed trials).
     #[serde(skip_serializing_if = "Option::is_none")]
     failures_onto_ruler: Option<(usize, usize)>,
@@ -258,6 +262,11 @@ pub fn rows(req: &Sweep, results: &[EvalTrial]) -> Vec<ModelRow> {
                 }),
                 letters_correct_anywhere: (req.task == Task::Writing)
                     .then(|| mine.iter().filter_map(|t| t.letters_correct_anywhere).sum()),
+                stroke_order: (req.task == Task::Writing).then(|| {
+                    mine.iter()
+                        .filter_map(|t| t.stroke_order)
+                        .fold((0, 0), |(a, b), (k, n)| (a + k, b + n))
+                }),
                 run_errors: mine.iter().filter(|t| t.run_error.is_some()).count(),
                 model: name,
                 id,
@@ -516,20 +525,21 @@ fn writing_tables(md: &mut String, task: Task, rows: &[ModelRow]) {
     }
     md.push_str("\nEach model on its own (letters per height and letter it was trained on):\n\n| model | training letters |");
     md.push_str(&condition_titles(task, first));
-    md.push_str(" total | ink inside the outline | correct letters, anywhere |\n|---|---|");
-    md.push_str(&"---|".repeat(first.by_condition.len() + 3));
+    md.push_str(" total | ink inside the outline | correct letters, anywhere | stroke order kept |\n|---|---|");
+    md.push_str(&"---|".repeat(first.by_condition.len() + 4));
     md.push('\n');
     for r in rows {
         md.push_str(&row_start(r));
         md.push_str(&format!(
-            " **{}** ({}) | {:.0} % | {} |\n",
+            " **{}** ({}) | {:.0} % | {} | {} |\n",
             percent(r.successes, r.trials),
             ratio(r.successes, r.trials),
             100.0 * r.ink_inside_outline.unwrap_or(0.0),
-            r.letters_correct_anywhere.unwrap_or(0)
+            r.letters_correct_anywhere.unwrap_or(0),
+            r.stroke_order.map_or("–".to_string(), |(k, n)| ratio(k, n))
         ));
     }
-    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs. Ink inside the outline: the mean over the model's trials of the fraction of ink within the outline's 4 mm of the letter's template, whatever the stroke order. Correct letters, anywhere: over all the model's trials, the letters that pass every stroke check wherever they begin, the strokes re-synchronised after a wrong one. Neither is part of the verdict; they say how near a failed letter came.\n");
+    md.push_str("\nThe paper validated once per height and training set (4 per letter); here every cell has `--trials` runs. Ink inside the outline: the mean over the model's trials of the fraction of ink within the outline's 4 mm of the letter's template, whatever the stroke order. Correct letters, anywhere: over all the model's trials, the letters that pass every stroke check wherever they begin, the strokes re-synchronised after a wrong one. Stroke order kept: of all consecutive pairs of strokes, those whose second stroke is the one that follows the first in the template (each stroke read as the template stroke whose shape it follows best; the demonstrations keep every pair). None of these is part of the verdict; they say how near a failed letter came.\n");
 }
 
 #[cfg(test)]
@@ -602,6 +612,7 @@ mod tests {
             reversals_required: None,
             ink_inside_outline: None,
             letters_correct_anywhere: None,
+            stroke_order: None,
             safe_stop: false,
             over_ruler_before_ink: None,
         }

@@ -258,8 +258,36 @@ fn five_clean_letters_succeed_for_both_letters() {
         assert_eq!(v.letters_attempted, 5, "{letter:?} {v:?}");
         assert_eq!(v.longest_correct_run, 5, "{letter:?} {v:?}");
         assert_eq!(v.letters_correct_anywhere, 5, "{letter:?} {v:?}");
+        let strokes = 5 * letter_strokes(letter).len();
+        assert_eq!(
+            (v.strokes_in_order, v.stroke_pairs),
+            (strokes - 1, strokes - 1)
+        );
         assert!(v.success && v.first_failure.is_none(), "{v:?}");
     }
+}
+
+#[test]
+fn the_stroke_order_is_read_whatever_the_precision() {
+    // Five B's 5 mm to the right: every letter leaves its outline, the order is kept.
+    let marks: Vec<TraceRecord> = write_letters(Letter::B, 5, |_, _, _| {})
+        .into_iter()
+        .map(|m| TraceRecord {
+            x_m: m.x_m + 0.005,
+            ..m
+        })
+        .collect();
+    let v = judge_writing(&marks, Letter::B, VALIDATION_LETTERS);
+    assert_eq!(v.longest_correct_run, 0, "{v:?}");
+    assert_eq!((v.strokes_in_order, v.stroke_pairs), (9, 9), "{v:?}");
+    // Stems again and again, well drawn: no pair in B's order.
+    let stem = letter_strokes(Letter::B).remove(0);
+    let mut stems = Vec::new();
+    for k in 0..6u64 {
+        stems.extend(polyline(&stem, k * 1000));
+    }
+    let v = judge_writing(&stems, Letter::B, VALIDATION_LETTERS);
+    assert_eq!((v.strokes_in_order, v.stroke_pairs), (0, 5), "{v:?}");
 }
 
 #[test]
@@ -325,6 +353,8 @@ fn an_extra_stroke_breaks_the_run_but_not_the_letters_counted_anywhere() {
     assert!(!v.success, "{v:?}");
     assert_eq!(v.longest_correct_run, 1, "{v:?}");
     assert_eq!(v.letters_correct_anywhere, 5, "{v:?}");
+    // Stem, bowls, stem (stray), stem, bowls, …: one pair of the ten out of order.
+    assert_eq!((v.strokes_in_order, v.stroke_pairs), (9, 10), "{v:?}");
 }
 
 #[test]

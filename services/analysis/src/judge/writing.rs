@@ -38,6 +38,14 @@ pub struct WritingVerdict {
     /// verdict, which does not re-synchronise. It says how many letters a failed trial wrote
     /// correctly even when one extra or missing stroke put every later one out of order.
     pub letters_correct_anywhere: usize,
+    /// Consecutive pairs of strokes in the template's order: each stroke is read as the
+    /// template stroke whose shape it follows best ([`nearest_template_stroke`]), and a
+    /// pair counts when the second is the one that follows the first in the template
+    /// (cyclically: B's stem after its bowls). Not part of the verdict; it says whether a
+    /// failed trial kept the stroke order, whatever the strokes' precision.
+    pub strokes_in_order: usize,
+    /// Consecutive pairs of strokes (strokes − 1, or 0).
+    pub stroke_pairs: usize,
 }
 
 /// The strokes of `marks`: split wherever the cycle numbers jump by more than one (the pen
@@ -103,13 +111,52 @@ pub fn judge_writing(marks: &[TraceRecord], letter: Letter, required: usize) -> 
             "only {attempted} letter(s) written, {required} needed in a row"
         ));
     }
+    let (strokes_in_order, stroke_pairs) = stroke_order(&all, &template);
     WritingVerdict {
+        strokes_in_order,
+        stroke_pairs,
         letters_attempted: attempted,
         longest_correct_run: best,
         first_failure,
         success: best >= required,
         letters_correct_anywhere: letters_correct_anywhere(&all, &template),
     }
+}
+
+/// (pairs in the template's order, pairs) over consecutive strokes; see
+/// [`WritingVerdict::strokes_in_order`].
+fn stroke_order(all: &[&[TraceRecord]], template: &[Stroke]) -> (usize, usize) {
+    let read: Vec<usize> = all
+        .iter()
+        .map(|ink| nearest_template_stroke(ink, template))
+        .collect();
+    let kept = read
+        .windows(2)
+        .filter(|w| w[1] == (w[0] + 1) % template.len())
+        .count();
+    (kept, read.len().saturating_sub(1))
+}
+
+/// The index of the template stroke whose shape `ink` follows best: the mean distance of its
+/// marks to each template polyline, the ink moved so that it starts where that stroke starts
+/// (a letter written a few mm aside is still read stroke by stroke).
+pub fn nearest_template_stroke(ink: &[TraceRecord], template: &[Stroke]) -> usize {
+    let mean_distance = |tpl: &Stroke| {
+        let (Some(first), Some(start)) = (ink.first(), tpl.first()) else {
+            return f64::INFINITY;
+        };
+        let shift = start - xy(first);
+        ink.iter()
+            .map(|m| nearest_on_polyline(tpl, xy(m) + shift).0)
+            .sum::<f64>()
+            / ink.len() as f64
+    };
+    template
+        .iter()
+        .map(mean_distance)
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |(i, _)| i)
 }
 
 fn letters_correct_anywhere(all: &[&[TraceRecord]], template: &[Stroke]) -> usize {
