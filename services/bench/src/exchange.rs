@@ -479,3 +479,50 @@ pub fn measure(kind: Kind, n: u64, warm_up: u64, pinned: bool) -> anyhow::Result
     let _ = ipc::remove_run_files(&prefix);
     result
 }
+
+/// A flag on a cache line of its own.
+#[repr(align(128))]
+struct Flag(std::sync::atomic::AtomicU64);
+
+/// The floor under any cross-core exchange on this machine: `n` round trips between this thread
+/// (core 0 when `pinned`) and a second one (core 1), one atomic store and spin each way, no
+/// transport at all. What iceoryx2's lockstep handoff costs beyond it is the transport's.
+pub fn cross_core_floor(n: u64, warm_up: u64, pinned: bool) -> anyhow::Result<Pct> {
+    use std::sync::atomic::Ordering;
+    use std::sync::Arc;
+    let (ping, pong) = (Arc::new(Flag(0.into())), Arc::new(Flag(0.into())));
+    let total = warm_up + n;
+    let echo = {
+        let (ping, pong) = (ping.clone(), pong.clone());
+        std::thread::spawn(move || -> anyhow::Result<()> {
+            if pinned {
+                pin(1)?;
+            }
+            for i in 1..=total {
+                while ping.0.load(Ordering::Acquire) != i {
+                    std::hint::spin_loop();
+                }
+                pong.0.store(i, Ordering::Release);
+            }
+            Ok(())
+        })
+    };
+    let restore = if pinned { Some(pin(0)?) } else { None };
+    let mut rt = Lat::new();
+    for i in 1..=total {
+        let t0 = monotonic_ns();
+        ping.0.store(i, Ordering::Release);
+        while pong.0.load(Ordering::Acquire) != i {
+            std::hint::spin_loop();
+        }
+        if i > warm_up {
+            rt.record(monotonic_ns() - t0);
+        }
+    }
+    if let Some(old) = restore {
+        unpin(&old);
+    }
+    echo.join()
+        .map_err(|_| anyhow::anyhow!("the echo thread panicked"))??;
+    Ok(rt.pct())
+}

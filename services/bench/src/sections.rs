@@ -116,6 +116,27 @@ fn ipc(
                 .note(lost(a, b)),
             );
         }
+        // Not a transport to choose instead: the hardware's floor, so the row says how much of
+        // a lockstep cycle's handoff is iceoryx2's (issue 18).
+        let floor = exchange::cross_core_floor(n, 1_000, pinned)
+            .with_context(|| format!("cross-core floor {tag}"))?;
+        raw.insert(
+            format!("cross-core floor {tag}"),
+            serde_json::to_value(floor)?,
+        );
+        rows.push(Row::new(
+            "ipc",
+            Entry::lat(
+                name(Kind::IoxPoll, "round trip"),
+                get(Kind::IoxPoll).round_trip,
+            ),
+            Entry::lat(
+                format!("cross-core floor: two threads, an atomic each way, round trip, {tag}"),
+                floor,
+            ),
+            Metric::P50,
+            "µs",
+        ));
         let (a, b) = (get(Kind::IoxPoll), get(Kind::Uds));
         rows.push(Row::new(
             "ipc",
