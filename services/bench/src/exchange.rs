@@ -488,15 +488,22 @@ struct Flag(std::sync::atomic::AtomicU64);
 /// (core 0 when `pinned`) and a second one (core 1), one atomic store and spin each way, no
 /// transport at all. What iceoryx2's lockstep handoff costs beyond it is the transport's.
 pub fn cross_core_floor(n: u64, warm_up: u64, pinned: bool) -> anyhow::Result<Pct> {
-    use std::sync::atomic::Ordering;
+    use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
     let (ping, pong) = (Arc::new(Flag(0.into())), Arc::new(Flag(0.into())));
+    let echo_failed = Arc::new(AtomicBool::new(false));
     let total = warm_up + n;
+    // This thread is pinned before the echo starts; an echo that cannot pin itself says so
+    // and stops, rather than spinning on this thread's core.
+    let restore = if pinned { Some(pin(0)?) } else { None };
     let echo = {
-        let (ping, pong) = (ping.clone(), pong.clone());
+        let (ping, pong, failed) = (ping.clone(), pong.clone(), echo_failed.clone());
         std::thread::spawn(move || -> anyhow::Result<()> {
             if pinned {
-                pin(1)?;
+                if let Err(e) = pin(1) {
+                    failed.store(true, Ordering::Release);
+                    return Err(e);
+                }
             }
             for i in 1..=total {
                 while ping.0.load(Ordering::Acquire) != i {
@@ -507,12 +514,14 @@ pub fn cross_core_floor(n: u64, warm_up: u64, pinned: bool) -> anyhow::Result<Pc
             Ok(())
         })
     };
-    let restore = if pinned { Some(pin(0)?) } else { None };
     let mut rt = Lat::new();
-    for i in 1..=total {
+    'exchanges: for i in 1..=total {
         let t0 = monotonic_ns();
         ping.0.store(i, Ordering::Release);
         while pong.0.load(Ordering::Acquire) != i {
+            if echo_failed.load(Ordering::Acquire) {
+                break 'exchanges;
+            }
             std::hint::spin_loop();
         }
         if i > warm_up {
@@ -523,6 +532,7 @@ pub fn cross_core_floor(n: u64, warm_up: u64, pinned: bool) -> anyhow::Result<Pc
         unpin(&old);
     }
     echo.join()
-        .map_err(|_| anyhow::anyhow!("the echo thread panicked"))??;
+        .map_err(|_| anyhow::anyhow!("the echo thread panicked"))?
+        .context("pinning the echo thread to core 1")?;
     Ok(rt.pct())
 }
