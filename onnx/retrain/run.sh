@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -265,6 +265,16 @@ case "${1:-}" in
         long_window_b "writing-40letters-B-long-t0-ar$reset-sm2sm-ar" --training autoregressive \
             --ar-reset-steps "$reset" --epochs 100 --patience 100 --lr 1e-4 --select-every 10 \
             --t0-windows 30 --init-from retrain/pilot/writing-40letters-B-long-t0-sm2sm-wo-ar.pt
+        ;;
+    pilot-writing-s2m-t0)
+        # pilot-writing-s2m-t0 A|B: the letter-B t0 recipe for S2M, 100 epochs. The 4-letter S2M
+        # models keep their letter's stroke order best of all the shipped ones (80 of 105 pairs
+        # for B, 66 of 79 for A; the SM2SM ones far less): does the recipe, with 40 letters, keep
+        # it too? (ninth sitting)
+        local letter="${2:?letter}"
+        long_window "$letter" "writing-40letters-$letter-long-t0-s2m-wo-ar" --kind s2m \
+            --training teacher-forcing --epochs 100 --patience 100 --lr 3e-3 --select-every 10 \
+            --t0-windows 30
         ;;
     pilot-writing-b-long-t0-seed2)
         # pilot-writing-b-long-t0 with a second training seed (the later --seed wins): is the
