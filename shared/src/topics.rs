@@ -5,6 +5,12 @@
 pub const SENSOR: &str = "bilateral/hw/sensor";
 /// Controller → hardware: [`MotorCommand`](crate::msg::MotorCommand), every 1 ms.
 pub const COMMAND: &str = "bilateral/hw/command";
+/// Lockstep, hardware → controller: the sensor sample as a blackboard entry
+/// ([`ipc::handoff`](crate::ipc::handoff)), in place of [`SENSOR`].
+pub const SENSOR_HANDOFF: &str = "bilateral/hw/sensor-handoff";
+/// Lockstep, controller → hardware: the motor command as a blackboard entry, in place of
+/// [`COMMAND`].
+pub const COMMAND_HANDOFF: &str = "bilateral/hw/command-handoff";
 /// Event: a sensor sample was published (wakes an event-waiting controller).
 pub const SENSOR_READY: &str = "bilateral/hw/sensor-ready";
 /// Event: a motor command was published (wakes an event-waiting hardware process).

@@ -8,7 +8,9 @@
 use crate::stats::{Lat, Pct};
 use crate::wire::{self, SIZE};
 use anyhow::{bail, Context};
-use shared::ipc::{self, Delivery, Ipc, Notify, Pub, Sub, Topic, Wake};
+use shared::ipc::{
+    self, Delivery, HandoffReader, HandoffWriter, Ipc, Notify, Pub, Sub, Topic, Wake,
+};
 use shared::msg::{MotorCommand, SensorSample};
 use shared::time::{monotonic_ns, Backoff};
 use shared::topics;
@@ -31,7 +33,11 @@ const REPLY_TIMEOUT: Duration = Duration::from_secs(1);
 /// A transport under test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
-    /// iceoryx2 publish/subscribe, both sides polling with `Backoff` (lockstep's wait).
+    /// iceoryx2 blackboard entries, one per direction, both sides polling with `Backoff`: the
+    /// lockstep handoff (`shared::ipc::handoff`).
+    IoxHandoff,
+    /// iceoryx2 publish/subscribe, both sides polling with `Backoff` (lockstep's wait before
+    /// the handoff).
     IoxPoll,
     /// iceoryx2 publish/subscribe plus an event per message, both sides blocking on the event
     /// (how the realtime hardware waits for a command with `--phase-lead-us 0`).
@@ -50,7 +56,8 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, ours first.
-    pub const ALL: [Kind; 6] = [
+    pub const ALL: [Kind; 7] = [
+        Kind::IoxHandoff,
         Kind::IoxPoll,
         Kind::IoxEvent,
         Kind::IoxPhased,
@@ -62,6 +69,7 @@ impl Kind {
     /// Name on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
+            Kind::IoxHandoff => "iox-handoff",
             Kind::IoxPoll => "iox-poll",
             Kind::IoxEvent => "iox-event",
             Kind::IoxPhased => "iox-phased",
@@ -107,6 +115,13 @@ enum End {
         notify: Option<Notify>,
         listen: Option<Wake>,
         spin: Duration,
+        _node: iceoryx2::node::Node<Ipc>,
+    },
+    Handoff {
+        sensor_w: Option<HandoffWriter<SensorSample>>,
+        sensor_r: Option<HandoffReader<SensorSample>>,
+        cmd_w: Option<HandoffWriter<MotorCommand>>,
+        cmd_r: Option<HandoffReader<MotorCommand>>,
         _node: iceoryx2::node::Node<Ipc>,
     },
     Uds {
@@ -167,6 +182,27 @@ impl End {
         })
     }
 
+    fn handoff(prefix: &str, server: bool) -> anyhow::Result<Self> {
+        let node = ipc::node(if server { "bench-echo" } else { "bench-client" }, prefix)?;
+        Ok(if server {
+            End::Handoff {
+                sensor_w: None,
+                sensor_r: Some(HandoffReader::open(&node)?),
+                cmd_w: Some(HandoffWriter::open(&node)?),
+                cmd_r: None,
+                _node: node,
+            }
+        } else {
+            End::Handoff {
+                sensor_w: Some(HandoffWriter::open(&node)?),
+                sensor_r: None,
+                cmd_w: None,
+                cmd_r: Some(HandoffReader::open(&node)?),
+                _node: node,
+            }
+        })
+    }
+
     fn uds(kind: Kind, dir: &Path, server: bool) -> anyhow::Result<Self> {
         let (me, peer) = if server {
             (dir.join("srv.sock"), dir.join("cli.sock"))
@@ -205,7 +241,7 @@ impl End {
                 tx.write_all(buf)?;
                 tx.flush()?;
             }
-            End::Iox { .. } => unreachable!("iceoryx2 sends structs"),
+            End::Iox { .. } | End::Handoff { .. } => unreachable!("iceoryx2 sends structs"),
         }
         Ok(())
     }
@@ -225,11 +261,18 @@ impl End {
                 rx.read_exact(buf)?;
                 Ok(true)
             }
-            End::Iox { .. } => unreachable!("iceoryx2 receives structs"),
+            End::Iox { .. } | End::Handoff { .. } => unreachable!("iceoryx2 receives structs"),
         }
     }
 
     fn send_sensor(&mut self, s: &SensorSample) -> anyhow::Result<()> {
+        if let End::Handoff {
+            sensor_w: Some(w), ..
+        } = self
+        {
+            w.write(*s);
+            return Ok(());
+        }
         if let End::Iox {
             sensor_pub: Some(p),
             notify,
@@ -250,6 +293,10 @@ impl End {
     }
 
     fn send_command(&mut self, c: &MotorCommand) -> anyhow::Result<()> {
+        if let End::Handoff { cmd_w: Some(w), .. } = self {
+            w.write(*c);
+            return Ok(());
+        }
         if let End::Iox {
             cmd_pub: Some(p),
             notify,
@@ -297,6 +344,12 @@ impl End {
     }
 
     fn recv_sensor(&mut self, timeout: Duration) -> anyhow::Result<Option<SensorSample>> {
+        if let End::Handoff {
+            sensor_r: Some(r), ..
+        } = self
+        {
+            return Ok(Backoff::wait_for(timeout, || r.take()));
+        }
         if let End::Iox {
             sensor_sub: Some(s),
             listen,
@@ -313,6 +366,9 @@ impl End {
     }
 
     fn recv_command(&mut self, timeout: Duration) -> anyhow::Result<Option<MotorCommand>> {
+        if let End::Handoff { cmd_r: Some(r), .. } = self {
+            return Ok(Backoff::wait_for(timeout, || r.take()));
+        }
         if let End::Iox {
             cmd_sub: Some(s),
             listen,
@@ -335,6 +391,7 @@ pub fn serve(kind: Kind, dir: &Path, prefix: &str, cpu: Option<usize>) -> anyhow
         pin(c)?;
     }
     let mut end = match kind {
+        Kind::IoxHandoff => End::handoff(prefix, true)?,
         Kind::IoxPoll | Kind::IoxEvent | Kind::IoxPhased => End::iox(kind, prefix, true)?,
         Kind::Uds | Kind::UdsSpin => End::uds(kind, dir, true)?,
         Kind::Pipe => End::Pipe {
@@ -416,6 +473,7 @@ pub fn measure(kind: Kind, n: u64, warm_up: u64, pinned: bool) -> anyhow::Result
     let restore = if pinned { Some(pin(0)?) } else { None };
     let result = (|| {
         let mut end = match kind {
+            Kind::IoxHandoff => End::handoff(&prefix, false)?,
             Kind::IoxPoll | Kind::IoxEvent | Kind::IoxPhased => End::iox(kind, &prefix, false)?,
             Kind::Uds | Kind::UdsSpin => End::uds(kind, dir.path(), false)?,
             Kind::Pipe => {

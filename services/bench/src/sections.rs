@@ -78,7 +78,8 @@ fn ipc(
         };
         let name = |k: Kind, what: &str| {
             let t = match k {
-                Kind::IoxPoll => "iceoryx2 busy-poll (lockstep)",
+                Kind::IoxHandoff => "iceoryx2 blackboard handoff, busy-poll (lockstep)",
+                Kind::IoxPoll => "iceoryx2 publish-subscribe, busy-poll (lockstep before)",
                 Kind::IoxEvent => "iceoryx2 + event (realtime, lead 0)",
                 Kind::IoxPhased => "iceoryx2 phased (realtime, as deployed)",
                 Kind::Uds => "Unix datagram socket, blocking",
@@ -95,6 +96,8 @@ fn ipc(
             }
         };
         for (ours, base) in [
+            (Kind::IoxHandoff, Kind::IoxPoll),
+            (Kind::IoxHandoff, Kind::Uds),
             (Kind::IoxPoll, Kind::Uds),
             (Kind::IoxPoll, Kind::UdsSpin),
             (Kind::IoxPoll, Kind::Pipe),
@@ -124,16 +127,26 @@ fn ipc(
             format!("cross-core floor {tag}"),
             serde_json::to_value(floor)?,
         );
+        for ours in [Kind::IoxHandoff, Kind::IoxPoll] {
+            rows.push(Row::new(
+                "ipc",
+                Entry::lat(name(ours, "round trip"), get(ours).round_trip),
+                Entry::lat(
+                    format!("cross-core floor: two threads, an atomic each way, round trip, {tag}"),
+                    floor,
+                ),
+                Metric::P50,
+                "µs",
+            ));
+        }
+        let (a, b) = (get(Kind::IoxHandoff), get(Kind::IoxPoll));
         rows.push(Row::new(
             "ipc",
             Entry::lat(
-                name(Kind::IoxPoll, "round trip"),
-                get(Kind::IoxPoll).round_trip,
+                name(Kind::IoxHandoff, "one way sensor→controller"),
+                a.one_way,
             ),
-            Entry::lat(
-                format!("cross-core floor: two threads, an atomic each way, round trip, {tag}"),
-                floor,
-            ),
+            Entry::lat(name(Kind::IoxPoll, "one way sensor→controller"), b.one_way),
             Metric::P50,
             "µs",
         ));

@@ -2,7 +2,9 @@
 
 use iceoryx2::prelude::Node;
 use shared::clock::ClockMode;
-use shared::ipc::{self, Delivery, Ipc, IpcError, Notify, Pub, Sub, Topic};
+use shared::ipc::{
+    self, Delivery, HandoffReader, HandoffWriter, Ipc, IpcError, Notify, Pub, Sub, Topic,
+};
 use shared::msg::{BilateralState, ControlEvent, ModelCommand, MotorCommand, SensorSample};
 use shared::topics;
 
@@ -14,6 +16,9 @@ pub struct Ports {
     pub sensor: Sub<SensorSample>,
     /// Torques to the hardware.
     pub command: Pub<MotorCommand>,
+    /// Lockstep: the sample and the command pass through these instead
+    /// ([`ipc::handoff`](shared::ipc::handoff): the two sides alternate strictly).
+    pub handoff: Option<(HandoffReader<SensorSample>, HandoffWriter<MotorCommand>)>,
     /// Wakes an event-waiting hardware process after each command.
     pub command_ready: Notify,
     /// Full state for the recorder and the inference process.
@@ -39,6 +44,12 @@ impl Ports {
             ClockMode::Realtime => Delivery::NeverBlock,
         };
         Ok(Self {
+            handoff: match clock {
+                ClockMode::Lockstep => {
+                    Some((HandoffReader::open(&node)?, HandoffWriter::open(&node)?))
+                }
+                ClockMode::Realtime => None,
+            },
             sensor: SensorSample::subscriber(&node)?,
             command: MotorCommand::publisher(&node, Delivery::NeverBlock)?,
             command_ready: ipc::notifier(&node, topics::COMMAND_READY)?,
@@ -71,9 +82,25 @@ impl Ports {
         ipc::newest(self.model_command.as_ref()?)
     }
 
-    /// The next sensor sample in order, if any.
+    /// The next sensor sample in order, if any (lockstep: the one written since the last
+    /// taken).
     #[inline]
     pub fn next_sensor(&self) -> Option<SensorSample> {
-        ipc::receive(&self.sensor)
+        match &self.handoff {
+            Some((sensor, _)) => sensor.take(),
+            None => ipc::receive(&self.sensor),
+        }
+    }
+
+    /// Passes `command` to the hardware: the lockstep handoff, else the command topic (a
+    /// refusal is counted).
+    #[inline]
+    pub fn send_command(&self, command: MotorCommand) {
+        match &self.handoff {
+            Some((_, handoff)) => handoff.write(command),
+            None => {
+                self.refused.send(&self.command, command);
+            }
+        }
     }
 }

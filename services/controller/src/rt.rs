@@ -93,7 +93,7 @@ fn publish(ports: &Ports, out: &StepOutput, last: bool, fresh: bool, tick_ns: Op
     if let Some(t) = tick_ns {
         command.tick_ns_low32 = MotorCommand::tick_low32(t);
     }
-    ports.refused.send(&ports.command, command);
+    ports.send_command(command);
     // Realtime hardware sleeps on this event; in lockstep it polls (driver_kit's bounded
     // busy-wait), and the notification would be a system call per cycle for nobody.
     if tick_ns.is_some() {

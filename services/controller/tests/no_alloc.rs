@@ -10,7 +10,7 @@ use controller::core::{AutonomousConfig, BilateralController, ControllerConfig};
 use controller::io::Ports;
 use controller::rt::{self, LoopEnd, LoopOptions, MissAction, MissPolicy};
 use shared::clock::ClockMode;
-use shared::ipc::{self, Delivery, Topic};
+use shared::ipc::{self, Delivery, HandoffReader, HandoffWriter, Topic};
 use shared::msg::{BilateralState, ModelCommand, MotorCommand, RobotState, SensorSample};
 use shared::time::Backoff;
 use std::time::Duration;
@@ -22,8 +22,9 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 const WARM_UP: u64 = 200;
 /// Cycles of the loop run.
 const CYCLES: u64 = 3000;
-/// The controller's publishes per lockstep cycle: the command and the state.
-const PUBLISHES_PER_CYCLE: u64 = 2;
+/// The controller's publishes per lockstep cycle: the state (the command goes through the
+/// lockstep handoff, a blackboard entry, which allocates nothing).
+const PUBLISHES_PER_CYCLE: u64 = 1;
 
 fn options() -> LoopOptions {
     LoopOptions {
@@ -122,8 +123,8 @@ fn the_control_path_allocates_nothing() {
 
     // 3. The real loop, `rt::run`, on its own watched thread; this thread is the hardware
     // (sensor out, command in) and the recorder (state in), one cycle at a time.
-    let sensor_pub = SensorSample::publisher(&hw, Delivery::NeverBlock).unwrap();
-    let command_sub = MotorCommand::subscriber(&hw).unwrap();
+    let sensor_pub = HandoffWriter::<SensorSample>::open(&hw).unwrap();
+    let command_sub = HandoffReader::<MotorCommand>::open(&hw).unwrap();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let controller_prefix = prefix.clone();
     let controller = std::thread::spawn(move || {
@@ -145,8 +146,8 @@ fn the_control_path_allocates_nothing() {
         if k == CYCLES - 1 {
             sample.flags |= SensorSample::FLAG_LAST;
         }
-        assert!(ipc::send(&sensor_pub, sample));
-        let command = Backoff::wait_for(wait, || ipc::receive(&command_sub)).expect("command");
+        sensor_pub.write(sample);
+        let command = Backoff::wait_for(wait, || command_sub.take()).expect("command");
         let state = Backoff::wait_for(wait, || ipc::receive(&state_sub)).expect("state");
         assert_eq!((command.cycle, state.cycle), (k, k));
         if k == CYCLES - 2 {

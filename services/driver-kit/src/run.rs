@@ -121,7 +121,7 @@ impl Session {
                 Err(e) => tracing::warn!("{name}: lockstep handoffs may slow down: {e}"),
             }
         }
-        let ports = Ports::open(&opts.prefix)?;
+        let ports = Ports::open(&opts.prefix, opts.clock)?;
         device.open_ports(&ports.node, opts.clock)?;
         device.enable().map_err(|source| RunError::Device {
             op: "enable",
@@ -247,7 +247,7 @@ fn cycles<D: Device>(
             flags,
             reserved: 0,
         };
-        ports.refused.send(&ports.sensor, sample);
+        ports.send_sensor(sample);
         device.published(&sample);
         summary.cycles = cycle + 1;
         let published = monotonic_ns();

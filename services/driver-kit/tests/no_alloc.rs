@@ -6,7 +6,7 @@
 
 use driver_kit::{Applied, Device, DeviceError, DriverOptions, Encoders, Torques};
 use shared::clock::ClockMode;
-use shared::ipc::{self, Delivery, Topic};
+use shared::ipc::{self, Delivery, HandoffReader, HandoffWriter, Topic};
 use shared::msg::{MotorCommand, SensorSample};
 
 #[global_allocator]
@@ -66,6 +66,13 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
     let node = ipc::node("controller", &prefix).unwrap();
     let sensor = SensorSample::subscriber(&node).unwrap();
     let command = MotorCommand::publisher(&node, Delivery::NeverBlock).unwrap();
+    // Lockstep passes the sample and the command through the handoff instead.
+    let handoff = (clock == ClockMode::Lockstep).then(|| {
+        (
+            HandoffReader::<SensorSample>::open(&node).unwrap(),
+            HandoffWriter::<MotorCommand>::open(&node).unwrap(),
+        )
+    });
     let ready = ipc::notifier(&node, shared::topics::COMMAND_READY).unwrap();
     let mut opts = DriverOptions::new(clock, prefix.clone());
     opts.realtime.lock_memory = false;
@@ -87,7 +94,11 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
     let mut answered = 0;
     // Every command is over the limit on one joint: the clamp path runs too.
     loop {
-        let Some(s) = ipc::receive(&sensor) else {
+        let received = match &handoff {
+            Some((sensor, _)) => sensor.take(),
+            None => ipc::receive(&sensor),
+        };
+        let Some(s) = received else {
             std::hint::spin_loop();
             continue;
         };
@@ -101,7 +112,10 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
             },
             ..MotorCommand::default()
         };
-        assert!(ipc::send(&command, c));
+        match &handoff {
+            Some((_, command)) => command.write(c),
+            None => assert!(ipc::send(&command, c)),
+        }
         let _ = ready.notify();
         answered += 1;
         if s.flags & SensorSample::FLAG_LAST != 0 {
@@ -111,7 +125,7 @@ fn run_once(clock: ClockMode, phased: bool) -> (u64, u64) {
     assert_eq!(answered, CYCLES);
     let counts = kit.join().unwrap();
     // Our own node first: a prefix's files are removed only once no node of it lives.
-    drop((sensor, command, ready, node));
+    drop((sensor, command, handoff, ready, node));
     let _ = ipc::remove_run_files(&prefix);
     counts
 }
@@ -127,9 +141,14 @@ fn the_hardware_loop_allocates_nothing() {
         let (n, publishes) = run_once(clock, phased);
         assert!(publishes >= CYCLES - WARM_UP - 1, "{clock}: {publishes}");
         // iceoryx2 0.10 heap-allocates one handle per loaned sample (see the controller's
-        // no_alloc test): exactly one per published sensor sample, none of the kit's.
+        // no_alloc test): exactly one per published sensor sample, none of the kit's. In
+        // lockstep the sample goes through the handoff (a blackboard entry): nothing at all.
+        let expected = match clock {
+            ClockMode::Lockstep => 0,
+            ClockMode::Realtime => publishes,
+        };
         assert_eq!(
-            n, publishes,
+            n, expected,
             "{clock}: the loop allocated beyond iceoryx2's per-loan handle"
         );
     }
