@@ -208,10 +208,15 @@ Scorer = Callable[[Path, Split], dict[str, Any]]
 def secondary_measure(task: str, summary: dict[str, Any]) -> float:
     """A finer score of one trial in [0, 1] than its success, from its summary.json: drawing the
     line along the ruler edge against the 5 cm needed; erasing the share of reversals in their
-    band (of at least as many as required); writing a quarter the correct letters in a row
-    against those required, a quarter the correct letters wherever they begin (the judge's
+    band (of at least as many as required); writing a quarter each: the correct letters in a
+    row against those required; the correct letters wherever they begin (the judge's
     `letters_correct_anywhere`: one wrong stroke does not hide the letters after it) against
-    the same, and half the ink inside the outline."""
+    the same; the consecutive strokes in the template's order (`strokes_in_order`) against
+    at least as many pairs as letters required (a single stroke has no pair, stems drawn
+    again and again keep none: what the letter-B models fail at); and the ink inside the
+    outline, in proportion to the letters attempted against those required. (Until
+    2026-12-23 the ink counted half whatever was written, so one clean stroke and nothing
+    else scored about 0.5, near the ceiling of the models that did write letters.)"""
     try:
         if task == "drawing":
             return min(float(summary["line_along_edge_m"]) / 0.05, 1.0)
@@ -222,7 +227,11 @@ def secondary_measure(task: str, summary: dict[str, Any]) -> float:
             required = max(int(summary["letters_required"]), 1)
             in_a_row = min(int(summary["letters_correct_in_a_row"]) / required, 1.0)
             anywhere = min(int(summary.get("letters_correct_anywhere", 0)) / required, 1.0)
-            return 0.25 * in_a_row + 0.25 * anywhere + 0.5 * float(summary.get("ink_inside_outline", 0.0))
+            pairs = int(summary.get("stroke_pairs", 0))
+            order = min(int(summary.get("strokes_in_order", 0)) / max(pairs, required), 1.0)
+            attempted = min(int(summary.get("letters_attempted", 0)) / required, 1.0)
+            ink = float(summary.get("ink_inside_outline", 0.0)) * attempted
+            return 0.25 * (in_a_row + anywhere + order + ink)
     except (KeyError, TypeError, ValueError) as error:
         raise SelectionError(f"a {task} trial summary without its measures ({error})") from error
     raise SelectionError(f"unknown task {task!r}")

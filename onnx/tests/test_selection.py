@@ -109,13 +109,33 @@ def test_the_writing_measure_counts_correct_letters_that_no_run_shows() -> None:
     # One wrong stroke early puts every later letter out of order for the verdict (no run),
     # yet three letters were correct: that trial must score above one with more ink inside
     # the outline and no correct letter.
-    base = {"letters_required": 5, "letters_correct_in_a_row": 0}
+    base = {"letters_required": 5, "letters_correct_in_a_row": 0, "letters_attempted": 5}
     letters = selection.secondary_measure("writing", base | {"letters_correct_anywhere": 3, "ink_inside_outline": 0.8})
     ink = selection.secondary_measure("writing", base | {"letters_correct_anywhere": 0, "ink_inside_outline": 0.9})
     assert letters > ink
     assert selection.secondary_measure("writing", base | {"ink_inside_outline": 0.9}) == ink  # older summaries
-    full = {"letters_required": 5, "letters_correct_in_a_row": 5, "letters_correct_anywhere": 5, "ink_inside_outline": 1.0}
+    full = {"letters_required": 5, "letters_correct_in_a_row": 5, "letters_correct_anywhere": 5,
+            "letters_attempted": 5, "strokes_in_order": 9, "stroke_pairs": 9, "ink_inside_outline": 1.0}
     assert selection.secondary_measure("writing", full) == 1.0
+
+
+def test_the_writing_measure_scores_the_stroke_order_not_one_clean_stroke() -> None:
+    # Three behaviours the letter-B pilots showed (onnx/retrain, ninth sitting): one clean
+    # stroke and then nothing; stems again and again, all inside the outline; B after B with
+    # the strokes in the template's order but no letter judged correct.
+    none_correct = {"letters_required": 5, "letters_correct_in_a_row": 0, "letters_correct_anywhere": 0}
+    one_stroke = selection.secondary_measure("writing", none_correct | {
+        "letters_attempted": 1, "strokes_in_order": 0, "stroke_pairs": 0, "ink_inside_outline": 1.0})
+    stems = selection.secondary_measure("writing", none_correct | {
+        "letters_attempted": 6, "strokes_in_order": 0, "stroke_pairs": 11, "ink_inside_outline": 1.0})
+    in_order = selection.secondary_measure("writing", none_correct | {
+        "letters_attempted": 5, "strokes_in_order": 9, "stroke_pairs": 9, "ink_inside_outline": 0.8})
+    assert one_stroke <= 0.05
+    assert one_stroke < stems < in_order
+    # A coin toss over the order scores between the two.
+    coin = selection.secondary_measure("writing", none_correct | {
+        "letters_attempted": 5, "strokes_in_order": 5, "stroke_pairs": 10, "ink_inside_outline": 0.9})
+    assert stems < coin < in_order
 
 
 def test_ties_in_successes_go_to_the_higher_secondary_measure() -> None:
