@@ -20,7 +20,7 @@ use std::fmt::Debug;
 use std::time::Duration;
 
 pub mod handoff;
-pub use handoff::{HandoffReader, HandoffWriter};
+pub use handoff::{Handoff, HandoffReader, HandoffWriter};
 
 /// What iceoryx2 said when it refused (the source of an [`IpcError`]).
 pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
@@ -385,9 +385,6 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
     const SAFE_OVERFLOW: bool;
     /// Most publishers (one per process that writes the topic, plus a test probe).
     const PUBLISHERS: usize = 2;
-    /// The lockstep [`handoff`] service of a topic passed between two processes in strict
-    /// alternation (the hardware's); the others have none.
-    const HANDOFF: &'static str = "";
 
     /// The service's port factory.
     fn service(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Self, ()>, IpcError> {
@@ -434,13 +431,11 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
 
 impl Topic for SensorSample {
     const NAME: &'static str = topics::SENSOR;
-    const HANDOFF: &'static str = topics::SENSOR_HANDOFF;
     const BUFFER: usize = topics::HARDWARE_BUFFER;
     const SAFE_OVERFLOW: bool = true;
 }
 impl Topic for MotorCommand {
     const NAME: &'static str = topics::COMMAND;
-    const HANDOFF: &'static str = topics::COMMAND_HANDOFF;
     const BUFFER: usize = topics::HARDWARE_BUFFER;
     const SAFE_OVERFLOW: bool = true;
 }

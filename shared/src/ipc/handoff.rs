@@ -18,6 +18,8 @@
 //! first value is new even though its sequence starts again.
 
 use super::{cause, Ipc, IpcError, Topic};
+use crate::msg::{MotorCommand, SensorSample};
+use crate::topics;
 use iceoryx2::port::reader::{BlackboardValue, EntryHandle, Reader};
 use iceoryx2::port::writer::{EntryHandleMut, Writer};
 use iceoryx2::prelude::*;
@@ -53,21 +55,30 @@ pub struct Stamped<T: ZeroCopySend> {
 
 type Factory = PortFactory<Ipc, u64>;
 
-/// The handoff service of topic `T` ([`Topic::HANDOFF`]).
-fn service_name<T: Topic>() -> &'static str {
+/// A message passed between two processes in strict alternation in lockstep (the hardware's
+/// sample and command), with the name of its handoff service.
+pub trait Handoff: Topic + Default {
+    /// The blackboard service (`shared::topics`).
+    const HANDOFF: &'static str;
+}
+
+impl Handoff for SensorSample {
+    const HANDOFF: &'static str = topics::SENSOR_HANDOFF;
+}
+
+impl Handoff for MotorCommand {
+    const HANDOFF: &'static str = topics::COMMAND_HANDOFF;
+}
+
+/// The handoff service of `T`.
+fn service_name<T: Handoff>() -> &'static str {
     T::HANDOFF
 }
 
 /// Opens the handoff blackboard of `T`, creating it if no process has yet.
-fn open_or_create<T: Topic + Default>(node: &Node<Ipc>) -> Result<Factory, IpcError> {
+fn open_or_create<T: Handoff>(node: &Node<Ipc>) -> Result<Factory, IpcError> {
     let service = service_name::<T>();
     let err = |source| IpcError::Service { service, source };
-    if service.is_empty() {
-        return Err(err(cause(std::io::Error::other(format!(
-            "{} has no lockstep handoff",
-            T::NAME
-        )))));
-    }
     let name = ServiceName::new(service).map_err(|e| err(cause(e)))?;
     let mut last = None;
     for _ in 0..OPEN_RETRIES {
@@ -111,7 +122,7 @@ fn writer_identity() -> u64 {
 }
 
 /// The writing end of a handoff.
-pub struct HandoffWriter<T: Topic + Default> {
+pub struct HandoffWriter<T: Handoff> {
     entry: EntryHandleMut<Ipc, u64, Stamped<T>>,
     identity: u64,
     seq: std::cell::Cell<u64>,
@@ -119,7 +130,7 @@ pub struct HandoffWriter<T: Topic + Default> {
     _service: Factory,
 }
 
-impl<T: Topic + Default> HandoffWriter<T> {
+impl<T: Handoff> HandoffWriter<T> {
     /// The writer of `T`'s handoff (one per service: a second fails until the first is gone).
     pub fn open(node: &Node<Ipc>) -> Result<Self, IpcError> {
         let service = open_or_create::<T>(node)?;
@@ -159,7 +170,7 @@ impl<T: Topic + Default> HandoffWriter<T> {
 }
 
 /// The reading end of a handoff.
-pub struct HandoffReader<T: Topic + Default> {
+pub struct HandoffReader<T: Handoff> {
     entry: EntryHandle<Ipc, u64, Stamped<T>>,
     /// The entry as last looked at (its generation skips the copy while unchanged).
     seen: std::cell::Cell<Option<BlackboardValue<Stamped<T>>>>,
@@ -169,7 +180,7 @@ pub struct HandoffReader<T: Topic + Default> {
     _service: Factory,
 }
 
-impl<T: Topic + Default> HandoffReader<T> {
+impl<T: Handoff> HandoffReader<T> {
     /// A reader of `T`'s handoff; whatever the handoff holds now counts as taken.
     pub fn open(node: &Node<Ipc>) -> Result<Self, IpcError> {
         let service = open_or_create::<T>(node)?;
@@ -289,21 +300,6 @@ mod tests {
         assert_eq!(reader.take().map(|c| c.cycle), Some(1));
         assert_eq!(reader.take(), None);
         drop((second, reader, hw, ctrl));
-        let _ = crate::ipc::remove_run_files(&prefix);
-    }
-
-    #[test]
-    fn a_topic_without_a_handoff_is_refused_by_name() {
-        let prefix = prefix("none");
-        let node = crate::ipc::node("recorder", &prefix).unwrap();
-        let err = HandoffReader::<crate::msg::BilateralState>::open(&node)
-            .err()
-            .expect("the state topic has no handoff");
-        assert!(
-            format!("{err}: {:?}", std::error::Error::source(&err)).contains("no lockstep handoff"),
-            "{err:?}"
-        );
-        drop(node);
         let _ = crate::ipc::remove_run_files(&prefix);
     }
 }
