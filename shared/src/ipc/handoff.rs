@@ -6,9 +6,9 @@
 //! loses nothing. A blackboard entry is a value in shared memory behind one generation
 //! counter: writing it is a copy and an atomic increment, and a poll that finds nothing new is
 //! one atomic load. A publish-subscribe send loans a chunk, hands its offset to every
-//! subscriber's queue and reclaims returned chunks; measured on the 2-vCPU VM, that made the
-//! busy-poll round trip 1.0–1.4 µs against 0.3 µs for the blackboard (`bilateral-bench --only
-//! ipc`), paid 3 000 times a 3 s trial. Realtime keeps publish-subscribe: there several
+//! subscriber's queue and reclaims returned chunks; measured between two processes on the
+//! 2-vCPU VM, the busy-poll round trip was 1.5 µs against 0.7 µs for the blackboard
+//! (`bilateral-bench --only ipc`, p50), paid 3 000 times a 3 s trial. Realtime keeps publish-subscribe: there several
 //! readers may listen and a late sample must be overwritten, not awaited.
 //!
 //! Every written value carries the writer's identity and a sequence number; a reader takes a
@@ -236,7 +236,6 @@ impl<T: Handoff> HandoffReader<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::msg::{MotorCommand, SensorSample};
 
     fn sample(cycle: u64) -> SensorSample {
         SensorSample {
