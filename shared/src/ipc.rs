@@ -6,7 +6,7 @@
 //! iceoryx2 refused, counted for the end-of-run report).
 
 use crate::msg::{
-    BilateralState, ControlEvent, ModelCommand, MotorCommand, SensorSample, WorldSample,
+    BilateralState, ControlEvent, ModelCommand, MotorCommand, SensorSample, WorldBatch,
 };
 use crate::topics;
 use iceoryx2::config::Config;
@@ -444,9 +444,10 @@ impl Topic for BilateralState {
     const BUFFER: usize = topics::RECORDED_BUFFER;
     const SAFE_OVERFLOW: bool = false;
 }
-impl Topic for WorldSample {
+impl Topic for WorldBatch {
     const NAME: &'static str = topics::WORLD;
-    const BUFFER: usize = topics::RECORDED_BUFFER;
+    // As many cycles as the state topic holds.
+    const BUFFER: usize = topics::RECORDED_BUFFER / crate::msg::WORLD_BATCH;
     const SAFE_OVERFLOW: bool = false;
 }
 impl Topic for ModelCommand {

@@ -23,7 +23,8 @@ pub const RECORDED_READY: &str = "bilateral/controller/recorded-ready";
 pub const STATE: &str = "bilateral/controller/state";
 /// Inference → controller: [`ModelCommand`](crate::msg::ModelCommand), every 20 ms.
 pub const MODEL_COMMAND: &str = "bilateral/inference/command";
-/// Simulator → recorder: [`WorldSample`](crate::msg::WorldSample), every 1 ms.
+/// Simulator → recorder: [`WorldBatch`](crate::msg::WorldBatch), the world samples of
+/// [`WORLD_BATCH`](crate::msg::WORLD_BATCH) cycles at a time.
 pub const WORLD: &str = "bilateral/sim/world";
 /// Any process → supervisor: [`ControlEvent`](crate::msg::ControlEvent), when something happens.
 pub const EVENTS: &str = "bilateral/events";

@@ -4,7 +4,7 @@
 use bilateral_tests::{bin, text};
 use dataset::{read_npy, SampleRecord};
 use shared::ipc::{self, Delivery, Topic};
-use shared::msg::{BilateralState, WorldSample};
+use shared::msg::{BilateralState, WorldBatch, WorldSample};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -29,11 +29,11 @@ fn the_recorder_fails_loudly_on_a_gap() {
     // Publish once the recorder is subscribed.
     let node = ipc::node("test_publisher", &prefix).unwrap();
     let state = BilateralState::publisher(&node, Delivery::Lossless).unwrap();
-    let world = WorldSample::publisher(&node, Delivery::Lossless).unwrap();
+    let world = WorldBatch::publisher(&node, Delivery::Lossless).unwrap();
     let t0 = Instant::now();
     // Both subscriptions must exist, or the first world samples would go nowhere.
     while ipc::subscriber_count::<BilateralState>(&node).unwrap() == 0
-        || ipc::subscriber_count::<WorldSample>(&node).unwrap() == 0
+        || ipc::subscriber_count::<WorldBatch>(&node).unwrap() == 0
     {
         assert!(
             t0.elapsed() < Duration::from_secs(10),
@@ -41,6 +41,9 @@ fn the_recorder_fails_loudly_on_a_gap() {
         );
         std::thread::sleep(Duration::from_millis(5));
     }
+    // The world in batches as the simulator sends them: a full one, then a short one ending
+    // at the gap (what a simulator sends when its run ends early), then the rest.
+    let mut batch = WorldBatch::default();
     for cycle in (0..50).chain(53..100) {
         ipc::send(
             &state,
@@ -49,13 +52,14 @@ fn the_recorder_fails_loudly_on_a_gap() {
                 ..Default::default()
             },
         );
-        ipc::send(
-            &world,
-            WorldSample {
-                cycle,
-                ..Default::default()
-            },
-        );
+        batch.push(WorldSample {
+            cycle,
+            ..Default::default()
+        });
+        if batch.is_full() || cycle == 49 || cycle == 99 {
+            ipc::send(&world, batch);
+            batch.clear();
+        }
     }
     let out = rec.wait_with_output().unwrap();
     let msg = String::from_utf8_lossy(&out.stderr);

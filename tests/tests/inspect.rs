@@ -4,7 +4,7 @@
 //! installed; tests/run-all.sh installs it (`cargo install iceoryx2-cli --version 0.10.0`).
 
 use bilateral_tests::LiveSet;
-use shared::msg::{BilateralState, MotorCommand, SensorSample, WorldSample};
+use shared::msg::{BilateralState, MotorCommand, SensorSample, WorldBatch};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -91,8 +91,8 @@ fn iox2_sees_a_live_runs_services_from_its_config_folder() {
         ),
         (
             "bilateral/sim/world",
-            "bilateral::WorldSample::v1",
-            size_of::<WorldSample>(),
+            "bilateral::WorldBatch::v1",
+            size_of::<WorldBatch>(),
         ),
     ] {
         let details = run_iox2(&iox2, &logs, &["service", "details", service]);

@@ -97,6 +97,10 @@ pub trait Device {
     /// Called right after the kit published `sample` (extra per-cycle publishing).
     fn published(&mut self, _sample: &SensorSample) {}
 
+    /// Called when a run ends, however it ends, before the kit's zero-torque write after a
+    /// signal or a failure (the simulator sends the world samples it still holds).
+    fn run_ended(&mut self) {}
+
     /// Applies `torques` (clamped, finite) until the next write.
     fn write_torques(&mut self, torques: &Torques) -> Result<Applied, DeviceError>;
 

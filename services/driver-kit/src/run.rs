@@ -155,6 +155,7 @@ impl Session {
             refused: RefusalCounts::default(),
         };
         let result = cycles(device, opts, &self.ports, &mut summary);
+        device.run_ended();
         summary.refused = self.ports.refused.counts();
         if !matches!(result, Ok(RunEnd::Finished)) {
             // SIGTERM or a failure: zero torque first.

@@ -29,6 +29,15 @@ pub enum JoinError {
         /// The cycle that came.
         got: u64,
     },
+    /// A world batch claims more samples than a batch holds.
+    #[error(
+        "world batch claims {len} samples (a batch holds at most {})",
+        shared::msg::WORLD_BATCH
+    )]
+    BadBatch {
+        /// The length it claims.
+        len: u32,
+    },
 }
 
 /// The join of state and (optionally) world samples into dataset records.

@@ -5,7 +5,7 @@ use dataset::{DatasetError, DatasetWriter, SampleRecord};
 use iceoryx2::prelude::Node;
 use shared::clock::ClockMode;
 use shared::ipc::{self, Ipc, IpcError, Sub, Topic, Wake};
-use shared::msg::{BilateralState, WorldSample};
+use shared::msg::{BilateralState, WorldBatch};
 use shared::process::termination_requested;
 use shared::topics;
 use std::time::{Duration, Instant};
@@ -24,8 +24,8 @@ pub struct Ports {
     pub node: Node<Ipc>,
     /// Controller state.
     pub state: Sub<BilateralState>,
-    /// Simulator ground truth (absent with a real driver).
-    pub world: Option<Sub<WorldSample>>,
+    /// Simulator ground truth, in batches (absent with a real driver).
+    pub world: Option<Sub<WorldBatch>>,
     /// Lockstep: the controller's notification that a batch of states waits
     /// ([`topics::RECORDED_READY`]). Draining on a clock instead would make the recorder
     /// wake every few hundred cycles and take a core from the two processes that spin for
@@ -41,7 +41,7 @@ impl Ports {
         Ok(Self {
             state: BilateralState::subscriber(&node)?,
             world: if with_world {
-                Some(WorldSample::subscriber(&node)?)
+                Some(WorldBatch::subscriber(&node)?)
             } else {
                 None
             },
@@ -155,11 +155,19 @@ pub fn record(
             }
         }
         if let Some(world) = &ports.world {
-            while let Some(w) = take(ipc::try_receive(world), &mut receive_error) {
+            // Drained even when the state stream broke: what both streams hold up to the break
+            // is still written.
+            'batches: while let Some(batch) = take(ipc::try_receive(world), &mut receive_error) {
                 progress = true;
-                if let Err(e) = joiner.push_world(w) {
-                    broken = Some(e);
+                let Some(samples) = batch.samples() else {
+                    broken.get_or_insert(JoinError::BadBatch { len: batch.len });
                     break;
+                };
+                for w in samples {
+                    if let Err(e) = joiner.push_world(*w) {
+                        broken.get_or_insert(e);
+                        break 'batches;
+                    }
                 }
             }
         }

@@ -8,14 +8,17 @@ use driver_kit::{Applied, Device, DeviceError, Encoders, Torques};
 use iceoryx2::prelude::Node;
 use shared::clock::ClockMode;
 use shared::ipc::{self, Delivery, Ipc, IpcError, Pub, Topic};
-use shared::msg::{MotorCommand, SensorSample, WorldSample};
+use shared::msg::{MotorCommand, SensorSample, WorldBatch};
 
-/// The simulated arms as a device, publishing the world's ground truth after each sample.
+/// The simulated arms as a device, publishing the world's ground truth after each sample
+/// ([`WORLD_BATCH`](shared::msg::WORLD_BATCH) cycles at a time).
 pub struct SimDevice {
     /// The simulated world.
     pub sim: Simulator,
-    world: Option<Pub<WorldSample>>,
-    /// World samples iceoryx2 refused (a lost ground-truth sample leaves a gap the recorder
+    world: Option<Pub<WorldBatch>>,
+    /// The world samples not sent yet (boxed: 9.7 kB, filled in place every cycle).
+    pending: Box<WorldBatch>,
+    /// World batches iceoryx2 refused (a lost ground-truth batch leaves a gap the recorder
     /// reports; this says where it came from).
     world_refused: ipc::Refusals,
 }
@@ -26,13 +29,25 @@ impl SimDevice {
         Self {
             sim,
             world: None,
+            pending: Box::default(),
             world_refused: ipc::Refusals::default(),
         }
     }
 
-    /// World samples iceoryx2 refused since the start.
+    /// World batches iceoryx2 refused since the start.
     pub fn world_sends_refused(&self) -> u64 {
         self.world_refused.counts().sends
+    }
+
+    /// Sends the world samples not sent yet, if any.
+    #[inline]
+    fn send_pending(&mut self) {
+        if let Some(world) = &self.world {
+            if !self.pending.is_empty() {
+                self.world_refused.send(world, *self.pending);
+            }
+        }
+        self.pending.clear();
     }
 }
 
@@ -47,7 +62,7 @@ impl Device for SimDevice {
             ClockMode::Lockstep => Delivery::Lossless,
             ClockMode::Realtime => Delivery::NeverBlock,
         };
-        self.world = Some(WorldSample::publisher(node, delivery)?);
+        self.world = Some(WorldBatch::publisher(node, delivery)?);
         Ok(())
     }
 
@@ -65,14 +80,24 @@ impl Device for SimDevice {
         self.sim.cycle() >= self.sim.duration_cycles()
     }
 
-    /// Publishes the world of the instant just sampled, then starts the next period while the
-    /// controller computes its command (the world sample reads the person's plan first).
+    /// Adds the world of the instant just sampled to the batch (sent when full or after the
+    /// run's last sample), then starts the next period while the controller computes its
+    /// command (the world sample reads the person's plan first).
     #[inline]
-    fn published(&mut self, _sample: &SensorSample) {
-        if let Some(world) = &self.world {
-            self.world_refused.send(world, self.sim.world());
+    fn published(&mut self, sample: &SensorSample) {
+        if self.world.is_some() {
+            self.pending.push(self.sim.world());
+            if self.pending.is_full() || sample.flags & SensorSample::FLAG_LAST != 0 {
+                self.send_pending();
+            }
         }
         self.sim.prepare();
+    }
+
+    /// Sends the world samples of a run that ended before its last sample (a signal, a lost
+    /// controller): the recorder keeps every cycle that reached it.
+    fn run_ended(&mut self) {
+        self.send_pending();
     }
 
     /// Integrates one control period under `torques` (the simulated amplifiers hold them).

@@ -133,10 +133,13 @@ fn finish_trace(sim: &Simulator, mut trace: DatasetWriter<TraceRecord>) -> Resul
     Ok(())
 }
 
-/// Says how many world samples iceoryx2 refused (the recorder then finds the gap).
+/// Says how many world batches iceoryx2 refused (the recorder then finds the gap).
 fn report_world_refusals(device: &SimDevice) {
     let refused = device.world_sends_refused();
     if refused > 0 {
-        tracing::warn!("sim: iceoryx2 refused {refused} world samples since the process started");
+        tracing::warn!(
+            "sim: iceoryx2 refused {refused} world batches (of up to {} samples) since the process started",
+            shared::msg::WORLD_BATCH
+        );
     }
 }

@@ -15,4 +15,4 @@ pub use motor::MotorCommand;
 pub use sensor::SensorSample;
 pub use state::{BilateralState, RobotState};
 pub use trial::{TrialEnd, TrialStart, TrialTooLong, TRIAL_CONDITION_BYTES, TRIAL_FOLDER_BYTES};
-pub use world::WorldSample;
+pub use world::{WorldBatch, WorldSample, WORLD_BATCH};
