@@ -62,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="what a window's LSTM state starts from: zeros and the P steps before it (prime, "
                           "default) or every step of its trial before it, teacher-forced without gradient "
                           "(trial: zeros only at t = 0, as in closed loop)")
+    fit.add_argument("--stroke-start-weight", type=float, default=1.0, metavar="W",
+                     help="weigh the loss of the steps around every stroke's start after a pen lift W times "
+                          "(0.1 s before to 0.3 s after the pen lands; from samples.npy's marking; default 1)")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")
@@ -154,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
                 t0_windows=args.t0_windows,
                 window_starts=args.window_starts,
                 window_history=args.window_history,
+                stroke_start_weight=args.stroke_start_weight,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

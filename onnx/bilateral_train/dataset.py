@@ -238,3 +238,35 @@ def letter_start_records(path: Path) -> list[int]:
         if len(at):
             records.append(int(at[0]))
     return records
+
+
+# A stroke is the pen on the paper at least this long; the writer's pen brushes the paper for
+# 9–13 ms while it lands, which is not a stroke …
+STROKE_DOWN_RECORDS = 50
+# … and a stroke starts a new one (after a lift) only if the last stroke ended this long before
+# (the writer lifts 0.5–0.8 s between strokes).
+STROKE_LIFT_RECORDS = 300
+
+
+def stroke_start_records(path: Path) -> list[int]:
+    """The 1 ms records at which the strokes of a demonstration start after a pen lift: where
+    the pen comes down on the paper (samples.npy's `marking`) and stays down at least
+    STROKE_DOWN_RECORDS, at least STROKE_LIFT_RECORDS after the last such stroke ended (the
+    trial's first stroke counts)."""
+    try:
+        array = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise DatasetError(f"{path}: cannot read as a NumPy array ({error})") from error
+    if array.dtype.names is None or "marking" not in array.dtype.names:
+        raise DatasetError(f"{path}: no field 'marking', so no stroke starts (--stroke-start-weight)")
+    down = np.concatenate(([False], array["marking"].astype(bool), [False]))
+    edges = np.flatnonzero(down[1:] != down[:-1])  # in the original records: starts, ends, …
+    starts = []
+    last_end = -STROKE_LIFT_RECORDS
+    for begin, end in zip(edges[::2], edges[1::2]):
+        if end - begin < STROKE_DOWN_RECORDS:
+            continue
+        if begin - last_end >= STROKE_LIFT_RECORDS:
+            starts.append(int(begin))
+        last_end = int(end)
+    return starts

@@ -20,7 +20,8 @@ import torch
 from tqdm import tqdm
 
 from . import contract
-from .dataset import Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset
+from .dataset import (Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset,
+                      stroke_start_records)
 from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
 from .model import Policy, rollout
 from .selection import (DEFAULT_BINARY, BilateralScorer, Scorer, ScoringUnavailable, SelectionError, Split,
@@ -37,6 +38,12 @@ WINDOW_STARTS = ("any", "letters")
 # letter, before its second stroke) looks to the model exactly like t = 0 and teaches it to
 # start a letter with the wrong stroke.
 WINDOW_HISTORIES = ("prime", "trial")
+# The steps before and after a stroke's start that --stroke-start-weight weighs (0.1 s and
+# 0.3 s): where the pen lands at a point that more than one stroke starts from (B's stem top),
+# the only thing that says which stroke comes next is what the LSTM kept across the lift, and
+# teacher forcing shows the answer one step later, so those few steps carry the memory's
+# whole error signal.
+STROKE_START_STEPS = (5, 15)
 
 
 class ConfigError(ValueError):
@@ -68,6 +75,7 @@ class Recipe:
     t0_windows: int = 0  # windows per mini-batch that start at a trial's t = 0
     window_starts: str = "any"  # "letters": windows start where a letter starts (writing)
     window_history: str = "prime"  # "trial": a window starts from its trial's state before it
+    stroke_start_weight: float = 1.0  # the loss weight of the steps around a stroke's start after a lift
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -107,6 +115,8 @@ class Recipe:
             raise ConfigError(f"--window-starts {self.window_starts!r}: expected one of {list(WINDOW_STARTS)}")
         if self.window_history not in WINDOW_HISTORIES:
             raise ConfigError(f"--window-history {self.window_history!r}: expected one of {list(WINDOW_HISTORIES)}")
+        if not (math.isfinite(self.stroke_start_weight) and self.stroke_start_weight > 0):
+            raise ConfigError(f"--stroke-start-weight must be positive, got {self.stroke_start_weight}")
         if (self.select_every is None) != (self.select_split is None):
             raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
         if self.select_every is not None and self.select_every < 1:
@@ -141,10 +151,14 @@ class WindowSampler:
     copies, later ones get P steps of real context. The loss skips those P steps.
 
     `t0_windows` of each batch start at t = 0 (of a random phase offset of the training trials
-    in turn); `window_starts="letters"` draws the starts among the letter starts only."""
+    in turn); `window_starts="letters"` draws the starts among the letter starts only.
+
+    `stroke_start_weight` W ≠ 1 weighs the targets of the steps around every stroke's start
+    after a pen lift (STROKE_START_STEPS) W times in the loss (`target_weights`)."""
 
     def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int, prime_steps: int = 0,
-                 kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any") -> None:
+                 kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any",
+                 stroke_start_weight: float = 1.0) -> None:
         raw = [s for t in trials for s in downsample(t.values)]
         self.trials = len(trials)
         self.prime = prime_steps
@@ -160,6 +174,33 @@ class WindowSampler:
         self.starts: np.ndarray | None = None  # [n, 2]: (sequence, start step) pairs to draw from
         if window_starts == "letters":
             self.starts = self._letter_starts(trials)
+        self.weights: np.ndarray | None = None  # [sequence, primed step]: each target's loss weight
+        if stroke_start_weight != 1.0:
+            self.weights = self._stroke_start_weights(trials, stroke_start_weight, prime_steps)
+
+    def _stroke_start_weights(self, trials: Sequence[Trial], weight: float, prime_steps: int) -> np.ndarray:
+        weights = np.ones(self.data.shape[:2], np.float32)
+        before, after = STROKE_START_STEPS
+        found = 0
+        for t_index, trial in enumerate(trials):
+            records = stroke_start_records(trial.source)
+            found += len(records)
+            for offset in range(contract.RECORDS_PER_STEP):
+                row = t_index * contract.RECORDS_PER_STEP + offset
+                for record in records:
+                    step = prime_steps + -(-(record - offset) // contract.RECORDS_PER_STEP)
+                    weights[row, max(step - before, 0) : step + after] = weight
+        if not found:
+            raise DatasetError("--stroke-start-weight: no stroke starts after a pen lift in the training trials")
+        return weights
+
+    def target_weights(self, which: np.ndarray, starts: np.ndarray) -> torch.Tensor | None:
+        """The loss weight of every target of the windows at (`which`, `starts`) [window, batch],
+        None when every step weighs alike."""
+        if self.weights is None:
+            return None
+        steps = starts[:, None] + self.prime + 1 + np.arange(self.window)
+        return torch.from_numpy(self.weights[which[:, None], steps].T.copy())
 
     def _letter_starts(self, trials: Sequence[Trial]) -> np.ndarray:
         pairs = []
@@ -178,18 +219,29 @@ class WindowSampler:
 
     def draw(self, rng: np.random.Generator, batch: int) -> torch.Tensor:
         """[prime_steps + window + 1, batch, 18]"""
-        return self._window(*self._pick(rng, batch))
+        return self.draw_weighted(rng, batch)[0]
+
+    def draw_weighted(self, rng: np.random.Generator, batch: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The windows `draw` gives and their targets' loss weights (`target_weights`)."""
+        which, starts = self._pick(rng, batch)
+        return self._window(which, starts), self.target_weights(which, starts)
 
     def draw_with_history(self, rng: np.random.Generator, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The windows `draw` gives for the same generator state, with each one's history: the
         primed sequence before the window's first input (prime_steps + start steps), zero-padded
         to the longest, [longest, batch, 18], and its lengths [batch]."""
+        return self.draw_weighted_with_history(rng, batch)[:3]
+
+    def draw_weighted_with_history(self, rng: np.random.Generator, batch: int) -> tuple[
+            torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """`draw_with_history` and the targets' loss weights (`target_weights`)."""
         which, starts = self._pick(rng, batch)
         lengths = self.prime + starts
         longest = int(lengths.max())
         history = self.data[which[:, None], np.arange(longest)].transpose(1, 0, 2).copy()
         history[np.arange(longest)[:, None] >= lengths[None, :]] = 0.0
-        return self._window(which, starts), torch.from_numpy(history), torch.from_numpy(lengths)
+        return (self._window(which, starts), torch.from_numpy(history), torch.from_numpy(lengths),
+                self.target_weights(which, starts))
 
     def _window(self, which: np.ndarray, starts: np.ndarray) -> torch.Tensor:
         steps = starts[:, None] + np.arange(self.prime + self.window + 1)
@@ -211,6 +263,16 @@ class WindowSampler:
             which[:n] = order * contract.RECORDS_PER_STEP + rng.integers(0, contract.RECORDS_PER_STEP, size=n)
             starts[:n] = 0
         return which, starts
+
+
+def weighted_mse(predicted: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None) -> torch.Tensor:
+    """The mean squared error over [steps, batch, n], each step's error times its weight
+    [steps, batch] and divided by the weights' sum (so the loss keeps its scale); the plain
+    mean for None."""
+    if weights is None:
+        return torch.nn.functional.mse_loss(predicted, targets)
+    squared = (predicted - targets).pow(2).mean(dim=-1)
+    return (squared * weights).sum() / weights.sum()
 
 
 def history_state(policy: Policy, history: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -434,7 +496,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     policy = Policy(len(in_columns), len(out_columns), recipe.layers, recipe.units)
     optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
     sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
-                            recipe.t0_windows, recipe.window_starts)
+                            recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight)
     validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
     prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]
@@ -474,11 +536,11 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         losses = []
         for _ in range(checkpoint["batches_per_epoch"]):
             if recipe.window_history == "trial":
-                window, history, lengths = sampler.draw_with_history(np_rng, recipe.batch)
+                window, history, lengths, weights = sampler.draw_weighted_with_history(np_rng, recipe.batch)
                 state = history_state(policy, history[..., in_columns], lengths)
                 window, first = window[prime:], 0  # the trial before it replaces its P steps
             else:
-                window, state, first = sampler.draw(np_rng, recipe.batch), None, prime
+                (window, weights), state, first = sampler.draw_weighted(np_rng, recipe.batch), None, prime
             inputs, targets = window[:-1][..., in_columns], window[first + 1:][..., out_columns]
             if recipe.training == "autoregressive":
                 # The priming (or the steps before a later window) teacher-forced, no loss on it.
@@ -487,7 +549,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
                 predicted = rollout(policy, inputs[first:], 0, recipe.ar_reset_steps, state=state)
             else:
                 predicted = policy(inputs, state)[first:]
-            loss = torch.nn.functional.mse_loss(predicted, targets)
+            loss = weighted_mse(predicted, targets, weights)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), recipe.clip)

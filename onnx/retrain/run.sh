@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -190,6 +190,41 @@ case "${1:-}" in
         # any snapshot of it keep B's order better than the 26 of 61 pairs of its old pick?
         long_window_b writing-40letters-B-long-t0-order-sm2sm-wo-ar --training teacher-forcing \
             --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30
+        ;;
+    pilot-writing-b-long-t0-stroke5)
+        # The run of pilot-writing-b-long-t0-order with the steps around every stroke's start
+        # after a pen lift weighing 5 times in the loss (--stroke-start-weight, 2026-12-23):
+        # teacher forcing shows which stroke follows one step after the pen lands, so the
+        # memory that must choose it gets almost no error signal. Does B keep its order then?
+        long_window_b writing-40letters-B-long-t0-stroke5-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30 --stroke-start-weight 5
+        ;;
+    pilot-writing-b-long-t0-stroke5-seed2)
+        # pilot-writing-b-long-t0-stroke5 with training seed 2 (the last --seed wins): is the
+        # stroke order it keeps the weighting's or one seed's luck?
+        long_window_b writing-40letters-B-long-t0-stroke5-seed2-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30 --stroke-start-weight 5 --seed 2
+        ;;
+    pilot-writing-b-long-t0-stroke5-ar)
+        # The procedure's AR phase (60 epochs at 1e-4) from that run's closed-loop pick, the
+        # stroke starts still weighing 5 times.
+        long_window_b writing-40letters-B-long-t0-stroke5-sm2sm-ar --training autoregressive --ar-reset-steps 10 \
+            --epochs 60 --patience 60 --lr 1e-4 --select-every 10 --t0-windows 30 --stroke-start-weight 5 \
+            --init-from retrain/pilot/writing-40letters-B-long-t0-stroke5-sm2sm-wo-ar.pt
+        ;;
+    pilot-writing-a-long-history-stroke5)
+        # Letter A's recipe (pilot-writing-a-long-history-order) with the stroke starts weighing
+        # 5 times: A's legs start from the same apex, so which leg comes next is the same
+        # memory across a lift.
+        long_window A writing-40letters-A-long-history-stroke5-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30 --window-history trial \
+            --stroke-start-weight 5
+        ;;
+    pilot-writing-a-long-history-stroke5-seed2)
+        # pilot-writing-a-long-history-stroke5 with training seed 2.
+        long_window A writing-40letters-A-long-history-stroke5-seed2-sm2sm-wo-ar --training teacher-forcing \
+            --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30 --window-history trial \
+            --stroke-start-weight 5 --seed 2
         ;;
     pilot-writing-a-long-history-order)
         # The same for pilot-writing-a-long-history-select10 (letter A).

@@ -17,10 +17,11 @@ import torch
 
 from bilateral_train import contract, export, selection, train as training
 from bilateral_train.cli import main
-from bilateral_train.dataset import DatasetError, Normaliser, letter_start_records, load_dataset
+from bilateral_train.dataset import DatasetError, Normaliser, letter_start_records, load_dataset, stroke_start_records
 from bilateral_train.selection import SPLITS, SelectionError, Split, check_split, get_split
 from bilateral_train.model import Policy
 from bilateral_train.train import Recipe, WindowSampler, load_checkpoint
+from synthetic import write_dataset
 
 EPOCHS = 6
 BINARY = selection.DEFAULT_BINARY
@@ -379,6 +380,54 @@ def test_letter_starts_from_the_plan_segments(tmp_path: Path) -> None:
     np.save(tmp_path / "samples.npy", array)
     with pytest.raises(DatasetError, match="not 4 letters of a writing plan"):
         letter_start_records(tmp_path / "samples.npy")
+
+
+def test_stroke_starts_after_a_lift_not_the_pen_brushing_the_paper(tmp_path: Path) -> None:
+    marking = np.zeros(4000, np.uint32)
+    marking[200:900] = 1  # the first stroke
+    marking[1400:1410] = 1  # the pen brushes the paper as it lands: not a stroke
+    marking[1550:2200] = 1  # the second stroke, 650 ms after the first ended
+    marking[2300:2800] = 1  # on again after 100 ms: the same stroke went on, not a new start
+    marking[3200:3240] = 1  # 40 ms: too short to be a stroke
+    array = np.zeros(len(marking), dtype=[("marking", "<u4")])
+    array["marking"] = marking
+    np.save(tmp_path / "samples.npy", array)
+    assert stroke_start_records(tmp_path / "samples.npy") == [200, 1550]
+    np.save(tmp_path / "samples.npy", np.zeros(10, dtype=[("plan_segment", "<u4")]))
+    with pytest.raises(DatasetError, match="no field 'marking'"):
+        stroke_start_records(tmp_path / "samples.npy")
+
+
+def test_stroke_start_weights_fall_on_the_targets_around_the_pen_landing(tmp_path: Path) -> None:
+    def pen(trial: int, records: np.ndarray) -> np.ndarray:
+        marked = np.zeros(len(records), dtype=records.dtype.descr + [("marking", "<u4")])
+        for name in records.dtype.names:
+            marked[name] = records[name]
+        marked["marking"][600:1000] = 1  # one stroke, landing at record 600 (step 30)
+        return marked
+
+    folder = write_dataset(tmp_path / "demo", seconds=1.2, edit=pen)
+    trials = load_dataset([folder]).train
+    normaliser = Normaliser.fit(trials)
+    sampler = WindowSampler(trials, normaliser, 40, prime_steps=3, kind="sm2sm", stroke_start_weight=5.0)
+    which = np.array([0, 0, 1])  # phase offsets 0 and 1 of the first trial and offset 0 of another
+    which[2] = contract.RECORDS_PER_STEP
+    starts = np.array([0, 10, 20])
+    weights = sampler.target_weights(which, starts).numpy()
+    assert weights.shape == (40, 3)
+    before, after = training.STROKE_START_STEPS
+    for b, start in enumerate(starts):
+        # Target j of a window is the input of step start + j + 1 (the landing is step 30).
+        steps = start + np.arange(40) + 1
+        heavy = (steps >= 30 - before) & (steps < 30 + after)
+        np.testing.assert_array_equal(weights[:, b], np.where(heavy, 5.0, 1.0))
+    assert WindowSampler(trials, normaliser, 40).target_weights(which, starts) is None
+    # The weighted loss is the plain one when every weight is 1, and leans on the heavy steps.
+    predicted, targets = torch.zeros(40, 3, 18), torch.ones(40, 3, 18)
+    targets[0] = 3.0  # an error only where the weights are 1 (step 1 of window 0)
+    plain = torch.nn.functional.mse_loss(predicted, targets)
+    torch.testing.assert_close(training.weighted_mse(predicted, targets, torch.ones(40, 3)), plain)
+    assert training.weighted_mse(predicted, targets, torch.from_numpy(weights)) < plain
 
 
 def test_a_model_the_inference_refuses_scores_zero_other_failures_stop() -> None:
