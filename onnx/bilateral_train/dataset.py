@@ -215,16 +215,21 @@ WRITING_LETTERS = 4
 _TRANSITION_SEGMENTS = 4
 
 
-def letter_start_records(path: Path) -> list[int]:
-    """The 1 ms records at which the letters of a writing demonstration start (record 0, then
-    where the pen presses on each later letter's first point), from samples.npy's plan_segment."""
+def _recorded_field(path: Path, field: str, needed_for: str) -> np.ndarray:
+    """One field of a samples.npy, or a DatasetError naming the file and what needed it."""
     try:
         array = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as error:
         raise DatasetError(f"{path}: cannot read as a NumPy array ({error})") from error
-    if array.dtype.names is None or "plan_segment" not in array.dtype.names:
-        raise DatasetError(f"{path}: no field 'plan_segment', so no letter starts (--window-starts letters)")
-    segment = array["plan_segment"].astype(np.int64)
+    if array.dtype.names is None or field not in array.dtype.names:
+        raise DatasetError(f"{path}: no field '{field}', so no {needed_for}")
+    return array[field]
+
+
+def letter_start_records(path: Path) -> list[int]:
+    """The 1 ms records at which the letters of a writing demonstration start (record 0, then
+    where the pen presses on each later letter's first point), from samples.npy's plan_segment."""
+    segment = _recorded_field(path, "plan_segment", "letter starts (--window-starts letters)").astype(np.int64)
     total = int(segment.max()) + 1
     if (total + 2) % WRITING_LETTERS or (total + 2) // WRITING_LETTERS <= _TRANSITION_SEGMENTS:
         raise DatasetError(
@@ -253,13 +258,8 @@ def stroke_start_records(path: Path) -> list[int]:
     the pen comes down on the paper (samples.npy's `marking`) and stays down at least
     STROKE_DOWN_RECORDS, at least STROKE_LIFT_RECORDS after the last such stroke ended (the
     trial's first stroke counts)."""
-    try:
-        array = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as error:
-        raise DatasetError(f"{path}: cannot read as a NumPy array ({error})") from error
-    if array.dtype.names is None or "marking" not in array.dtype.names:
-        raise DatasetError(f"{path}: no field 'marking', so no stroke starts (--stroke-start-weight)")
-    down = np.concatenate(([False], array["marking"].astype(bool), [False]))
+    marking = _recorded_field(path, "marking", "stroke starts (--stroke-start-weight)")
+    down = np.concatenate(([False], marking.astype(bool), [False]))
     edges = np.flatnonzero(down[1:] != down[:-1])  # in the original records: starts, ends, …
     starts = []
     last_end = -STROKE_LIFT_RECORDS
