@@ -188,7 +188,7 @@ class WindowSampler:
             for offset in range(contract.RECORDS_PER_STEP):
                 row = t_index * contract.RECORDS_PER_STEP + offset
                 for record in records:
-                    step = prime_steps + -(-(record - offset) // contract.RECORDS_PER_STEP)
+                    step = prime_steps + _first_step_at(record, offset)
                     weights[row, max(step - before, 0) : step + after] = weight
         if not found:
             raise DatasetError("--stroke-start-weight: no stroke starts after a pen lift in the training trials")
@@ -210,7 +210,7 @@ class WindowSampler:
                 row = t_index * contract.RECORDS_PER_STEP + offset
                 latest = self.lengths[row] - 1 - self.window  # the window must fit in the sequence
                 for record in records:
-                    step = -(-(record - offset) // contract.RECORDS_PER_STEP)  # first sample at or after it
+                    step = _first_step_at(record, offset)
                     if 0 <= step <= latest:
                         pairs.append((row, step))
         if not pairs:
@@ -263,6 +263,11 @@ class WindowSampler:
             which[:n] = order * contract.RECORDS_PER_STEP + rng.integers(0, contract.RECORDS_PER_STEP, size=n)
             starts[:n] = 0
         return which, starts
+
+
+def _first_step_at(record: int, offset: int) -> int:
+    """The first 20 ms step of phase offset `offset` at or after 1 ms record `record`."""
+    return -(-(record - offset) // contract.RECORDS_PER_STEP)
 
 
 def weighted_mse(predicted: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None) -> torch.Tensor:
