@@ -65,6 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--stroke-start-weight", type=float, default=1.0, metavar="W",
                      help="weigh the loss of the steps around every stroke's start after a pen lift W times "
                           "(0.1 s before to 0.3 s after the pen lands; from samples.npy's marking; default 1)")
+    fit.add_argument("--stroke-end-weight", type=float, default=1.0, metavar="W",
+                     help="weigh the loss of the steps around every stroke's end in a pen lift W times "
+                          "(0.2 s before to 0.2 s after the pen leaves the paper; where both spans meet the "
+                          "larger weight holds; default 1)")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")
@@ -158,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
                 window_starts=args.window_starts,
                 window_history=args.window_history,
                 stroke_start_weight=args.stroke_start_weight,
+                stroke_end_weight=args.stroke_end_weight,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

@@ -253,20 +253,40 @@ STROKE_DOWN_RECORDS = 50
 STROKE_LIFT_RECORDS = 300
 
 
+def _strokes(marking: np.ndarray) -> list[tuple[int, int]]:
+    """(first record, record after the last) of every stroke: the pen on the paper at least
+    STROKE_DOWN_RECORDS."""
+    down = np.concatenate(([False], marking.astype(bool), [False]))
+    edges = np.flatnonzero(down[1:] != down[:-1])  # in the original records: starts, ends, …
+    return [(int(b), int(e)) for b, e in zip(edges[::2], edges[1::2]) if e - b >= STROKE_DOWN_RECORDS]
+
+
 def stroke_start_records(path: Path) -> list[int]:
     """The 1 ms records at which the strokes of a demonstration start after a pen lift: where
     the pen comes down on the paper (samples.npy's `marking`) and stays down at least
     STROKE_DOWN_RECORDS, at least STROKE_LIFT_RECORDS after the last such stroke ended (the
     trial's first stroke counts)."""
     marking = _recorded_field(path, "marking", "stroke starts (--stroke-start-weight)")
-    down = np.concatenate(([False], marking.astype(bool), [False]))
-    edges = np.flatnonzero(down[1:] != down[:-1])  # in the original records: starts, ends, …
     starts = []
     last_end = -STROKE_LIFT_RECORDS
-    for begin, end in zip(edges[::2], edges[1::2]):
-        if end - begin < STROKE_DOWN_RECORDS:
-            continue
+    for begin, end in _strokes(marking):
         if begin - last_end >= STROKE_LIFT_RECORDS:
-            starts.append(int(begin))
-        last_end = int(end)
+            starts.append(begin)
+        last_end = end
     return starts
+
+
+def stroke_end_records(path: Path) -> list[int]:
+    """The 1 ms records at which the strokes of a demonstration end in a pen lift: the first
+    record off the paper after a stroke (as in `stroke_start_records`) when the next stroke
+    starts at least STROKE_LIFT_RECORDS later, or none does (the pen brushing the paper again
+    during the lift is not a stroke)."""
+    marking = _recorded_field(path, "marking", "stroke ends (--stroke-end-weight)")
+    strokes = _strokes(marking)
+    ends = []
+    for k, (_, end) in enumerate(strokes):
+        if end >= len(marking):
+            continue  # still down when the recording stopped: no lift recorded
+        if k + 1 == len(strokes) or strokes[k + 1][0] - end >= STROKE_LIFT_RECORDS:
+            ends.append(end)
+    return ends

@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from . import contract
 from .dataset import (Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset,
-                      stroke_start_records)
+                      stroke_end_records, stroke_start_records)
 from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
 from .model import Policy, rollout
 from .selection import (DEFAULT_BINARY, BilateralScorer, Scorer, ScoringUnavailable, SelectionError, Split,
@@ -44,6 +44,11 @@ WINDOW_HISTORIES = ("prime", "trial")
 # teacher forcing shows the answer one step later, so those few steps carry the memory's
 # whole error signal.
 STROKE_START_STEPS = (5, 15)
+# The steps before and after a stroke's end in a lift that --stroke-end-weight weighs (0.2 s
+# each side): the writer lifts by 1–6 mm and sometimes brushes the paper again while moving on,
+# so a model that lifts a little less than the average keeps inking past the stroke's end,
+# and those few steps are where it learns when and how far to lift.
+STROKE_END_STEPS = (10, 10)
 
 
 class ConfigError(ValueError):
@@ -76,6 +81,7 @@ class Recipe:
     window_starts: str = "any"  # "letters": windows start where a letter starts (writing)
     window_history: str = "prime"  # "trial": a window starts from its trial's state before it
     stroke_start_weight: float = 1.0  # the loss weight of the steps around a stroke's start after a lift
+    stroke_end_weight: float = 1.0  # the loss weight of the steps around a stroke's end in a lift
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -115,8 +121,10 @@ class Recipe:
             raise ConfigError(f"--window-starts {self.window_starts!r}: expected one of {list(WINDOW_STARTS)}")
         if self.window_history not in WINDOW_HISTORIES:
             raise ConfigError(f"--window-history {self.window_history!r}: expected one of {list(WINDOW_HISTORIES)}")
-        if not (math.isfinite(self.stroke_start_weight) and self.stroke_start_weight > 0):
-            raise ConfigError(f"--stroke-start-weight must be positive, got {self.stroke_start_weight}")
+        for option, weight in (("--stroke-start-weight", self.stroke_start_weight),
+                               ("--stroke-end-weight", self.stroke_end_weight)):
+            if not (math.isfinite(weight) and weight > 0):
+                raise ConfigError(f"{option} must be positive, got {weight}")
         if (self.select_every is None) != (self.select_split is None):
             raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
         if self.select_every is not None and self.select_every < 1:
@@ -154,11 +162,12 @@ class WindowSampler:
     in turn); `window_starts="letters"` draws the starts among the letter starts only.
 
     `stroke_start_weight` W ≠ 1 weighs the targets of the steps around every stroke's start
-    after a pen lift (STROKE_START_STEPS) W times in the loss (`target_weights`)."""
+    after a pen lift (STROKE_START_STEPS) W times in the loss (`target_weights`), and
+    `stroke_end_weight` those around every stroke's end in a lift (STROKE_END_STEPS)."""
 
     def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int, prime_steps: int = 0,
                  kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any",
-                 stroke_start_weight: float = 1.0) -> None:
+                 stroke_start_weight: float = 1.0, stroke_end_weight: float = 1.0) -> None:
         raw = [s for t in trials for s in downsample(t.values)]
         self.trials = len(trials)
         self.prime = prime_steps
@@ -175,23 +184,33 @@ class WindowSampler:
         if window_starts == "letters":
             self.starts = self._letter_starts(trials)
         self.weights: np.ndarray | None = None  # [sequence, primed step]: each target's loss weight
-        if stroke_start_weight != 1.0:
-            self.weights = self._stroke_start_weights(trials, stroke_start_weight, prime_steps)
+        if stroke_start_weight != 1.0 or stroke_end_weight != 1.0:
+            self.weights = self._stroke_weights(trials, stroke_start_weight, stroke_end_weight, prime_steps)
 
-    def _stroke_start_weights(self, trials: Sequence[Trial], weight: float, prime_steps: int) -> np.ndarray:
+    def _stroke_weights(self, trials: Sequence[Trial], start_weight: float, end_weight: float,
+                        prime_steps: int) -> np.ndarray:
         weights = np.ones(self.data.shape[:2], np.float32)
-        before, after = STROKE_START_STEPS
-        found = 0
-        for t_index, trial in enumerate(trials):
-            records = stroke_start_records(trial.source)
-            found += len(records)
-            for offset in range(contract.RECORDS_PER_STEP):
-                row = t_index * contract.RECORDS_PER_STEP + offset
-                for record in records:
-                    step = prime_steps + _first_step_at(record, offset)
-                    weights[row, max(step - before, 0) : step + after] = weight
-        if not found:
-            raise DatasetError("--stroke-start-weight: no stroke starts after a pen lift in the training trials")
+        weighed = np.zeros(weights.shape, bool)  # where two spans overlap the larger weight holds
+        for option, weight, find, (before, after) in (
+                ("--stroke-start-weight", start_weight, stroke_start_records, STROKE_START_STEPS),
+                ("--stroke-end-weight", end_weight, stroke_end_records, STROKE_END_STEPS)):
+            if weight == 1.0:
+                continue
+            found = 0
+            for t_index, trial in enumerate(trials):
+                records = find(trial.source)
+                found += len(records)
+                for offset in range(contract.RECORDS_PER_STEP):
+                    row = t_index * contract.RECORDS_PER_STEP + offset
+                    for record in records:
+                        step = prime_steps + _first_step_at(record, offset)
+                        span = slice(max(step - before, 0), step + after)
+                        weights[row, span] = np.where(weighed[row, span], np.maximum(weights[row, span], weight),
+                                                      weight)
+                        weighed[row, span] = True
+            if not found:
+                what = "starts after" if find is stroke_start_records else "ends in"
+                raise DatasetError(f"{option}: no stroke {what} a pen lift in the training trials")
         return weights
 
     def target_weights(self, which: np.ndarray, starts: np.ndarray) -> torch.Tensor | None:
@@ -501,7 +520,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     policy = Policy(len(in_columns), len(out_columns), recipe.layers, recipe.units)
     optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
     sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
-                            recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight)
+                            recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight,
+                            recipe.stroke_end_weight)
     validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
     prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]

@@ -17,7 +17,8 @@ import torch
 
 from bilateral_train import contract, export, selection, train as training
 from bilateral_train.cli import main
-from bilateral_train.dataset import DatasetError, Normaliser, letter_start_records, load_dataset, stroke_start_records
+from bilateral_train.dataset import (DatasetError, Normaliser, letter_start_records, load_dataset,
+                                     stroke_end_records, stroke_start_records)
 from bilateral_train.selection import SPLITS, SelectionError, Split, check_split, get_split
 from bilateral_train.model import Policy
 from bilateral_train.train import Recipe, WindowSampler, load_checkpoint
@@ -396,6 +397,49 @@ def test_stroke_starts_after_a_lift_not_the_pen_brushing_the_paper(tmp_path: Pat
     np.save(tmp_path / "samples.npy", np.zeros(10, dtype=[("plan_segment", "<u4")]))
     with pytest.raises(DatasetError, match="no field 'marking'"):
         stroke_start_records(tmp_path / "samples.npy")
+
+
+def test_stroke_ends_in_a_lift_not_where_the_pen_brushes_the_paper_again(tmp_path: Path) -> None:
+    marking = np.zeros(4000, np.uint32)
+    marking[200:900] = 1  # the first stroke, lifted at 900
+    marking[950:958] = 1  # the pen brushes the paper again as it moves on: not a stroke
+    marking[1550:2200] = 1  # the second stroke, 650 ms later: it ends at 2200 …
+    marking[2300:2800] = 1  # … no: on again after 100 ms, the same stroke goes on to 2800
+    marking[3500:4000] = 1  # down when the recording stops: no lift recorded
+    array = np.zeros(len(marking), dtype=[("marking", "<u4")])
+    array["marking"] = marking
+    np.save(tmp_path / "samples.npy", array)
+    assert stroke_end_records(tmp_path / "samples.npy") == [900, 2800]
+    np.save(tmp_path / "samples.npy", np.zeros(10, dtype=[("plan_segment", "<u4")]))
+    with pytest.raises(DatasetError, match="no field 'marking'.*stroke ends"):
+        stroke_end_records(tmp_path / "samples.npy")
+
+
+def test_stroke_end_weights_fall_around_the_lift_and_the_larger_weight_holds(tmp_path: Path) -> None:
+    def pen(trial: int, records: np.ndarray) -> np.ndarray:
+        marked = np.zeros(len(records), dtype=records.dtype.descr + [("marking", "<u4")])
+        for name in records.dtype.names:
+            marked[name] = records[name]
+        marked["marking"][100:500] = 1  # lands at record 100 (step 5), lifts at 500 (step 25)
+        return marked
+
+    folder = write_dataset(tmp_path / "demo", seconds=1.2, edit=pen)
+    trials = load_dataset([folder]).train
+    normaliser = Normaliser.fit(trials)
+    which, starts = np.array([0]), np.array([0])
+    steps = np.arange(40) + 1  # target j is the input of step j + 1
+    (s_before, s_after), (e_before, e_after) = training.STROKE_START_STEPS, training.STROKE_END_STEPS
+    near_start = (steps >= 5 - s_before) & (steps < 5 + s_after)
+    near_end = (steps >= 25 - e_before) & (steps < 25 + e_after)
+    assert (near_start & near_end).any(), "the test needs the two spans to overlap"
+    ends = WindowSampler(trials, normaliser, 40, kind="sm2sm", stroke_end_weight=3.0)
+    np.testing.assert_array_equal(ends.target_weights(which, starts).numpy()[:, 0], np.where(near_end, 3.0, 1.0))
+    both = WindowSampler(trials, normaliser, 40, kind="sm2sm", stroke_start_weight=5.0, stroke_end_weight=3.0)
+    expected = np.where(near_start, 5.0, np.where(near_end, 3.0, 1.0))
+    np.testing.assert_array_equal(both.target_weights(which, starts).numpy()[:, 0], expected)
+    lighter = WindowSampler(trials, normaliser, 40, kind="sm2sm", stroke_start_weight=0.5, stroke_end_weight=3.0)
+    expected = np.where(near_end, 3.0, np.where(near_start, 0.5, 1.0))
+    np.testing.assert_array_equal(lighter.target_weights(which, starts).numpy()[:, 0], expected)
 
 
 def test_stroke_start_weights_fall_on_the_targets_around_the_pen_landing(tmp_path: Path) -> None:
