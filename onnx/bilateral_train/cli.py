@@ -69,6 +69,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="weigh the loss of the steps around every stroke's end in a pen lift W times "
                           "(0.2 s before to 0.2 s after the pen leaves the paper; where both spans meet the "
                           "larger weight holds; default 1)")
+    fit.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
+                     help="add Gaussian noise of this standard deviation (in normalised units: a fraction of "
+                          "each value's range over the training set) to every training window's inputs, the "
+                          "targets left clean (default 0: none)")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")
@@ -163,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
                 window_history=args.window_history,
                 stroke_start_weight=args.stroke_start_weight,
                 stroke_end_weight=args.stroke_end_weight,
+                input_noise=args.input_noise,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

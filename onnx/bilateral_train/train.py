@@ -82,6 +82,7 @@ class Recipe:
     window_history: str = "prime"  # "trial": a window starts from its trial's state before it
     stroke_start_weight: float = 1.0  # the loss weight of the steps around a stroke's start after a lift
     stroke_end_weight: float = 1.0  # the loss weight of the steps around a stroke's end in a lift
+    input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -125,6 +126,8 @@ class Recipe:
                                ("--stroke-end-weight", self.stroke_end_weight)):
             if not (math.isfinite(weight) and weight > 0):
                 raise ConfigError(f"{option} must be positive, got {weight}")
+        if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
+            raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
         if (self.select_every is None) != (self.select_split is None):
             raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
         if self.select_every is not None and self.select_every < 1:
@@ -567,6 +570,10 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
             else:
                 (window, weights), state, first = sampler.draw_weighted(np_rng, recipe.batch), None, prime
             inputs, targets = window[:-1][..., in_columns], window[first + 1:][..., out_columns]
+            if recipe.input_noise:
+                # The model then learns to steer back from states a little off the demonstrations,
+                # the states its own errors put it in in closed loop; the targets stay clean.
+                inputs = inputs + recipe.input_noise * torch.randn_like(inputs)
             if recipe.training == "autoregressive":
                 # The priming (or the steps before a later window) teacher-forced, no loss on it.
                 if first:

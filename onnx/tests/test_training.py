@@ -99,3 +99,22 @@ def test_autoregressive_from_a_teacher_forcing_checkpoint(dataset: Path, tmp_pat
 
     assert train(dataset, tmp_path / "other.onnx", "sm2sm", "autoregressive", 1, *start) == 2
     assert "--kind s2s there, sm2sm here" in capsys.readouterr().err
+
+
+def test_input_noise_perturbs_the_training_resumes_bit_for_bit_and_is_checked(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    clean, whole, pieces = tmp_path / "clean.onnx", tmp_path / "whole.onnx", tmp_path / "pieces.onnx"
+    noise = ("--input-noise", "0.05")
+    assert train(dataset, clean, "sm2sm", "teacher-forcing", 4) == 0
+    assert train(dataset, whole, "sm2sm", "teacher-forcing", 4, *noise) == 0
+    assert train(dataset, pieces, "sm2sm", "teacher-forcing", 4, *noise, "--stop-after", "2") == 0
+    assert train(dataset, pieces, "sm2sm", "teacher-forcing", 4, *noise, "--resume") == 0
+    history = {p: json.loads(p.with_suffix(".train.json").read_text())["history"] for p in (clean, whole, pieces)}
+    losses = {p: [(h["train_loss"], h["val_loss"]) for h in history[p]] for p in history}
+    # The noise's draws are part of the checkpoint's random state, so a resumed run is the same run.
+    assert losses[pieces] == losses[whole]
+    # The same windows (same seed) with noisy inputs: another training loss from the first epoch.
+    assert losses[whole][0][0] != losses[clean][0][0]
+    assert json.loads(whole.with_suffix(".train.json").read_text())["recipe"]["input_noise"] == 0.05
+    assert train(dataset, tmp_path / "bad.onnx", "sm2sm", "teacher-forcing", 1, "--input-noise", "-0.1") == 2
+    assert "--input-noise must be 0 or more, got -0.1" in capsys.readouterr().err
