@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -41,9 +41,9 @@ sm2sm_pilot() {
         --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt" \
         --out "retrain/pilot/$name-sm2sm-ar.onnx" --checkpoint "retrain/pilot/$name-sm2sm-ar.pt" --resume
 }
-# Drawing with another training seed or selection split: NAME SEED SPLIT.
+# Drawing with another training seed or selection split: NAME SEED SPLIT [OPTIONS...].
 drawing_sm2sm_pilot() {
-    sm2sm_pilot "$1" "$2" "$3" --data "$demos/drawing" --layers 6 --units 50 --window 150
+    sm2sm_pilot "$@" --data "$demos/drawing" --layers 6 --units 50 --window 150
 }
 # Erasing with LAYERS and another training seed, into retrain/pilot/erasing-LAYERSlayers-
 # seedSEED-sm2sm-{wo-ar,ar}: the spread over seeds of the 2-layer proposed model (40.0 % on
@@ -378,6 +378,12 @@ case "${1:-}" in
         # from its trial's state before it, as pilot-writing-a-long-history.
         long_window_b writing-40letters-B-long-history-sm2sm-wo-ar --training teacher-forcing \
             --epochs 200 --patience 200 --lr 3e-3 --select-every 20 --t0-windows 30 --window-history trial
+        ;;
+    pilot-drawing-noise)
+        # Seed 1's procedure (the shipped drawing SM2SM pair) with the training windows' inputs
+        # perturbed (--input-noise SIGMA, both phases): does learning to steer back from a little
+        # off the demonstrations carry the ruler-following to −30° and 80°?
+        drawing_sm2sm_pilot "drawing-noise$2" 1 drawing-offgrid --input-noise "$2"
         ;;
     pilot-drawing-ends)
         # Seed 1's procedure selected on a split weighted to the ends of the range (drawing-ends:
