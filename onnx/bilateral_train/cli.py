@@ -69,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="weigh the loss of the steps around every stroke's end in a pen lift W times "
                           "(0.2 s before to 0.2 s after the pen leaves the paper; where both spans meet the "
                           "larger weight holds; default 1)")
+    fit.add_argument("--first-steps-weight", type=float, default=1.0, metavar="W",
+                     help="weigh the loss of every trial's first 0.2 s (its first 10 steps) W times: the "
+                          "first commands set which way the arm goes from rest (default 1)")
     fit.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
                      help="add Gaussian noise of this standard deviation (in normalised units: a fraction of "
                           "each value's range over the training set) to every training window's inputs, the "
@@ -167,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
                 window_history=args.window_history,
                 stroke_start_weight=args.stroke_start_weight,
                 stroke_end_weight=args.stroke_end_weight,
+                first_steps_weight=args.first_steps_weight,
                 input_noise=args.input_noise,
                 select_every=args.select_every,
                 select_split=args.select_split,

@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -240,14 +240,15 @@ case "${1:-}" in
     pilot-writing-strokes)
         # A letter's stroke-weighted recipe (A: pilot-writing-a-long-history-stroke5, B:
         # pilot-writing-b-long-t0-stroke5) with another training seed and stroke weights:
-        # LETTER SEED START_WEIGHT END_WEIGHT [INPUT_NOISE] (END_WEIGHT 1: the ends weigh like any
-        # step).
+        # LETTER SEED START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT]] (END_WEIGHT 1: the
+        # ends weigh like any step; INPUT_NOISE 0: none).
         local letter=$2 seed=$3 start=$4 end=$5 recipe=(--t0-windows 30) name
         [[ $letter == A ]] && recipe+=(--window-history trial)
         name="writing-40letters-$letter-$([[ $letter == A ]] && echo long-history || echo long-t0)-stroke$start"
         [[ $end != 1 ]] && name+="-end$end" && recipe+=(--stroke-end-weight "$end")
         [[ $seed != 1 ]] && name+="-seed$seed"
-        [[ -n ${6:-} ]] && name+="-noise$6" && recipe+=(--input-noise "$6")
+        [[ -n ${6:-} && $6 != 0 ]] && name+="-noise$6" && recipe+=(--input-noise "$6")
+        [[ -n ${7:-} ]] && name+="-first$7" && recipe+=(--first-steps-weight "$7")
         long_window "$letter" "$name-sm2sm-wo-ar" --training teacher-forcing --epochs 200 --patience 200 \
             --lr 3e-3 --select-every 10 --stroke-start-weight "$start" --seed "$seed" "${recipe[@]}"
         ;;

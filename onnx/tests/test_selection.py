@@ -474,6 +474,23 @@ def test_stroke_start_weights_fall_on_the_targets_around_the_pen_landing(tmp_pat
     assert training.weighted_mse(predicted, targets, torch.from_numpy(weights)) < plain
 
 
+def test_first_steps_weights_fall_on_the_first_commands_of_every_trial(tmp_path: Path) -> None:
+    folder = write_dataset(tmp_path / "demo", seconds=1.2)
+    trials = load_dataset([folder]).train
+    normaliser = Normaliser.fit(trials)
+    sampler = WindowSampler(trials, normaliser, 30, prime_steps=3, kind="sm2sm", first_steps_weight=10.0)
+    which = np.array([0, contract.RECORDS_PER_STEP - 1, contract.RECORDS_PER_STEP, 0])
+    starts = np.array([0, 0, 0, 5])  # three windows at t = 0 (other phase offsets, another trial), one later
+    weights = sampler.target_weights(which, starts).numpy()
+    for b, start in enumerate(starts):
+        steps = start + np.arange(30) + 1  # target j is the input of step start + j + 1
+        np.testing.assert_array_equal(weights[:, b], np.where(steps <= training.FIRST_STEPS, 10.0, 1.0))
+    with pytest.raises(training.ConfigError, match="--first-steps-weight must be positive, got 0"):
+        training.Recipe(data=("d",), kind="sm2sm", training="teacher-forcing", layers=1, units=4, window=5, batch=2,
+                        epochs=1, lr=1e-3, lr_end=1e-4, patience=1, clip=1.0, seed=0, ar_reset_steps=10,
+                        batches_per_epoch=None, first_steps_weight=0.0).check()
+
+
 def test_a_model_the_inference_refuses_scores_zero_other_failures_stop() -> None:
     refused = ("error: starting trial 0: inference exited before it was ready (exit status: 1); its log ends: | "
                "ERROR inference: warming up /tmp/s/epoch-0001.onnx: predicted tau_s3 = -0.0580 is outside the "
