@@ -204,11 +204,13 @@ class WindowSampler:
                       first_weight: float, prime_steps: int) -> np.ndarray:
         weights = np.ones(self.data.shape[:2], np.float32)
         weighed = np.zeros(weights.shape, bool)  # where two spans overlap the larger weight holds
-        for option, weight, find, (before, after) in (
-                ("--stroke-start-weight", start_weight, stroke_start_records, STROKE_START_STEPS),
-                ("--stroke-end-weight", end_weight, stroke_end_records, STROKE_END_STEPS),
+        for option, weight, find, (before, after), missing in (
+                ("--stroke-start-weight", start_weight, stroke_start_records, STROKE_START_STEPS,
+                 "no stroke starts after a pen lift"),
+                ("--stroke-end-weight", end_weight, stroke_end_records, STROKE_END_STEPS,
+                 "no stroke ends in a pen lift"),
                 # Record 0's step is an input only; its span reaches the targets of steps 1 … FIRST_STEPS.
-                ("--first-steps-weight", first_weight, lambda _: [0], (0, FIRST_STEPS + 1))):
+                ("--first-steps-weight", first_weight, lambda _: [0], (0, FIRST_STEPS + 1), None)):
             if weight == 1.0:
                 continue
             found = 0
@@ -224,8 +226,7 @@ class WindowSampler:
                                                       weight)
                         weighed[row, span] = True
             if not found:
-                what = "starts after" if find is stroke_start_records else "ends in"
-                raise DatasetError(f"{option}: no stroke {what} a pen lift in the training trials")
+                raise DatasetError(f"{option}: {missing} in the training trials")
         return weights
 
     def target_weights(self, which: np.ndarray, starts: np.ndarray) -> torch.Tensor | None:

@@ -383,6 +383,25 @@ def test_letter_starts_from_the_plan_segments(tmp_path: Path) -> None:
         letter_start_records(tmp_path / "samples.npy")
 
 
+def save_marking(path: Path, marking: np.ndarray) -> Path:
+    """A samples.npy with only a `marking` field."""
+    array = np.zeros(len(marking), dtype=[("marking", "<u4")])
+    array["marking"] = marking
+    np.save(path, array)
+    return path
+
+
+def pen_down(begin: int, end: int):
+    """A write_dataset edit that puts the pen on the paper for records begin … end - 1."""
+    def edit(trial: int, records: np.ndarray) -> np.ndarray:
+        marked = np.zeros(len(records), dtype=records.dtype.descr + [("marking", "<u4")])
+        for name in records.dtype.names:
+            marked[name] = records[name]
+        marked["marking"][begin:end] = 1
+        return marked
+    return edit
+
+
 def test_stroke_starts_after_a_lift_not_the_pen_brushing_the_paper(tmp_path: Path) -> None:
     marking = np.zeros(4000, np.uint32)
     marking[200:900] = 1  # the first stroke
@@ -390,9 +409,7 @@ def test_stroke_starts_after_a_lift_not_the_pen_brushing_the_paper(tmp_path: Pat
     marking[1550:2200] = 1  # the second stroke, 650 ms after the first ended
     marking[2300:2800] = 1  # on again after 100 ms: the same stroke went on, not a new start
     marking[3200:3240] = 1  # 40 ms: too short to be a stroke
-    array = np.zeros(len(marking), dtype=[("marking", "<u4")])
-    array["marking"] = marking
-    np.save(tmp_path / "samples.npy", array)
+    save_marking(tmp_path / "samples.npy", marking)
     assert stroke_start_records(tmp_path / "samples.npy") == [200, 1550]
     np.save(tmp_path / "samples.npy", np.zeros(10, dtype=[("plan_segment", "<u4")]))
     with pytest.raises(DatasetError, match="no field 'marking'"):
@@ -406,9 +423,7 @@ def test_stroke_ends_in_a_lift_not_where_the_pen_brushes_the_paper_again(tmp_pat
     marking[1550:2200] = 1  # the second stroke, 650 ms later: it ends at 2200 …
     marking[2300:2800] = 1  # … no: on again after 100 ms, the same stroke goes on to 2800
     marking[3500:4000] = 1  # down when the recording stops: no lift recorded
-    array = np.zeros(len(marking), dtype=[("marking", "<u4")])
-    array["marking"] = marking
-    np.save(tmp_path / "samples.npy", array)
+    save_marking(tmp_path / "samples.npy", marking)
     assert stroke_end_records(tmp_path / "samples.npy") == [900, 2800]
     np.save(tmp_path / "samples.npy", np.zeros(10, dtype=[("plan_segment", "<u4")]))
     with pytest.raises(DatasetError, match="no field 'marking'.*stroke ends"):
@@ -416,13 +431,7 @@ def test_stroke_ends_in_a_lift_not_where_the_pen_brushes_the_paper_again(tmp_pat
 
 
 def test_stroke_end_weights_fall_around_the_lift_and_the_larger_weight_holds(tmp_path: Path) -> None:
-    def pen(trial: int, records: np.ndarray) -> np.ndarray:
-        marked = np.zeros(len(records), dtype=records.dtype.descr + [("marking", "<u4")])
-        for name in records.dtype.names:
-            marked[name] = records[name]
-        marked["marking"][100:500] = 1  # lands at record 100 (step 5), lifts at 500 (step 25)
-        return marked
-
+    pen = pen_down(100, 500)  # lands at record 100 (step 5), lifts at 500 (step 25)
     folder = write_dataset(tmp_path / "demo", seconds=1.2, edit=pen)
     trials = load_dataset([folder]).train
     normaliser = Normaliser.fit(trials)
@@ -443,13 +452,7 @@ def test_stroke_end_weights_fall_around_the_lift_and_the_larger_weight_holds(tmp
 
 
 def test_stroke_start_weights_fall_on_the_targets_around_the_pen_landing(tmp_path: Path) -> None:
-    def pen(trial: int, records: np.ndarray) -> np.ndarray:
-        marked = np.zeros(len(records), dtype=records.dtype.descr + [("marking", "<u4")])
-        for name in records.dtype.names:
-            marked[name] = records[name]
-        marked["marking"][600:1000] = 1  # one stroke, landing at record 600 (step 30)
-        return marked
-
+    pen = pen_down(600, 1000)  # one stroke, landing at record 600 (step 30)
     folder = write_dataset(tmp_path / "demo", seconds=1.2, edit=pen)
     trials = load_dataset([folder]).train
     normaliser = Normaliser.fit(trials)
