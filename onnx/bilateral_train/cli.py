@@ -17,7 +17,7 @@ from .export import ExportError, export_checkpoint
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
 from .selection import SPLITS, SelectionError
-from .train import WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
+from .train import FIRST_STEPS, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -70,8 +70,10 @@ def _parser() -> argparse.ArgumentParser:
                           "(0.2 s before to 0.2 s after the pen leaves the paper; where both spans meet the "
                           "larger weight holds; default 1)")
     fit.add_argument("--first-steps-weight", type=float, default=1.0, metavar="W",
-                     help="weigh the loss of every trial's first 0.2 s (its first 10 steps) W times: the "
-                          "first commands set which way the arm goes from rest (default 1)")
+                     help="weigh the loss of every trial's first steps (--first-steps; default 10: 0.2 s) W "
+                          "times: the first commands set which way the arm goes from rest (default 1)")
+    fit.add_argument("--first-steps", type=int, default=FIRST_STEPS, metavar="N",
+                     help=f"how many 20 ms steps from t = 0 --first-steps-weight weighs (default {FIRST_STEPS})")
     fit.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
                      help="add Gaussian noise of this standard deviation (in normalised units: a fraction of "
                           "each value's range over the training set) to every training window's inputs, the "
@@ -171,6 +173,7 @@ def main(argv: list[str] | None = None) -> int:
                 stroke_start_weight=args.stroke_start_weight,
                 stroke_end_weight=args.stroke_end_weight,
                 first_steps_weight=args.first_steps_weight,
+                first_steps=args.first_steps,
                 input_noise=args.input_noise,
                 select_every=args.select_every,
                 select_split=args.select_split,

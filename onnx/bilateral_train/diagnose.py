@@ -4,7 +4,10 @@ declared priming, sm2sm's virtual master), on the held-out trials of DIR (every 
 
 The error of step k is the distance of the commanded tool tip (the Touch's forward kinematics
 of the commanded θ) from the recorded one at t = 20 k ms: the master's for s2m and sm2sm, the
-slave's for s2s. Offline, with the recorded slave as the measured state."""
+slave's for s2s. Offline, with the recorded slave as the measured state. Beside it, the mean
+path from the recorded tip at t = 0 of the commanded and the recorded tip: where the writer
+starts a letter after a still lead-in, it shows when and which way the model sets off (writing
+B's stem runs along −y, its bowls along +x)."""
 
 from __future__ import annotations
 
@@ -41,14 +44,15 @@ def first_command_errors(model: Path, data: list[Path], steps: int = 5, where: t
     session = onnxruntime.InferenceSession(str(model), options, providers=["CPUExecutionProvider"])
     commanded = {"s2s": slice(0, 3), "s2m": slice(0, 3), "sm2sm": slice(9, 12)}[kind]  # θ of the command
     recorded = slice(0, 3) if kind == "s2s" else slice(9, 12)  # in the dataset's 18 values
-    errors = []
+    errors, command_paths, demo_paths = [], [], []
     dataset = load_dataset(data, where)
     for trial in dataset.validation:
         for sequence in downsample(trial.values):
             h = np.zeros((layers, 1, units), np.float32)
             c = np.zeros_like(h)
             master = np.concatenate((sequence[0, :6], -sequence[0, 6:9]))  # the initial virtual master
-            row = []
+            row, command_path, demo_path = [], [], []
+            start = tip(sequence[0, recorded])
             for k in range(steps):
                 x = sequence[k, :9] if kind != "sm2sm" else np.concatenate((sequence[k, :9], master))
                 state = ((x - lo["input"]) / span["input"]).astype(np.float32)[None]
@@ -59,19 +63,28 @@ def first_command_errors(model: Path, data: list[Path], steps: int = 5, where: t
                 if kind == "sm2sm":
                     master = y[9:18]
                 row.append(np.linalg.norm(tip(y[commanded]) - tip(sequence[k + 1, recorded])) * 1e3)
+                command_path.append((tip(y[commanded]) - start) * 1e3)
+                demo_path.append((tip(sequence[k + 1, recorded]) - start) * 1e3)
             errors.append(row)
+            command_paths.append(command_path)
+            demo_paths.append(demo_path)
     e = np.array(errors)
     return {
         "model": str(model), "kind": kind, "prime_steps": prime,
         "validation_trials": [t.name for t in dataset.validation], "sequences": len(e),
         "mean_mm": e.mean(axis=0).tolist(), "max_mm": e.max(axis=0).tolist(),
+        "command_path_mm": np.mean(command_paths, axis=0).tolist(),
+        "demonstration_path_mm": np.mean(demo_paths, axis=0).tolist(),
     }
 
 
 def report(result: dict[str, Any]) -> str:
     lines = [f"{result['model']}: {result['kind']}, prime_steps {result['prime_steps']}, "
              f"{result['sequences']} sequences of {', '.join(result['validation_trials'])}",
-             "  step (20 ms)  tip error mean / max (mm)"]
-    for k, (mean, worst) in enumerate(zip(result["mean_mm"], result["max_mm"]), start=1):
-        lines.append(f"  {k:>4}          {mean:6.2f} / {worst:6.2f}")
+             "  step (20 ms)  tip error mean / max (mm)   mean path from t = 0 (x, y, z mm): command | demonstration"]
+    for k, (mean, worst, command, demo) in enumerate(zip(result["mean_mm"], result["max_mm"],
+                                                          result["command_path_mm"],
+                                                          result["demonstration_path_mm"]), start=1):
+        path = " ".join(f"{v:6.1f}" for v in command) + " | " + " ".join(f"{v:6.1f}" for v in demo)
+        lines.append(f"  {k:>4}          {mean:6.2f} / {worst:6.2f}          {path}")
     return "\n".join(lines)

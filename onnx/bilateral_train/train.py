@@ -49,10 +49,12 @@ STROKE_START_STEPS = (5, 15)
 # so a model that lifts a little less than the average keeps inking past the stroke's end,
 # and those few steps are where it learns when and how far to lift.
 STROKE_END_STEPS = (10, 10)
-# The steps from a trial's t = 0 that --first-steps-weight weighs (0.2 s): at t = 0 the pen
-# rests where a later stroke starts too, and the first few commands set which way the arm
-# goes; in a batch they are a few targets of the t = 0 windows among 40 000, and the models
-# fitted them worst (1.5–5.4 mm off at the first step where the writer's hand is still).
+# The steps from a trial's t = 0 that --first-steps-weight weighs unless --first-steps says
+# otherwise (0.2 s): at t = 0 the pen rests where a later stroke starts too, and the first few
+# commands set which way the arm goes; in a batch they are a few targets of the t = 0 windows
+# among 40 000, and the models fitted them worst (1.5–5.4 mm off at the first step where the
+# writer's hand is still). The writer's hand starts moving 0.32–0.35 s after t = 0, so a span
+# that covers the choice of the first stroke is longer (--first-steps 25: 0.5 s).
 FIRST_STEPS = 10
 
 
@@ -87,7 +89,8 @@ class Recipe:
     window_history: str = "prime"  # "trial": a window starts from its trial's state before it
     stroke_start_weight: float = 1.0  # the loss weight of the steps around a stroke's start after a lift
     stroke_end_weight: float = 1.0  # the loss weight of the steps around a stroke's end in a lift
-    first_steps_weight: float = 1.0  # the loss weight of a trial's first FIRST_STEPS steps
+    first_steps_weight: float = 1.0  # the loss weight of a trial's first `first_steps` steps
+    first_steps: int = FIRST_STEPS  # how many steps from t = 0 --first-steps-weight weighs
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
@@ -133,6 +136,8 @@ class Recipe:
                                ("--first-steps-weight", self.first_steps_weight)):
             if not (math.isfinite(weight) and weight > 0):
                 raise ConfigError(f"{option} must be positive, got {weight}")
+        if self.first_steps < 1:
+            raise ConfigError(f"--first-steps must be at least 1, got {self.first_steps}")
         if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
             raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
         if (self.select_every is None) != (self.select_split is None):
@@ -174,12 +179,12 @@ class WindowSampler:
     `stroke_start_weight` W ≠ 1 weighs the targets of the steps around every stroke's start
     after a pen lift (STROKE_START_STEPS) W times in the loss (`target_weights`), and
     `stroke_end_weight` those around every stroke's end in a lift (STROKE_END_STEPS), and
-    `first_steps_weight` a trial's first FIRST_STEPS steps."""
+    `first_steps_weight` a trial's first `first_steps` steps."""
 
     def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int, prime_steps: int = 0,
                  kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any",
                  stroke_start_weight: float = 1.0, stroke_end_weight: float = 1.0,
-                 first_steps_weight: float = 1.0) -> None:
+                 first_steps_weight: float = 1.0, first_steps: int = FIRST_STEPS) -> None:
         raw = [s for t in trials for s in downsample(t.values)]
         self.trials = len(trials)
         self.prime = prime_steps
@@ -198,10 +203,10 @@ class WindowSampler:
         self.weights: np.ndarray | None = None  # [sequence, primed step]: each target's loss weight
         if stroke_start_weight != 1.0 or stroke_end_weight != 1.0 or first_steps_weight != 1.0:
             self.weights = self._loss_weights(trials, stroke_start_weight, stroke_end_weight, first_steps_weight,
-                                              prime_steps)
+                                              first_steps, prime_steps)
 
     def _loss_weights(self, trials: Sequence[Trial], start_weight: float, end_weight: float,
-                      first_weight: float, prime_steps: int) -> np.ndarray:
+                      first_weight: float, first_steps: int, prime_steps: int) -> np.ndarray:
         weights = np.ones(self.data.shape[:2], np.float32)
         weighed = np.zeros(weights.shape, bool)  # where two spans overlap the larger weight holds
         for option, weight, find, (before, after), missing in (
@@ -209,8 +214,8 @@ class WindowSampler:
                  "no stroke starts after a pen lift"),
                 ("--stroke-end-weight", end_weight, stroke_end_records, STROKE_END_STEPS,
                  "no stroke ends in a pen lift"),
-                # Record 0's step is an input only; its span reaches the targets of steps 1 … FIRST_STEPS.
-                ("--first-steps-weight", first_weight, lambda _: [0], (0, FIRST_STEPS + 1), None)):
+                # Record 0's step is an input only; its span reaches the targets of steps 1 … first_steps.
+                ("--first-steps-weight", first_weight, lambda _: [0], (0, first_steps + 1), None)):
             if weight == 1.0:
                 continue
             found = 0
@@ -537,7 +542,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
     sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
                             recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight,
-                            recipe.stroke_end_weight, recipe.first_steps_weight)
+                            recipe.stroke_end_weight, recipe.first_steps_weight, recipe.first_steps)
     validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
     prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]

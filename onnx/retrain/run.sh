@@ -91,6 +91,23 @@ rest="s2m-wo-ar s2s-wo-ar s2s-ar"
 # line, read whole before main starts: bash reads a script by offset, so with `exit` on a line
 # of its own an edit made while a job runs had the job read and run a fragment of the new file
 # once main returned (seen: a padded test script ran a mid-line fragment).
+# pilot-writing-strokes' name and options (sets `letter`, `name` and `recipe`): LETTER SEED
+# START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|- [HISTORY]]]]
+# (FIRST_STEPS -: the default span; HISTORY: --window-history, by default trial for A, prime
+# for B).
+strokes_recipe() {
+    letter=$1
+    local seed=$2 start=$3 end=$4 history=${8:-}
+    [[ -z $history ]] && history=$([[ $letter == A ]] && echo trial || echo prime)
+    recipe=(--t0-windows 30 --stroke-start-weight "$start" --seed "$seed" --window-history "$history")
+    name="writing-40letters-$letter-$([[ $history == trial ]] && echo long-history || echo long-t0)-stroke$start"
+    [[ $end != 1 ]] && name+="-end$end" && recipe+=(--stroke-end-weight "$end")
+    [[ $seed != 1 ]] && name+="-seed$seed"
+    [[ -n ${5:-} && $5 != 0 ]] && name+="-noise$5" && recipe+=(--input-noise "$5")
+    [[ -n ${6:-} ]] && name+="-first$6" && recipe+=(--first-steps-weight "$6")
+    [[ -n ${7:-} && $7 != - ]] && name+="x$7" && recipe+=(--first-steps "$7")
+    return 0
+}
 main() {
 case "${1:-}" in
     erasing)
@@ -240,17 +257,23 @@ case "${1:-}" in
     pilot-writing-strokes)
         # A letter's stroke-weighted recipe (A: pilot-writing-a-long-history-stroke5, B:
         # pilot-writing-b-long-t0-stroke5) with another training seed and stroke weights:
-        # LETTER SEED START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT]] (END_WEIGHT 1: the
-        # ends weigh like any step; INPUT_NOISE 0: none).
-        local letter=$2 seed=$3 start=$4 end=$5 recipe=(--t0-windows 30) name
-        [[ $letter == A ]] && recipe+=(--window-history trial)
-        name="writing-40letters-$letter-$([[ $letter == A ]] && echo long-history || echo long-t0)-stroke$start"
-        [[ $end != 1 ]] && name+="-end$end" && recipe+=(--stroke-end-weight "$end")
-        [[ $seed != 1 ]] && name+="-seed$seed"
-        [[ -n ${6:-} && $6 != 0 ]] && name+="-noise$6" && recipe+=(--input-noise "$6")
-        [[ -n ${7:-} ]] && name+="-first$7" && recipe+=(--first-steps-weight "$7")
+        # LETTER SEED START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|-
+        # [HISTORY]]]] (END_WEIGHT 1: the ends weigh like any step; INPUT_NOISE 0: none).
+        strokes_recipe "${@:2}"
         long_window "$letter" "$name-sm2sm-wo-ar" --training teacher-forcing --epochs 200 --patience 200 \
-            --lr 3e-3 --select-every 10 --stroke-start-weight "$start" --seed "$seed" "${recipe[@]}"
+            --lr 3e-3 --select-every 10 "${recipe[@]}"
+        ;;
+    pilot-writing-strokes-ar)
+        # pilot-writing-strokes-ar LR EPOCHS LETTER SEED START_WEIGHT END_WEIGHT NOISE FIRST_W
+        # [FIRST_STEPS|- [HISTORY]]: an AR phase at LR for EPOCHS, scored every 5, from that pilot-writing-
+        # strokes run's closed-loop pick with the same weights and noise. Teacher forcing shows
+        # the model the first step of a stroke once it has been taken; free running, the model
+        # must commit to the first stroke (B's stem, not its bowls) on its own.
+        local lr=$2 epochs=$3
+        strokes_recipe "${@:4}"
+        long_window "$letter" "$name-ar$lr-sm2sm-ar" --training autoregressive --ar-reset-steps 10 \
+            --epochs "$epochs" --patience "$epochs" --lr "$lr" --select-every 5 "${recipe[@]}" \
+            --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt"
         ;;
     pilot-writing-a-long-history-stroke10)
         # pilot-writing-a-long-history-stroke5 with the stroke starts weighing 10 times.

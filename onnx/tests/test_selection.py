@@ -488,10 +488,19 @@ def test_first_steps_weights_fall_on_the_first_commands_of_every_trial(tmp_path:
     for b, start in enumerate(starts):
         steps = start + np.arange(30) + 1  # target j is the input of step start + j + 1
         np.testing.assert_array_equal(weights[:, b], np.where(steps <= training.FIRST_STEPS, 10.0, 1.0))
+    # --first-steps N: a longer span, through the writer's still lead-in to the first stroke's start.
+    longer = WindowSampler(trials, normaliser, 30, prime_steps=3, kind="sm2sm", first_steps_weight=10.0,
+                           first_steps=25).target_weights(which, starts).numpy()
+    for b, start in enumerate(starts):
+        steps = start + np.arange(30) + 1
+        np.testing.assert_array_equal(longer[:, b], np.where(steps <= 25, 10.0, 1.0))
+    recipe = dict(data=("d",), kind="sm2sm", training="teacher-forcing", layers=1, units=4, window=5, batch=2,
+                  epochs=1, lr=1e-3, lr_end=1e-4, patience=1, clip=1.0, seed=0, ar_reset_steps=10,
+                  batches_per_epoch=None)
     with pytest.raises(training.ConfigError, match="--first-steps-weight must be positive, got 0"):
-        training.Recipe(data=("d",), kind="sm2sm", training="teacher-forcing", layers=1, units=4, window=5, batch=2,
-                        epochs=1, lr=1e-3, lr_end=1e-4, patience=1, clip=1.0, seed=0, ar_reset_steps=10,
-                        batches_per_epoch=None, first_steps_weight=0.0).check()
+        training.Recipe(**recipe, first_steps_weight=0.0).check()
+    with pytest.raises(training.ConfigError, match="--first-steps must be at least 1, got 0"):
+        training.Recipe(**recipe, first_steps_weight=10.0, first_steps=0).check()
 
 
 def test_a_model_the_inference_refuses_scores_zero_other_failures_stop() -> None:
@@ -582,6 +591,10 @@ def test_first_command_error_is_measured_as_the_runtime_primes(dataset: Path, tm
         result = first_command_errors(out, [dataset], steps=3)
         assert result["prime_steps"] == prime and result["sequences"] == 2 * 20
         assert len(result["mean_mm"]) == 3 and all(0 <= m <= w for m, w in zip(result["mean_mm"], result["max_mm"]))
+        # The paths start from the recorded tip at t = 0: their difference at a step is at most the mean error.
+        command, demo = np.array(result["command_path_mm"]), np.array(result["demonstration_path_mm"])
+        assert command.shape == demo.shape == (3, 3)
+        assert all(np.linalg.norm(c - d) <= m + 1e-9 for c, d, m in zip(command, demo, result["mean_mm"]))
 
 
 def test_a_checkpoint_from_before_selection_and_priming_resumes(dataset: Path, tmp_path: Path) -> None:
