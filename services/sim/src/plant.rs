@@ -150,8 +150,13 @@ pub fn substep(
     let q = state.theta_rad;
     let dq = state.dtheta_rad_s;
     let gravity = params.gravity_torque_trig(trig);
+    // All joints' friction first: the three tanh calls then run back to back and the
+    // divisions below overlap instead of each joint waiting for its own call (same operations
+    // on the same values, so the same bits).
+    let coulomb: JointVec = std::array::from_fn(|j| {
+        params.coulomb_nm[j] * (dq[j] / params.coulomb_smoothing_rad_s).tanh()
+    });
     for j in 0..JOINTS {
-        let coulomb = params.coulomb_nm[j] * (dq[j] / params.coulomb_smoothing_rad_s).tanh();
         let stop = if q[j] < STOP_MIN_RAD[j] {
             STOP_STIFFNESS_NM_RAD * (STOP_MIN_RAD[j] - q[j]) - STOP_DAMPING_NMS_RAD * dq[j].min(0.0)
         } else if q[j] > STOP_MAX_RAD[j] {
@@ -159,7 +164,7 @@ pub fn substep(
         } else {
             0.0
         };
-        let tau = motor_nm[j] - gravity[j] - params.viscous_nms[j] * dq[j] - coulomb
+        let tau = motor_nm[j] - gravity[j] - params.viscous_nms[j] * dq[j] - coulomb[j]
             + stop
             + external_nm[j];
         state.dtheta_rad_s[j] += dt_s * tau / params.inertia_kgm2[j];

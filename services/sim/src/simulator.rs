@@ -56,6 +56,11 @@ pub struct Simulator {
     slave_params: ArmParams,
     master: ArmState,
     slave: ArmState,
+    /// The sines and cosines of `master`'s and `slave`'s joint angles, kept with the state
+    /// (computed once per sub-step, when the angles change): the next sub-step, the world
+    /// sample's tips, the person's look at the slave and the ink mark all read them.
+    master_trig: JointTrig,
+    slave_trig: JointTrig,
     env: Environment,
     operator: Operator,
     cycle: u64,
@@ -67,15 +72,13 @@ pub struct Simulator {
     prepared: Option<PeriodStart>,
 }
 
-/// What one sub-step needs before the torques are applied: each arm's joint trigonometry and
-/// the external torque on it (the person's hand on the master, the table on the slave). None
-/// of it depends on the command.
+/// What one sub-step needs before the torques are applied: the external torque on each arm
+/// (the person's hand on the master, the table on the slave). None of it depends on the
+/// command.
 #[derive(Debug, Clone, Copy)]
 struct SubstepInputs {
-    master_trig: JointTrig,
     hand_n: Vector3<f64>,
     tau_hand_nm: JointVec,
-    slave_trig: JointTrig,
     contact: crate::world::EnvironmentForce,
     tau_env_nm: JointVec,
 }
@@ -134,6 +137,8 @@ impl Simulator {
             slave_params,
             master: ArmState::at_rest(q0),
             slave: ArmState::at_rest(q0),
+            master_trig: JointTrig::of(&q0),
+            slave_trig: JointTrig::of(&q0),
             env,
             operator,
             cycle: 0,
@@ -213,8 +218,8 @@ impl Simulator {
             timestamp_ns: self.cycle * CONTROL_PERIOD_NS,
             operator_force_n: arr(self.last.operator_force_n),
             environment_force_n: arr(self.last.environment_force_n),
-            master_tip_m: arr(self.kinematics.forward(&self.master.theta_rad)),
-            slave_tip_m: arr(self.kinematics.forward(&self.slave.theta_rad)),
+            master_tip_m: arr(self.kinematics.forward_trig(&self.master_trig)),
+            slave_tip_m: arr(self.kinematics.forward_trig(&self.slave_trig)),
             planned_tip_m: arr(plan.position_m),
             paper_normal_force_n: self.last.paper_normal_n,
             marking: u32::from(self.last.marking),
@@ -233,7 +238,7 @@ impl Simulator {
     }
 
     /// Computes the part of the next [`step`](Self::step) that no command changes (the
-    /// person's look at the slave, the first sub-step's trigonometry and contact), so that a
+    /// person's look at the slave, the first sub-step's tip motion and contact), so that a
     /// lockstep simulator does it while the controller computes its command instead of after.
     /// `step` gives the same result bit for bit with or without it.
     pub fn prepare(&mut self) {
@@ -244,7 +249,7 @@ impl Simulator {
 
     fn period_start(&mut self) -> PeriodStart {
         let t_s = self.cycle as f64 * CONTROL_PERIOD_S;
-        let slave_tip = self.kinematics.forward(&self.slave.theta_rad);
+        let slave_tip = self.kinematics.forward_trig(&self.slave_trig);
         self.operator.begin_cycle(t_s, &slave_tip);
         let saved_env = self.env;
         PeriodStart {
@@ -259,17 +264,15 @@ impl Simulator {
     #[inline]
     fn substep_inputs(&mut self) -> SubstepInputs {
         let k = self.kinematics;
-        let (master_trig, p, v, jac) = tip_motion(&k, &self.master);
+        let (p, v, jac) = tip_motion(&k, &self.master, &self.master_trig);
         let hand_n = self.operator.hand_force(&p, &v);
         let tau_hand = jac.transpose() * hand_n;
-        let (slave_trig, p, v, jac) = tip_motion(&k, &self.slave);
+        let (p, v, jac) = tip_motion(&k, &self.slave, &self.slave_trig);
         let contact = self.env.force(&p, &v);
         let tau_env = jac.transpose() * contact.force_n;
         SubstepInputs {
-            master_trig,
             hand_n,
             tau_hand_nm: [tau_hand.x, tau_hand.y, tau_hand.z],
-            slave_trig,
             contact,
             tau_env_nm: [tau_env.x, tau_env.y, tau_env.z],
         }
@@ -299,6 +302,7 @@ impl Simulator {
             _ => self.period_start(),
         };
         let (saved_master, saved_slave, saved_env) = (self.master, self.slave, start.saved_env);
+        let saved_trig = (self.master_trig, self.slave_trig);
         let n = self.config.substeps;
         let dt = CONTROL_PERIOD_S / f64::from(n);
         let mut means = PeriodMeans {
@@ -314,7 +318,7 @@ impl Simulator {
             substep(
                 &self.master_params,
                 &mut self.master,
-                &inputs.master_trig,
+                &self.master_trig,
                 &master_tau,
                 &inputs.tau_hand_nm,
                 dt,
@@ -322,11 +326,13 @@ impl Simulator {
             substep(
                 &self.slave_params,
                 &mut self.slave,
-                &inputs.slave_trig,
+                &self.slave_trig,
                 &slave_tau,
                 &inputs.tau_env_nm,
                 dt,
             );
+            self.master_trig = JointTrig::of(&self.master.theta_rad);
+            self.slave_trig = JointTrig::of(&self.slave.theta_rad);
             means.operator_force_n += inputs.hand_n;
             means.environment_force_n += inputs.contact.force_n;
             means.paper_normal_n += inputs.contact.paper_normal_n;
@@ -343,6 +349,7 @@ impl Simulator {
             // must never reach the encoders.
             self.master = ArmState::at_rest(saved_master.theta_rad);
             self.slave = ArmState::at_rest(saved_slave.theta_rad);
+            (self.master_trig, self.slave_trig) = saved_trig;
             self.env = saved_env;
             means = PeriodMeans {
                 saturated: report.saturated,
@@ -357,7 +364,7 @@ impl Simulator {
         if means.paper_normal_n > self.env.tool.mark_threshold_n
             && self.cycle <= self.duration_cycles
         {
-            let tip = self.kinematics.forward(&self.slave.theta_rad);
+            let tip = self.kinematics.forward_trig(&self.slave_trig);
             let at = self.env.paper_point(&tip);
             if self.marks.len() < self.marks.capacity() {
                 // Stamped with the instant the period ends, as the world sample that reports
@@ -383,20 +390,15 @@ impl Simulator {
     }
 }
 
-/// The joints' sines and cosines (once: the tip, the Jacobian and gravity all need them), tip
-/// position, velocity and Jacobian of an arm.
+/// Tip position, velocity and Jacobian of an arm in state `s`, from `trig`, the sines and
+/// cosines of its joint angles.
 #[inline]
 fn tip_motion(
     k: &TouchKinematics,
     s: &ArmState,
-) -> (
-    JointTrig,
-    Vector3<f64>,
-    Vector3<f64>,
-    nalgebra::Matrix3<f64>,
-) {
-    let trig = JointTrig::of(&s.theta_rad);
-    let jac = k.jacobian_trig(&trig);
+    trig: &JointTrig,
+) -> (Vector3<f64>, Vector3<f64>, nalgebra::Matrix3<f64>) {
+    let jac = k.jacobian_trig(trig);
     let dq = Vector3::new(s.dtheta_rad_s[0], s.dtheta_rad_s[1], s.dtheta_rad_s[2]);
-    (trig, k.forward_trig(&trig), jac * dq, jac)
+    (k.forward_trig(trig), jac * dq, jac)
 }
