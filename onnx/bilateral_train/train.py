@@ -53,8 +53,9 @@ STROKE_END_STEPS = (10, 10)
 # otherwise (0.2 s): at t = 0 the pen rests where a later stroke starts too, and the first few
 # commands set which way the arm goes; in a batch they are a few targets of the t = 0 windows
 # among 40 000, and the models fitted them worst (1.5–5.4 mm off at the first step where the
-# writer's hand is still). The writer's hand starts moving 0.32–0.35 s after t = 0, so a span
-# that covers the choice of the first stroke is longer (--first-steps 25: 0.5 s).
+# writer's hand is still). The writer's hand starts moving 0.32–0.35 s after t = 0; a span
+# that covers that choice (--first-steps 25: 0.5 s) made letter B start worse, not better
+# (onnx/retrain/README.md, twelfth sitting).
 FIRST_STEPS = 10
 
 

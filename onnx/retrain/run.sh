@@ -87,10 +87,6 @@ erasing_ar_reset() {
 }
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
-# The whole script is one function, parsed before it runs, and the call and the exit are one
-# line, read whole before main starts: bash reads a script by offset, so with `exit` on a line
-# of its own an edit made while a job runs had the job read and run a fragment of the new file
-# once main returned (seen: a padded test script ran a mid-line fragment).
 # pilot-writing-strokes' name and options (sets `letter`, `name` and `recipe`): LETTER SEED
 # START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|- [HISTORY]]]]
 # (FIRST_STEPS -: the default span; HISTORY: --window-history, by default trial for A, prime
@@ -108,6 +104,10 @@ strokes_recipe() {
     [[ -n ${7:-} && $7 != - ]] && name+="x$7" && recipe+=(--first-steps "$7")
     return 0
 }
+# The whole script is one function, parsed before it runs, and the call and the exit are one
+# line, read whole before main starts: bash reads a script by offset, so with `exit` on a line
+# of its own an edit made while a job runs had the job read and run a fragment of the new file
+# once main returned (seen: a padded test script ran a mid-line fragment).
 main() {
 case "${1:-}" in
     erasing)
