@@ -62,9 +62,10 @@ def first_command_errors(model: Path, data: list[Path], steps: int = 5, where: t
                 y = out[0].astype(np.float64) * span["output"] + lo["output"]
                 if kind == "sm2sm":
                     master = y[9:18]
-                row.append(np.linalg.norm(tip(y[commanded]) - tip(sequence[k + 1, recorded])) * 1e3)
-                command_path.append((tip(y[commanded]) - start) * 1e3)
-                demo_path.append((tip(sequence[k + 1, recorded]) - start) * 1e3)
+                command_tip, recorded_tip = tip(y[commanded]), tip(sequence[k + 1, recorded])
+                row.append(np.linalg.norm(command_tip - recorded_tip) * 1e3)
+                command_path.append((command_tip - start) * 1e3)
+                demo_path.append((recorded_tip - start) * 1e3)
             errors.append(row)
             command_paths.append(command_path)
             demo_paths.append(demo_path)
