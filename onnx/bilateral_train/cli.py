@@ -17,7 +17,7 @@ from .export import ExportError, export_checkpoint
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
 from .selection import SPLITS, SelectionError
-from .train import FIRST_STEPS, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
+from .train import AR_FEEDBACKS, FIRST_STEPS, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,6 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--clip", type=float, default=1.0, help="gradient norm clip (default 1)")
     fit.add_argument("--ar-reset-steps", type=int, default=contract.DEFAULT_AR_RESET_STEPS,
                      help="autoregressive: put the recorded input back every N steps (default 10)")
+    fit.add_argument("--ar-feedback", choices=AR_FEEDBACKS, default="all",
+                     help="autoregressive: feed back all of the predicted state between the resets (the "
+                          "paper's AR learning, default) or, for sm2sm, the predicted master only, the "
+                          "recorded slave in every step, as the model runs in closed loop")
     fit.add_argument("--init-from", type=Path, metavar="CHECKPOINT",
                      help="start from the best weights of another run on the same data and model size "
                           "(e.g. autoregressive after teacher forcing)")
@@ -125,7 +129,7 @@ def _parser() -> argparse.ArgumentParser:
 def _inspect(path: Path) -> None:
     meta = contract.check_file(path)
     print(f"{path}: conforms to the model contract {meta['bilateral.contract']}")
-    for key in ("kind", "training", "ar_reset_steps", "prime_steps", "task", "layers", "units", "step_period_s",
+    for key in ("kind", "training", "ar_reset_steps", "ar_feedback", "prime_steps", "task", "layers", "units", "step_period_s",
                 "epochs", "best_epoch", "val_loss", "selection", "selection_score", "selection_scores",
                 "selection_split", "init_from", "seed", "export_max_abs_diff", "dataset"):
         if f"bilateral.{key}" in meta:
@@ -175,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
                 first_steps_weight=args.first_steps_weight,
                 first_steps=args.first_steps,
                 input_noise=args.input_noise,
+                ar_feedback=args.ar_feedback,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

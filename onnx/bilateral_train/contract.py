@@ -68,6 +68,7 @@ INFORMATIVE_KEYS = (
     "bilateral.selection_split",
     "bilateral.selection_scores",
     "bilateral.selection_score",
+    "bilateral.ar_feedback",
 )
 
 

@@ -87,6 +87,7 @@ def metadata_for(checkpoint: dict[str, Any], snapshot: dict[str, Any] | None = N
         "bilateral.prime_steps": str(recipe.get("prime_steps", 0)),
     } | ({"bilateral.conditions": ",".join(recipe["where"])} if recipe.get("where") else {}) \
       | ({"bilateral.init_from": checkpoint["init_from"]} if checkpoint["init_from"] else {}) \
+      | ({"bilateral.ar_feedback": recipe.get("ar_feedback", "all")} if recipe["training"] == "autoregressive" else {}) \
       | selection_metadata(checkpoint)
 
 

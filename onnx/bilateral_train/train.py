@@ -57,6 +57,16 @@ STROKE_END_STEPS = (10, 10)
 # that covers that choice (--first-steps 25: 0.5 s) made letter B start worse, not better
 # (onnx/retrain/README.md, twelfth sitting).
 FIRST_STEPS = 10
+# What an autoregressive rollout feeds back between the resets: "all" of the predicted state (the
+# paper's AR learning), or, for sm2sm, only the predicted "master" with the recorded slave in
+# every step, which is what the model sees in closed loop (the measured slave and its own
+# virtual master). Teacher-forced, an sm2sm model learns to trust its master input, which at run
+# time is its own prediction: letter B's virtual master then kept the height of the paper it
+# started believing in (z 8 mm above a 65 mm sheet while the pen wrote on it), whatever the
+# measured slave said. Fed back the master alone it must take the height from the slave; fed
+# back the slave too (the paper's AR) it also loses the cue, one step after a stroke starts,
+# of which stroke the writer chose, and hedged between B's stem and bowls (twelfth sitting).
+AR_FEEDBACKS = ("all", "master")
 
 
 class ConfigError(ValueError):
@@ -93,6 +103,7 @@ class Recipe:
     first_steps_weight: float = 1.0  # the loss weight of a trial's first `first_steps` steps
     first_steps: int = FIRST_STEPS  # how many steps from t = 0 --first-steps-weight weighs
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
+    ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -141,6 +152,13 @@ class Recipe:
             raise ConfigError(f"--first-steps must be at least 1, got {self.first_steps}")
         if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
             raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
+        if self.ar_feedback not in AR_FEEDBACKS:
+            raise ConfigError(f"--ar-feedback {self.ar_feedback!r}: expected one of {list(AR_FEEDBACKS)}")
+        if self.ar_feedback == "master" and (self.kind != "sm2sm" or self.training != "autoregressive"):
+            raise ConfigError(
+                f"--ar-feedback master is for --kind sm2sm --training autoregressive (got --kind "
+                f"{self.kind} --training {self.training}): only sm2sm has a master half to feed back"
+            )
         if (self.select_every is None) != (self.select_split is None):
             raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
         if self.select_every is not None and self.select_every < 1:
@@ -597,7 +615,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
                 # The priming (or the steps before a later window) teacher-forced, no loss on it.
                 if first:
                     state = policy.lstm(inputs[:first])[1]
-                predicted = rollout(policy, inputs[first:], 0, recipe.ar_reset_steps, state=state)
+                fed_back_from = N_SLAVE if recipe.ar_feedback == "master" else 0
+                predicted = rollout(policy, inputs[first:], fed_back_from, recipe.ar_reset_steps, state=state)
             else:
                 predicted = policy(inputs, state)[first:]
             loss = weighted_mse(predicted, targets, weights)

@@ -36,6 +36,10 @@ def test_graph_and_metadata_follow_the_contract(exported: Path, dataset: Path) -
     not_selected = {"bilateral.init_from", "bilateral.selection_split", "bilateral.selection_scores",
                     "bilateral.selection_score",  # no warm start, no closed-loop selection here
                     "bilateral.conditions"}  # and every condition (no --where)
+    if meta["bilateral.training"] != "autoregressive":
+        not_selected.add("bilateral.ar_feedback")  # what an AR rollout fed back
+    else:
+        assert meta["bilateral.ar_feedback"] == "all"  # the paper's AR unless asked otherwise
     expected_keys = set(contract.REQUIRED_KEYS) | set(contract.OPTIONAL_RUNTIME_KEYS) | set(contract.INFORMATIVE_KEYS)
     assert expected_keys - not_selected == set(meta)
     assert meta["bilateral.selection"] == "validation-loss" and meta["bilateral.prime_steps"] == "0"

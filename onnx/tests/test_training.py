@@ -118,3 +118,41 @@ def test_input_noise_perturbs_the_training_resumes_bit_for_bit_and_is_checked(
     assert json.loads(whole.with_suffix(".train.json").read_text())["recipe"]["input_noise"] == 0.05
     assert train(dataset, tmp_path / "bad.onnx", "sm2sm", "teacher-forcing", 1, "--input-noise", "-0.1") == 2
     assert "--input-noise must be 0 or more, got -0.1" in capsys.readouterr().err
+
+
+def test_master_feedback_feeds_back_the_virtual_master_only(
+        dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import bilateral_train.train as training
+
+    fed_back: list[tuple[int, int]] = []
+    real_rollout = training.rollout
+
+    def spy(policy, recorded, fed_back_from, reset_steps, state=None):  # type: ignore[no-untyped-def]
+        outputs = real_rollout(policy, recorded, fed_back_from, reset_steps, state=state)
+        if torch.is_grad_enabled():  # the training rollouts, not the validation's
+            fed_back.append((fed_back_from, reset_steps))
+        return outputs
+
+    monkeypatch.setattr(training, "rollout", spy)
+    teacher = tmp_path / "tf.onnx"
+    assert train(dataset, teacher, "sm2sm", "teacher-forcing", 6) == 0
+    start = ("--init-from", str(teacher.with_suffix(".ckpt.pt")))
+    models = {feedback: tmp_path / f"{feedback}.onnx" for feedback in ("all", "master")}
+    for feedback, out in models.items():
+        fed_back.clear()
+        assert train(dataset, out, "sm2sm", "autoregressive", 3, *start, "--ar-feedback", feedback,
+                     "--ar-reset-steps", "30") == 0
+        # Every training rollout: the slave half (the first 9 inputs) recorded, or nothing.
+        assert set(fed_back) == {(training.N_SLAVE if feedback == "master" else 0, 30)}
+        assert len(fed_back) == 3 * 4
+        meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+        assert meta["bilateral.ar_feedback"] == feedback
+        assert json.loads(out.with_suffix(".train.json").read_text())["recipe"]["ar_feedback"] == feedback
+    losses = [json.loads(models[f].with_suffix(".train.json").read_text())["history"][0]["train_loss"]
+              for f in ("all", "master")]
+    assert losses[0] != losses[1]  # the same windows, other inputs
+
+    assert train(dataset, tmp_path / "s2s.onnx", "s2s", "autoregressive", 1, "--ar-feedback", "master") == 2
+    assert "--ar-feedback master is for --kind sm2sm --training autoregressive" in capsys.readouterr().err
+    assert train(dataset, tmp_path / "tf2.onnx", "sm2sm", "teacher-forcing", 1, "--ar-feedback", "master") == 2
+    assert "got --kind sm2sm --training teacher-forcing" in capsys.readouterr().err
