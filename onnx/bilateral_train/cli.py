@@ -50,6 +50,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="autoregressive: feed back all of the predicted state between the resets (the "
                           "paper's AR learning, default) or, for sm2sm, the predicted master only, the "
                           "recorded slave in every step, as the model runs in closed loop")
+    fit.add_argument("--height-shift-m", type=float, default=0.0, metavar="M",
+                     help="move each training window's motion (both arms) up or down by a uniform random "
+                          "amount up to M metres, as if the paper stood that much higher or lower: tip "
+                          "path, tip velocity and tip force kept (default 0: the recordings as they are)")
     fit.add_argument("--init-from", type=Path, metavar="CHECKPOINT",
                      help="start from the best weights of another run on the same data and model size "
                           "(e.g. autoregressive after teacher forcing)")
@@ -180,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
                 first_steps=args.first_steps,
                 input_noise=args.input_noise,
                 ar_feedback=args.ar_feedback,
+                height_shift_m=args.height_shift_m,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

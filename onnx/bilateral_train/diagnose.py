@@ -19,16 +19,8 @@ import onnxruntime
 
 from . import contract
 from .dataset import downsample, load_dataset
+from .kinematics import tip
 
-# shared/src/kinematics.rs, TouchKinematics::TOUCH
-L1_M, L2_M, BASE_HEIGHT_M = 0.135, 0.135, 0.16
-
-
-def tip(theta: np.ndarray) -> np.ndarray:
-    """Tool-tip position [..., 3] (m) of joint angles [..., 3] (rad); θ3 absolute."""
-    t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
-    r = L1_M * np.cos(t2) + L2_M * np.sin(t3)
-    return np.stack((-r * np.sin(t1), r * np.cos(t1), L1_M * np.sin(t2) - L2_M * np.cos(t3) + BASE_HEIGHT_M), axis=-1)
 
 
 def first_command_errors(model: Path, data: list[Path], steps: int = 5, where: tuple[str, ...] = ()) -> dict[str, Any]:

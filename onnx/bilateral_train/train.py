@@ -23,6 +23,7 @@ from . import contract
 from .dataset import (Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset,
                       stroke_end_records, stroke_start_records)
 from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
+from .kinematics import shift_height
 from .model import Policy, rollout
 from .selection import (DEFAULT_BINARY, BilateralScorer, Scorer, ScoringUnavailable, SelectionError, Split,
                         better, get_split)
@@ -67,6 +68,15 @@ FIRST_STEPS = 10
 # back the slave too (the paper's AR) it also loses the cue, one step after a stroke starts,
 # of which stroke the writer chose, and hedged between B's stem and bowls (twelfth sitting).
 AR_FEEDBACKS = ("all", "master")
+# --height-shift-m moves each training window's motion up or down by a uniform random amount up
+# to this (both arms, kinematics.shift_height), as if the paper stood that much higher or lower.
+# The writing and erasing demonstrations are at three heights (35, 55, 75 mm) only, and a model
+# can learn them as three separate motions: letter B's virtual master at 65 mm kept the height of
+# the 75 mm demonstrations (its tip 8–10 mm above the sheet it wrote on) or of the 55 mm ones,
+# with teacher forcing and with AR alike (thirteenth sitting). Shifted windows show it heights in
+# between, so the height must be read from the measured slave. Keep the shift under 10 mm and
+# the reported unseen heights (45, 65 mm) stay unseen: 55 ± 8 mm covers 47 … 63.
+MAX_HEIGHT_SHIFT_M = 0.02
 
 
 class ConfigError(ValueError):
@@ -104,6 +114,7 @@ class Recipe:
     first_steps: int = FIRST_STEPS  # how many steps from t = 0 --first-steps-weight weighs
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
     ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
+    height_shift_m: float = 0.0  # each window moved up or down by up to this, m (kinematics.shift_height)
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -152,6 +163,8 @@ class Recipe:
             raise ConfigError(f"--first-steps must be at least 1, got {self.first_steps}")
         if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
             raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
+        if not (math.isfinite(self.height_shift_m) and 0 <= self.height_shift_m <= MAX_HEIGHT_SHIFT_M):
+            raise ConfigError(f"--height-shift-m must be 0 … {MAX_HEIGHT_SHIFT_M}, got {self.height_shift_m}")
         if self.ar_feedback not in AR_FEEDBACKS:
             raise ConfigError(f"--ar-feedback {self.ar_feedback!r}: expected one of {list(AR_FEEDBACKS)}")
         if self.ar_feedback == "master" and (self.kind != "sm2sm" or self.training != "autoregressive"):
@@ -203,7 +216,8 @@ class WindowSampler:
     def __init__(self, trials: Sequence[Trial], normaliser: Normaliser, window: int, prime_steps: int = 0,
                  kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any",
                  stroke_start_weight: float = 1.0, stroke_end_weight: float = 1.0,
-                 first_steps_weight: float = 1.0, first_steps: int = FIRST_STEPS) -> None:
+                 first_steps_weight: float = 1.0, first_steps: int = FIRST_STEPS,
+                 height_shift_m: float = 0.0) -> None:
         raw = [s for t in trials for s in downsample(t.values)]
         self.trials = len(trials)
         self.prime = prime_steps
@@ -212,9 +226,15 @@ class WindowSampler:
         shortest = int(self.lengths.min()) - 1
         self.window = min(window, shortest)
         self.data = np.zeros((len(raw), prime_steps + int(self.lengths.max()), len(contract.VALUES)), np.float32)
+        # With a height shift the windows are moved in SI units when drawn, then normalised.
+        self.height_shift_m = height_shift_m
+        self.normaliser = normaliser
+        self.si = np.zeros(self.data.shape) if height_shift_m else None
         for row, sequence in enumerate(raw):
             primed = np.concatenate((np.repeat(first_input(sequence[:1], kind), prime_steps, axis=0), sequence))
             self.data[row, : len(primed)] = normaliser.normalise(primed)
+            if self.si is not None:
+                self.si[row, : len(primed)] = primed
         self.steps = int((self.lengths - 1).sum())
         self.starts: np.ndarray | None = None  # [n, 2]: (sequence, start step) pairs to draw from
         if window_starts == "letters":
@@ -283,7 +303,8 @@ class WindowSampler:
     def draw_weighted(self, rng: np.random.Generator, batch: int) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The windows `draw` gives and their targets' loss weights (`target_weights`)."""
         which, starts = self._pick(rng, batch)
-        return self._window(which, starts), self.target_weights(which, starts)
+        shift = self._shifts(rng, batch)
+        return self._window(which, starts, shift), self.target_weights(which, starts)
 
     def draw_with_history(self, rng: np.random.Generator, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The windows `draw` gives for the same generator state, with each one's history: the
@@ -295,16 +316,32 @@ class WindowSampler:
             torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """`draw_with_history` and the targets' loss weights (`target_weights`)."""
         which, starts = self._pick(rng, batch)
+        shift = self._shifts(rng, batch)
         lengths = self.prime + starts
         longest = int(lengths.max())
-        history = self.data[which[:, None], np.arange(longest)].transpose(1, 0, 2).copy()
+        history = self._rows(which, np.broadcast_to(np.arange(longest), (len(which), longest)), shift)
         history[np.arange(longest)[:, None] >= lengths[None, :]] = 0.0
-        return (self._window(which, starts), torch.from_numpy(history), torch.from_numpy(lengths),
+        return (self._window(which, starts, shift), torch.from_numpy(history), torch.from_numpy(lengths),
                 self.target_weights(which, starts))
 
-    def _window(self, which: np.ndarray, starts: np.ndarray) -> torch.Tensor:
+    def _shifts(self, rng: np.random.Generator, batch: int) -> np.ndarray | None:
+        """Each window's height shift, m (uniform in ±height_shift_m), None without; drawn only
+        with a shift, so runs without one draw the very windows they drew before it existed."""
+        if not self.height_shift_m:
+            return None
+        return rng.uniform(-self.height_shift_m, self.height_shift_m, size=batch)
+
+    def _rows(self, which: np.ndarray, steps: np.ndarray, shift: np.ndarray | None) -> np.ndarray:
+        """The normalised values at (`which`[b], `steps`[b, k]) as [k, b, 18], each row moved by
+        its `shift` (kinematics.shift_height)."""
+        if shift is None or self.si is None:
+            return self.data[which[:, None], steps].transpose(1, 0, 2).copy()
+        moved = shift_height(self.si[which[:, None], steps], shift[:, None])
+        return self.normaliser.normalise(moved).transpose(1, 0, 2).copy()
+
+    def _window(self, which: np.ndarray, starts: np.ndarray, shift: np.ndarray | None = None) -> torch.Tensor:
         steps = starts[:, None] + np.arange(self.prime + self.window + 1)
-        return torch.from_numpy(self.data[which[:, None], steps].transpose(1, 0, 2).copy())
+        return torch.from_numpy(self._rows(which, steps, shift))
 
     def _pick(self, rng: np.random.Generator, batch: int) -> tuple[np.ndarray, np.ndarray]:
         """(sequence, start step) of each window of a mini-batch."""
@@ -561,7 +598,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
     sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
                             recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight,
-                            recipe.stroke_end_weight, recipe.first_steps_weight, recipe.first_steps)
+                            recipe.stroke_end_weight, recipe.first_steps_weight, recipe.first_steps,
+                            recipe.height_shift_m)
     validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
     prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]

@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -88,9 +88,9 @@ erasing_ar_reset() {
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
 # pilot-writing-strokes' name and options (sets `letter`, `name` and `recipe`): LETTER SEED
-# START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|- [HISTORY]]]]
-# (FIRST_STEPS -: the default span; HISTORY: --window-history, by default trial for A, prime
-# for B).
+# START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|- [HISTORY
+# [HEIGHT_SHIFT_M]]]]] (FIRST_STEPS -: the default span; HISTORY: --window-history, by default
+# trial for A, prime for B; HEIGHT_SHIFT_M: --height-shift-m, default 0).
 strokes_recipe() {
     letter=$1
     local seed=$2 start=$3 end=$4 history=${8:-}
@@ -102,6 +102,7 @@ strokes_recipe() {
     [[ -n ${5:-} && $5 != 0 ]] && name+="-noise$5" && recipe+=(--input-noise "$5")
     [[ -n ${6:-} ]] && name+="-first$6" && recipe+=(--first-steps-weight "$6")
     [[ -n ${7:-} && $7 != - ]] && name+="x$7" && recipe+=(--first-steps "$7")
+    [[ -n ${9:-} && $9 != 0 ]] && name+="-hs$9" && recipe+=(--height-shift-m "$9")
     return 0
 }
 # The whole script is one function, parsed before it runs, and the call and the exit are one
@@ -439,6 +440,21 @@ case "${1:-}" in
         # −35 … −5° and 55 … 85°), where its protocol misses are; training is the same.
         drawing_sm2sm_pilot drawing-ends 1 drawing-ends
         ;;
+    pilot-drawing-vm)
+        # pilot-drawing-vm LR EPOCHS RESET: the shipped SM2SM-AR's AR phase (from the same
+        # teacher-forcing pick, on the same split) feeding back the predicted master only
+        # (--ar-feedback master), the recorded state put back every RESET steps.
+        local lr=$2 epochs=$3 reset=$4
+        mkdir -p "$here/pilot"
+        cd "$onnx"
+        nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/drawing" --layers 6 --units 50 \
+            --window 150 --batch 100 --seed 1 --threads 1 --prime-steps 10 --t0-windows 10 --select-jobs 1 \
+            --kind sm2sm --select-split drawing-offgrid --training autoregressive --ar-feedback master \
+            --ar-reset-steps "$reset" --epochs "$epochs" --patience "$epochs" --lr "$lr" --select-every 5 \
+            --init-from retrain/drawing-sm2sm-wo-ar.pt \
+            --out "retrain/pilot/drawing-vm$lr-r$reset-sm2sm-ar.onnx" \
+            --checkpoint "retrain/pilot/drawing-vm$lr-r$reset-sm2sm-ar.pt" --resume
+        ;;
     pilot-drawing-ar-long)
         # AR for longer at a lower rate from seed 1's teacher-forcing pick (the shipped retrain's
         # start), selected on the ends-weighted split.
@@ -451,7 +467,7 @@ case "${1:-}" in
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED" >&2; exit 2 ;;
+    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit

@@ -156,3 +156,48 @@ def test_master_feedback_feeds_back_the_virtual_master_only(
     assert "--ar-feedback master is for --kind sm2sm --training autoregressive" in capsys.readouterr().err
     assert train(dataset, tmp_path / "tf2.onnx", "sm2sm", "teacher-forcing", 1, "--ar-feedback", "master") == 2
     assert "got --kind sm2sm --training teacher-forcing" in capsys.readouterr().err
+
+
+def test_height_shift_moves_each_window_and_its_history_and_resumes_bit_for_bit(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import numpy as np
+
+    from bilateral_train.dataset import Normaliser, load_dataset
+    from bilateral_train.kinematics import tip
+    from bilateral_train.train import WindowSampler
+
+    trials = load_dataset([dataset]).train
+    normaliser = Normaliser.fit(trials)
+    plain = WindowSampler(trials, normaliser, 20, prime_steps=2, kind="sm2sm")
+    moved = WindowSampler(trials, normaliser, 20, prime_steps=2, kind="sm2sm", height_shift_m=0.006)
+    # The same generator state picks the same windows; the shifted sampler then draws the shifts.
+    before, history_before, _, _ = plain.draw_weighted_with_history(np.random.default_rng(5), 8)
+    after, history_after, lengths, _ = moved.draw_weighted_with_history(np.random.default_rng(5), 8)
+    si = lambda x: x.numpy().astype(np.float64) * normaliser.span + normaliser.minimum  # noqa: E731
+    for arm in (0, 9):  # both arms of a window by the same amount, every step, history included
+        rise = tip(si(after)[..., arm:arm + 3])[..., 2] - tip(si(before)[..., arm:arm + 3])[..., 2]
+        assert np.abs(rise - rise[0]).max() < 1e-5  # float32 normalised values
+        assert 0.0005 < np.abs(rise[0]).max() <= 0.006 + 1e-5
+        if arm == 0:
+            shift = rise[0]
+        np.testing.assert_allclose(rise[0], shift, atol=1e-5)
+        for column in range(8):
+            steps = int(lengths[column])
+            if steps:
+                old = tip(si(history_before)[:steps, column, arm:arm + 3])[:, 2]
+                new = tip(si(history_after)[:steps, column, arm:arm + 3])[:, 2]
+                np.testing.assert_allclose(new - old, shift[column], atol=1e-5)
+
+    shifted, whole, pieces = tmp_path / "plain.onnx", tmp_path / "whole.onnx", tmp_path / "pieces.onnx"
+    option = ("--height-shift-m", "0.005", "--window-history", "trial")
+    assert train(dataset, shifted, "sm2sm", "teacher-forcing", 3, "--window-history", "trial") == 0
+    assert train(dataset, whole, "sm2sm", "teacher-forcing", 3, *option) == 0
+    assert train(dataset, pieces, "sm2sm", "teacher-forcing", 3, *option, "--stop-after", "1") == 0
+    assert train(dataset, pieces, "sm2sm", "teacher-forcing", 3, *option, "--resume") == 0
+    losses = {p: [(h["train_loss"], h["val_loss"]) for h in json.loads(p.with_suffix(".train.json").read_text())[
+        "history"]] for p in (shifted, whole, pieces)}
+    assert losses[pieces] == losses[whole]
+    assert losses[whole][0][0] != losses[shifted][0][0]
+    assert json.loads(whole.with_suffix(".train.json").read_text())["recipe"]["height_shift_m"] == 0.005
+    assert train(dataset, tmp_path / "bad.onnx", "sm2sm", "teacher-forcing", 1, "--height-shift-m", "0.05") == 2
+    assert "--height-shift-m must be 0 … 0.02, got 0.05" in capsys.readouterr().err
