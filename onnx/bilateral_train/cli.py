@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|first-command|budget|pick-seed …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|budget|pick-seed …`."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from . import contract
+from . import command_height, contract
 from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
@@ -112,6 +112,12 @@ def _parser() -> argparse.ArgumentParser:
     show = commands.add_parser("inspect", help="print an ONNX model's contract metadata")
     show.add_argument("model", type=Path)
 
+    height = commands.add_parser("command-height",
+                                 help="how far above the paper closed-loop trials' commanded tip stands while the pen writes")
+    height.add_argument("folders", type=Path, nargs="+", help="trial, set or eval folders (every samples.npy below)")
+    height.add_argument("--from-s", type=float, default=3.0, help="from this time in the trial (default 3 s)")
+    height.add_argument("--to-s", type=float, default=9.0, help="to this time (default 9 s)")
+
     first = commands.add_parser("first-command",
                                 help="how far a model's first commands are from the held-out demonstrations (mm)")
     first.add_argument("model", type=Path)
@@ -203,6 +209,10 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "first-command":
             from .diagnose import first_command_errors, report
             print(report(first_command_errors(args.model, args.data, args.steps, tuple(args.where))))
+        elif args.command == "command-height":
+            rows = [command_height.command_height(t, args.from_s, args.to_s)
+                    for t in command_height.trial_folders(args.folders)]
+            print(command_height.report(rows, args.from_s, args.to_s))
         elif args.command == "budget":
             print(table(args.records))
         elif args.command == "pick-seed":
@@ -214,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _inspect(args.model)
     except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError,
-            SeedPickError) as error:
+            SeedPickError, command_height.CommandHeightError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0
