@@ -64,9 +64,11 @@ FIRST_STEPS = 10
 # virtual master). Teacher-forced, an sm2sm model learns to trust its master input, which at run
 # time is its own prediction: letter B's virtual master then kept the height of the paper it
 # started believing in (z 8 mm above a 65 mm sheet while the pen wrote on it), whatever the
-# measured slave said. Fed back the master alone it must take the height from the slave; fed
-# back the slave too (the paper's AR) it also loses the cue, one step after a stroke starts,
-# of which stroke the writer chose, and hedged between B's stem and bowls (twelfth sitting).
+# measured slave said. Fed back the slave too (the paper's AR), it also loses the cue, one step
+# after a stroke starts, of which stroke the writer chose, and hedged between B's stem and bowls
+# (twelfth sitting). Measured with the master alone fed back (thirteenth sitting): the offline
+# gap closes, but the wrong height is held harder, since no demonstration shows a slave whose
+# height disagrees with its master's (what did hold it: --height-shift-m below).
 AR_FEEDBACKS = ("all", "master")
 # --height-shift-m moves each training window's motion up or down by a uniform random amount up
 # to this (both arms, kinematics.shift_height), as if the paper stood that much higher or lower.
