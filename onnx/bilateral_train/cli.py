@@ -17,7 +17,7 @@ from .export import ExportError, export_checkpoint
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
 from .selection import SPLITS, SelectionError
-from .train import AR_FEEDBACKS, FIRST_STEPS, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
+from .train import AR_FEEDBACKS, FIRST_STEPS, HEIGHT_SHIFT_T0, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,6 +54,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="move each training window's motion (both arms) up or down by a uniform random "
                           "amount up to M metres, as if the paper stood that much higher or lower: tip "
                           "path, tip velocity and tip force kept (default 0: the recordings as they are)")
+    fit.add_argument("--height-shift-t0", choices=HEIGHT_SHIFT_T0, default="shift",
+                     help="with --height-shift-m: shift the --t0-windows as well (default) or keep them at "
+                          "their recorded height, so the start from rest is learned at the demonstrated "
+                          "heights only")
     fit.add_argument("--init-from", type=Path, metavar="CHECKPOINT",
                      help="start from the best weights of another run on the same data and model size "
                           "(e.g. autoregressive after teacher forcing)")
@@ -191,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                 input_noise=args.input_noise,
                 ar_feedback=args.ar_feedback,
                 height_shift_m=args.height_shift_m,
+                height_shift_t0=args.height_shift_t0,
                 select_every=args.select_every,
                 select_split=args.select_split,
             )

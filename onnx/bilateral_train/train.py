@@ -78,6 +78,11 @@ AR_FEEDBACKS = ("all", "master")
 # with teacher forcing and with AR alike (thirteenth sitting). Shifted windows show it heights in
 # between, so the height must be read from the measured slave. Keep the shift under 10 mm and
 # the reported unseen heights (45, 65 mm) stay unseen: 55 ± 8 mm covers 47 … 63.
+# --height-shift-t0 keep leaves the --t0-windows at their recorded height: shifted, letter B's
+# start from rest went wrong even fed the recorded slave (it set off down the stem at 0.15 s
+# instead of 0.25 s and stalled 13 mm down it; fourteenth sitting), while the start was never
+# what failed at the unseen height.
+HEIGHT_SHIFT_T0 = ("shift", "keep")
 MAX_HEIGHT_SHIFT_M = 0.02
 
 
@@ -117,6 +122,7 @@ class Recipe:
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
     ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
     height_shift_m: float = 0.0  # each window moved up or down by up to this, m (kinematics.shift_height)
+    height_shift_t0: str = "shift"  # whether the t0 windows are shifted too (HEIGHT_SHIFT_T0)
     select_every: int | None = None  # closed-loop selection every N epochs …
     select_split: str | None = None  # … on this named split (selection.SPLITS)
 
@@ -167,6 +173,8 @@ class Recipe:
             raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
         if not (math.isfinite(self.height_shift_m) and 0 <= self.height_shift_m <= MAX_HEIGHT_SHIFT_M):
             raise ConfigError(f"--height-shift-m must be 0 … {MAX_HEIGHT_SHIFT_M}, got {self.height_shift_m}")
+        if self.height_shift_t0 not in HEIGHT_SHIFT_T0:
+            raise ConfigError(f"--height-shift-t0 must be one of {', '.join(HEIGHT_SHIFT_T0)}, got {self.height_shift_t0!r}")
         if self.ar_feedback not in AR_FEEDBACKS:
             raise ConfigError(f"--ar-feedback {self.ar_feedback!r}: expected one of {list(AR_FEEDBACKS)}")
         if self.ar_feedback == "master" and (self.kind != "sm2sm" or self.training != "autoregressive"):
@@ -219,7 +227,7 @@ class WindowSampler:
                  kind: str = "s2s", t0_windows: int = 0, window_starts: str = "any",
                  stroke_start_weight: float = 1.0, stroke_end_weight: float = 1.0,
                  first_steps_weight: float = 1.0, first_steps: int = FIRST_STEPS,
-                 height_shift_m: float = 0.0) -> None:
+                 height_shift_m: float = 0.0, height_shift_t0: str = "shift") -> None:
         raw = [s for t in trials for s in downsample(t.values)]
         self.trials = len(trials)
         self.prime = prime_steps
@@ -230,6 +238,7 @@ class WindowSampler:
         self.data = np.zeros((len(raw), prime_steps + int(self.lengths.max()), len(contract.VALUES)), np.float32)
         # With a height shift the windows are moved in SI units when drawn, then normalised.
         self.height_shift_m = height_shift_m
+        self.shift_t0 = height_shift_t0 == "shift"
         self.normaliser = normaliser
         self.si = np.zeros(self.data.shape) if height_shift_m else None
         for row, sequence in enumerate(raw):
@@ -331,7 +340,10 @@ class WindowSampler:
         with a shift, so runs without one draw the very windows they drew before it existed."""
         if not self.height_shift_m:
             return None
-        return rng.uniform(-self.height_shift_m, self.height_shift_m, size=batch)
+        shift = rng.uniform(-self.height_shift_m, self.height_shift_m, size=batch)
+        if not self.shift_t0:
+            shift[: self.t0_windows] = 0.0  # _pick puts the t0 windows first
+        return shift
 
     def _rows(self, which: np.ndarray, steps: np.ndarray, shift: np.ndarray | None) -> np.ndarray:
         """The normalised values at (`which`[b], `steps`[b, k]) as [k, b, 18], each row moved by
@@ -601,7 +613,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
                             recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight,
                             recipe.stroke_end_weight, recipe.first_steps_weight, recipe.first_steps,
-                            recipe.height_shift_m)
+                            recipe.height_shift_m, recipe.height_shift_t0)
     validation = validation_sequences(dataset.validation, normaliser, recipe.kind)
     prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]

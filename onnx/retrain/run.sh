@@ -103,6 +103,7 @@ strokes_recipe() {
     [[ -n ${6:-} ]] && name+="-first$6" && recipe+=(--first-steps-weight "$6")
     [[ -n ${7:-} && $7 != - ]] && name+="x$7" && recipe+=(--first-steps "$7")
     [[ -n ${9:-} && $9 != 0 ]] && name+="-hs$9" && recipe+=(--height-shift-m "$9")
+    [[ -n ${10:-} && ${10} != shift ]] && name+="-t0${10}" && recipe+=(--height-shift-t0 "${10}")
     return 0
 }
 # The whole script is one function, parsed before it runs, and the call and the exit are one
@@ -259,7 +260,8 @@ case "${1:-}" in
         # A letter's stroke-weighted recipe (A: pilot-writing-a-long-history-stroke5, B:
         # pilot-writing-b-long-t0-stroke5) with another training seed and stroke weights:
         # LETTER SEED START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|-
-        # [HISTORY]]]] (END_WEIGHT 1: the ends weigh like any step; INPUT_NOISE 0: none).
+        # [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]]] (END_WEIGHT 1: the ends weigh like any
+        # step; INPUT_NOISE 0: none; HEIGHT_SHIFT_T0 keep: the t = 0 windows stay unshifted).
         strokes_recipe "${@:2}"
         long_window "$letter" "$name-sm2sm-wo-ar" --training teacher-forcing --epochs 200 --patience 200 \
             --lr 3e-3 --select-every 10 "${recipe[@]}"

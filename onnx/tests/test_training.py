@@ -201,3 +201,29 @@ def test_height_shift_moves_each_window_and_its_history_and_resumes_bit_for_bit(
     assert json.loads(whole.with_suffix(".train.json").read_text())["recipe"]["height_shift_m"] == 0.005
     assert train(dataset, tmp_path / "bad.onnx", "sm2sm", "teacher-forcing", 1, "--height-shift-m", "0.05") == 2
     assert "--height-shift-m must be 0 … 0.02, got 0.05" in capsys.readouterr().err
+
+
+def test_height_shift_can_keep_the_t0_windows_at_their_recorded_height(dataset: Path, tmp_path: Path) -> None:
+    import numpy as np
+
+    from bilateral_train.dataset import Normaliser, load_dataset
+    from bilateral_train.kinematics import tip
+    from bilateral_train.train import WindowSampler
+
+    trials = load_dataset([dataset]).train
+    normaliser = Normaliser.fit(trials)
+    common = dict(prime_steps=2, kind="sm2sm", t0_windows=3)
+    plain = WindowSampler(trials, normaliser, 20, **common)
+    shifted = WindowSampler(trials, normaliser, 20, **common, height_shift_m=0.006)
+    kept = WindowSampler(trials, normaliser, 20, **common, height_shift_m=0.006, height_shift_t0="keep")
+    windows = {name: s.draw(np.random.default_rng(7), 8).numpy().astype(np.float64) * normaliser.span
+               + normaliser.minimum for name, s in (("plain", plain), ("shifted", shifted), ("kept", kept))}
+    rise = {name: tip(w[..., 0:3])[0, :, 2] - tip(windows["plain"][..., 0:3])[0, :, 2]
+            for name, w in windows.items() if name != "plain"}
+    # The t0 windows (the first three) stay where they were recorded; every other window is moved
+    # by the very shift it gets without the option (same generator draws).
+    assert np.abs(rise["kept"][:3]).max() < 1e-6 and np.abs(rise["shifted"][:3]).min() > 1e-5
+    np.testing.assert_allclose(rise["kept"][3:], rise["shifted"][3:], atol=1e-6)
+    assert train(dataset, tmp_path / "kept.onnx", "sm2sm", "teacher-forcing", 1, "--height-shift-m", "0.005",
+                 "--t0-windows", "2", "--height-shift-t0", "keep") == 0
+    assert json.loads((tmp_path / "kept.train.json").read_text())["recipe"]["height_shift_t0"] == "keep"
