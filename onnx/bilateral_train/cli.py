@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|budget|pick-seed …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|pick-seed …`."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from . import command_height, contract
+from . import command_height, contract, stroke_ends
 from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
@@ -122,6 +122,11 @@ def _parser() -> argparse.ArgumentParser:
     height.add_argument("--from-s", type=float, default=3.0, help="from this time in the trial (default 3 s)")
     height.add_argument("--to-s", type=float, default=9.0, help="to this time (default 9 s)")
 
+    ends = commands.add_parser("stroke-ends",
+                               help="how far each stroke's ink ends past the slave's position command (mm)")
+    ends.add_argument("folders", type=Path, nargs="+", help="trial, set or eval folders (every samples.npy below)")
+    ends.add_argument("--strokes", type=int, default=4, help="strokes per trial from its start (default 4)")
+
     first = commands.add_parser("first-command",
                                 help="how far a model's first commands are from the held-out demonstrations (mm)")
     first.add_argument("model", type=Path)
@@ -218,6 +223,9 @@ def main(argv: list[str] | None = None) -> int:
             rows = [command_height.command_height(t, args.from_s, args.to_s)
                     for t in command_height.trial_folders(args.folders)]
             print(command_height.report(rows, args.from_s, args.to_s))
+        elif args.command == "stroke-ends":
+            trials = [stroke_ends.stroke_ends(t, args.strokes) for t in command_height.trial_folders(args.folders)]
+            print(stroke_ends.report(trials, args.strokes))
         elif args.command == "budget":
             print(table(args.records))
         elif args.command == "pick-seed":
@@ -229,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _inspect(args.model)
     except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError,
-            SeedPickError, command_height.CommandHeightError) as error:
+            SeedPickError, command_height.CommandHeightError, stroke_ends.StrokeEndsError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0
