@@ -35,6 +35,53 @@ fn in_process(seed: u64) -> anyhow::Result<f64> {
     Ok(t0.elapsed().as_secs_f64())
 }
 
+/// Where the in-process trial's time goes: (the whole trial, the simulator's steps alone, the
+/// controller's steps alone), wall seconds, medians of `trials` seeds. The trial is stepped
+/// once as `in_process` does, recording every sample and command; then a fresh simulator is
+/// stepped through the recorded commands and a fresh controller through the recorded samples,
+/// so each part is timed on the very trajectory of the whole (both are deterministic).
+pub fn in_process_split(trials: usize) -> anyhow::Result<(f64, f64, f64)> {
+    let cond = Condition::Drawing {
+        inclination_deg: 20.0,
+        line: ReferenceLine::B,
+    };
+    let (mut whole, mut sim_only, mut ctrl_only) = (vec![], vec![], vec![]);
+    for seed in 0..trials as u64 {
+        let mut sim = Simulator::new(SimConfig::new(cond, seed))?;
+        let mut ctrl = BilateralController::new(ControllerConfig::default(), &sim.sensor());
+        let (mut samples, mut commands) = (Vec::with_capacity(4096), Vec::with_capacity(4096));
+        let t0 = Instant::now();
+        loop {
+            let s = sim.sensor();
+            let out = ctrl.step(&s);
+            sim.step(&out.command);
+            samples.push(s);
+            commands.push(out.command);
+            if s.flags & shared::msg::SensorSample::FLAG_LAST != 0 {
+                break;
+            }
+        }
+        whole.push(t0.elapsed().as_secs_f64());
+        let mut sim = Simulator::new(SimConfig::new(cond, seed))?;
+        let t0 = Instant::now();
+        for command in &commands {
+            std::hint::black_box(sim.step(command));
+        }
+        sim_only.push(t0.elapsed().as_secs_f64());
+        let mut ctrl = BilateralController::new(ControllerConfig::default(), &samples[0]);
+        let t0 = Instant::now();
+        for sample in &samples {
+            std::hint::black_box(ctrl.step(sample));
+        }
+        ctrl_only.push(t0.elapsed().as_secs_f64());
+    }
+    Ok((
+        median(&mut whole),
+        median(&mut sim_only),
+        median(&mut ctrl_only),
+    ))
+}
+
 /// `--config` text that makes a lockstep set start fresh processes for every trial (what
 /// every set did before sets ran through one set of processes).
 pub const PER_TRIAL_CONFIG: &str = "[supervisor]\nprocesses_per_trial = true\n";
