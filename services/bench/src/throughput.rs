@@ -82,6 +82,27 @@ pub fn in_process_split(trials: usize) -> anyhow::Result<(f64, f64, f64)> {
     ))
 }
 
+/// The error for a set command that exited unsuccessfully: its exit status, the verdict lines
+/// it printed (how many trials were lost or ended in safe stop, and where the evidence is),
+/// its warnings, and the output folder, kept rather than deleted so the lost trial can be
+/// read (a set's exit status 1 means a trial faulted, not that the command broke).
+fn command_failed(what: &str, o: &std::process::Output, out: tempfile::TempDir) -> anyhow::Error {
+    let kept = out.keep();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let last = |text: &str, n: usize, keep: &dyn Fn(&str) -> bool| {
+        let lines: Vec<&str> = text.lines().filter(|l| keep(l)).collect();
+        lines[lines.len().saturating_sub(n)..].join("\n  ")
+    };
+    anyhow::anyhow!(
+        "{what} exited with {}; its output folder is kept in {}\n  {}\n  {}",
+        o.status,
+        kept.display(),
+        last(&stdout, 6, &|_| true),
+        last(&stderr, 10, &|l| l.contains("WARN") || l.contains("ERROR")),
+    )
+}
+
 /// `--config` text that makes a lockstep set start fresh processes for every trial (what
 /// every set did before sets ran through one set of processes).
 pub const PER_TRIAL_CONFIG: &str = "[supervisor]\nprocesses_per_trial = true\n";
@@ -123,7 +144,7 @@ pub fn lockstep_set(bin_dir: &Path, trials: usize, per_trial: bool) -> anyhow::R
         .context("bilateral teleop")?;
     let command_s = t0.elapsed().as_secs_f64();
     if !o.status.success() {
-        bail!("bilateral teleop: {}", String::from_utf8_lossy(&o.stderr));
+        return Err(command_failed("bilateral teleop", &o, out));
     }
     let mut procs = Vec::with_capacity(trials);
     for i in 0..trials {
@@ -202,7 +223,7 @@ pub fn eval_sweep(
         .context("bilateral eval")?;
     let wall_s = t0.elapsed().as_secs_f64();
     if !o.status.success() {
-        bail!("bilateral eval: {}", String::from_utf8_lossy(&o.stderr));
+        return Err(command_failed("bilateral eval", &o, out));
     }
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(sweep.join("results.json"))?)?;
@@ -226,4 +247,36 @@ pub fn sweep_model(models: &Path, task: Task) -> Option<std::path::PathBuf> {
         .collect();
     found.sort();
     found.into_iter().next()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    #[test]
+    fn a_failed_set_names_its_verdict_and_keeps_its_folder() {
+        let out = tempfile::tempdir().unwrap();
+        std::fs::write(out.path().join("evidence"), "x").unwrap();
+        let o = std::process::Output {
+            status: std::process::ExitStatus::from_raw(1 << 8),
+            stdout: b"30 trials of drawing: 29 successful (96.7 %), in set\n1 of 30 trials were LOST (a process failed)\nexit status 1\n".to_vec(),
+            stderr: b"INFO trial 0: processes\nWARN trial 7: recorder: no world sample\nINFO trial 8\n".to_vec(),
+        };
+        let message = command_failed("bilateral teleop", &o, out).to_string();
+        assert!(message.contains("exited with exit status: 1"), "{message}");
+        assert!(message.contains("1 of 30 trials were LOST"), "{message}");
+        assert!(
+            message.contains("WARN trial 7: recorder: no world sample"),
+            "{message}"
+        );
+        assert!(!message.contains("INFO trial 8"), "{message}");
+        let kept = message
+            .split("kept in ")
+            .nth(1)
+            .and_then(|rest| rest.lines().next())
+            .unwrap();
+        assert!(Path::new(kept).join("evidence").exists(), "{message}");
+        std::fs::remove_dir_all(kept).unwrap();
+    }
 }
