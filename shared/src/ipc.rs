@@ -375,6 +375,27 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .map_err(|x| e(cause(x)))
 }
 
+/// Connections iceoryx2 failed to establish in this process (a publisher to a new subscriber
+/// or a subscriber to a new publisher), counted by the degradation handler every port here
+/// gets. iceoryx2 retries such a connection only when the counterpart list changes again, so
+/// one failure can silence a topic for the rest of the run: the recorder names it when it
+/// stalls (seen: the world batches of fresh per-trial processes, 1–3 % of trials on a quiet
+/// 2-core host; docs/status.md).
+static CONNECTION_FAILURES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// [`CONNECTION_FAILURES`] so far.
+pub fn connection_failures() -> u64 {
+    CONNECTION_FAILURES.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+fn count_degradation(
+    _cause: iceoryx2::port::DegradationCause,
+    _info: &iceoryx2::port::DegradationInfo,
+) -> iceoryx2::port::DegradationAction {
+    CONNECTION_FAILURES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    iceoryx2::port::DegradationAction::Warn
+}
+
 /// Opens (or creates) one of the topics with its fixed QoS.
 pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
     /// Service name.
@@ -407,6 +428,7 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
             .publisher_builder()
             .backpressure_strategy(strategy)
             .max_loaned_samples(2)
+            .set_degradation_handler(count_degradation)
             .create()
             .map_err(|x| IpcError::Port {
                 port: "publisher",
@@ -420,6 +442,7 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
         Self::service(node)?
             .subscriber_builder()
             .buffer_size(Self::BUFFER)
+            .set_degradation_handler(count_degradation)
             .create()
             .map_err(|x| IpcError::Port {
                 port: "subscriber",
@@ -471,6 +494,18 @@ pub fn send<T: Topic>(publisher: &Pub<T>, value: T) -> bool {
     match publisher.loan_uninit() {
         Ok(sample) => sample.write_payload(value).send().is_ok(),
         Err(_) => false,
+    }
+}
+
+/// [`send`], returning how many subscribers the sample reached (`None`: iceoryx2 refused).
+/// A lossless recorded topic whose send reaches none while its recorder listens has lost
+/// that sample: iceoryx2 left the connection unmade (seen for the world batches of fresh
+/// per-trial processes, about one trial in a hundred on a quiet 2-core host).
+#[inline]
+pub fn send_reaching<T: Topic>(publisher: &Pub<T>, value: T) -> Option<usize> {
+    match publisher.loan_uninit() {
+        Ok(sample) => sample.write_payload(value).send().ok(),
+        Err(_) => None,
     }
 }
 
@@ -590,6 +625,12 @@ impl Refusals {
         if !send(publisher, value) {
             self.sends.set(self.sends.get() + 1);
         }
+    }
+
+    /// Counts a send refused elsewhere (a caller that needs [`send_reaching`]'s count).
+    #[inline]
+    pub fn count_refused_send(&self) {
+        self.sends.set(self.sends.get() + 1);
     }
 
     /// Notifies the event's listeners and counts a refusal.

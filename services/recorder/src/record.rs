@@ -67,6 +67,25 @@ impl Ports {
     }
 }
 
+/// iceoryx2's connection failures in this process, as a stall's cause: a subscriber that
+/// could not connect to a new publisher receives nothing from it, and iceoryx2 does not retry.
+fn unmade_connections() -> Option<String> {
+    let n = ipc::connection_failures();
+    (n > 0).then(|| {
+        format!("{n} connection(s) to a new publisher or subscriber could not be made, and iceoryx2 does not retry them")
+    })
+}
+
+/// A stall with every state in and not one world sample: the simulator publishes its world
+/// right after each sample the states answer, so it did not stop; the subscriber was never
+/// connected (seen in 1–3 % of fresh per-trial processes on a quiet 2-core host while the
+/// simulator's sends reported delivery; docs/status.md).
+fn world_never_connected(with_world: bool, states: u64, worlds: u64) -> Option<String> {
+    (with_world && states >= 2 * shared::msg::WORLD_BATCH as u64 && worlds == 0).then(|| {
+        format!("{states} states but no world sample: the world subscriber was never connected to the simulator's publisher")
+    })
+}
+
 /// Why a recording failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -205,7 +224,15 @@ pub fn record(
                     states: joiner.states_received(),
                     worlds: joiner.worlds_received(),
                     idle_s: idle.as_secs_f64(),
-                    receive_error: receive_error.clone(),
+                    receive_error: receive_error.clone().or_else(unmade_connections).or_else(
+                        || {
+                            world_never_connected(
+                                ports.world.is_some(),
+                                joiner.states_received(),
+                                joiner.worlds_received(),
+                            )
+                        },
+                    ),
                 });
             }
             ports.pause(joiner.states_received() >= expected);
@@ -252,5 +279,10 @@ mod tests {
             "{text}"
         );
         assert!(stalled(None).to_string().ends_with("a publisher stopped"));
+        let unconnected = world_never_connected(true, 3001, 0).unwrap();
+        assert!(unconnected.contains("never connected"), "{unconnected}");
+        assert_eq!(world_never_connected(true, 3001, 64), None);
+        assert_eq!(world_never_connected(false, 3001, 0), None);
+        assert_eq!(world_never_connected(true, 10, 0), None);
     }
 }

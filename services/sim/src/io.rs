@@ -21,6 +21,8 @@ pub struct SimDevice {
     /// World batches iceoryx2 refused (a lost ground-truth batch leaves a gap the recorder
     /// reports; this says where it came from).
     world_refused: ipc::Refusals,
+    /// World batches sent that reached no subscriber (lost if a recorder was listening).
+    world_unheard: u64,
 }
 
 impl SimDevice {
@@ -31,6 +33,7 @@ impl SimDevice {
             world: None,
             pending: Box::default(),
             world_refused: ipc::Refusals::default(),
+            world_unheard: 0,
         }
     }
 
@@ -39,12 +42,21 @@ impl SimDevice {
         self.world_refused.counts().sends
     }
 
+    /// World batches that reached no subscriber since the start.
+    pub fn world_batches_unheard(&self) -> u64 {
+        self.world_unheard
+    }
+
     /// Sends the world samples not sent yet, if any.
     #[inline]
     fn send_pending(&mut self) {
         if let Some(world) = &self.world {
             if !self.pending.is_empty() {
-                self.world_refused.send(world, *self.pending);
+                match ipc::send_reaching(world, *self.pending) {
+                    None => self.world_refused.count_refused_send(),
+                    Some(0) => self.world_unheard += 1,
+                    Some(_) => {}
+                }
             }
         }
         self.pending.clear();

@@ -133,8 +133,15 @@ fn finish_trace(sim: &Simulator, mut trace: DatasetWriter<TraceRecord>) -> Resul
     Ok(())
 }
 
-/// Says how many world batches iceoryx2 refused (the recorder then finds the gap).
+/// Says how many world batches iceoryx2 refused or delivered to nobody (the recorder then
+/// finds the gap).
 fn report_world_refusals(device: &SimDevice) {
+    let unheard = device.world_batches_unheard();
+    if unheard > 0 {
+        tracing::warn!(
+            "sim: {unheard} world batches reached no subscriber (iceoryx2 has no connection to the recorder)"
+        );
+    }
     let refused = device.world_sends_refused();
     if refused > 0 {
         tracing::warn!(
