@@ -491,10 +491,7 @@ impl Topic for ControlEvent {
 /// publisher's strategy allows).
 #[inline]
 pub fn send<T: Topic>(publisher: &Pub<T>, value: T) -> bool {
-    match publisher.loan_uninit() {
-        Ok(sample) => sample.write_payload(value).send().is_ok(),
-        Err(_) => false,
-    }
+    send_reaching(publisher, value).is_some()
 }
 
 /// [`send`], returning how many subscribers the sample reached (`None`: iceoryx2 refused).
