@@ -253,12 +253,12 @@ STROKE_DOWN_RECORDS = 50
 STROKE_LIFT_RECORDS = 300
 
 
-def _strokes(marking: np.ndarray) -> list[tuple[int, int]]:
+def pen_down_runs(marking: np.ndarray, min_records: int = STROKE_DOWN_RECORDS) -> list[tuple[int, int]]:
     """(first record, record after the last) of every stroke: the pen on the paper at least
-    STROKE_DOWN_RECORDS."""
+    `min_records`."""
     down = np.concatenate(([False], marking.astype(bool), [False]))
     edges = np.flatnonzero(down[1:] != down[:-1])  # in the original records: starts, ends, …
-    return [(int(b), int(e)) for b, e in zip(edges[::2], edges[1::2]) if e - b >= STROKE_DOWN_RECORDS]
+    return [(int(b), int(e)) for b, e in zip(edges[::2], edges[1::2]) if e - b >= min_records]
 
 
 def stroke_start_records(path: Path) -> list[int]:
@@ -269,7 +269,7 @@ def stroke_start_records(path: Path) -> list[int]:
     marking = _recorded_field(path, "marking", "stroke starts (--stroke-start-weight)")
     starts = []
     last_end = -STROKE_LIFT_RECORDS
-    for begin, end in _strokes(marking):
+    for begin, end in pen_down_runs(marking):
         if begin - last_end >= STROKE_LIFT_RECORDS:
             starts.append(begin)
         last_end = end
@@ -282,7 +282,7 @@ def stroke_end_records(path: Path) -> list[int]:
     starts at least STROKE_LIFT_RECORDS later, or none does (the pen brushing the paper again
     during the lift is not a stroke)."""
     marking = _recorded_field(path, "marking", "stroke ends (--stroke-end-weight)")
-    strokes = _strokes(marking)
+    strokes = pen_down_runs(marking)
     ends = []
     for k, (_, end) in enumerate(strokes):
         if end >= len(marking):

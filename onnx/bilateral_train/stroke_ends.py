@@ -3,11 +3,11 @@ against where the slave's position command stood at that instant: the tip of `th
 (the model's virtual master in autonomous trials, the master in teleoperation), or of
 `theta_m` in recordings without it.
 
-In a demonstration the ink of every stroke ends within a millimetre of the master, 10–30 ms
-after it stops. In closed loop the slave also has a force command (the model's predicted
-master torque): when that torque still pushes along the stroke after the commanded position
-has stopped, the pen slides on past it until the lift, and letter A's feet ran 3–6 mm past
-their command and out of the outline (retrain/README.md, fourteenth sitting). `past` is the
+In a demonstration the ink of letter A's legs ends 0–0.6 mm short of the master, 10–30 ms
+after it stops. In closed loop the slave follows the model's velocity and torque commands as
+well as its position: where those do not stop with the position, the pen slides on until the
+lift, and letter A's first leg ran 4.7 mm (55 mm paper) and 7.5 mm (65 mm) past its command
+on average, up to 12 mm, out of the outline (retrain/README.md, fourteenth sitting). `past` is the
 signed distance from the commanded tip to the end of the ink along the stroke's direction
 (positive: the ink ran beyond the command)."""
 
@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .command_height import trial_folders
+from .dataset import pen_down_runs
 from .kinematics import tip
 
 # A stroke is an inked run at least this long (1 ms samples): shorter runs are touch-downs.
@@ -28,13 +28,6 @@ MIN_STROKE_SAMPLES = 100
 
 class StrokeEndsError(ValueError):
     """A samples.npy without the fields a stroke's end is read from."""
-
-
-def strokes(marking: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) sample of every inked run of at least MIN_STROKE_SAMPLES samples."""
-    edges = np.diff(np.concatenate(([0], (marking != 0).astype(np.int8), [0])))
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return [(int(a), int(b) - 1) for a, b in zip(starts, stops) if b - a >= MIN_STROKE_SAMPLES]
 
 
 def stroke_ends(trial: Path, count: int) -> dict[str, Any]:
@@ -50,7 +43,8 @@ def stroke_ends(trial: Path, count: int) -> dict[str, Any]:
     command = tip(np.stack([samples[f"{source}{j}"] for j in (1, 2, 3)], axis=1))[:, :2]
     ink = np.stack([samples["tip_s_x"], samples["tip_s_y"]], axis=1)
     rows = []
-    for first, last in strokes(samples["marking"])[:count]:
+    for first, end in pen_down_runs(samples["marking"], MIN_STROKE_SAMPLES)[:count]:
+        last = end - 1
         along = ink[last] - ink[first]
         length = float(np.linalg.norm(along))
         direction = along / length if length > 0 else np.zeros(2)
@@ -60,7 +54,6 @@ def stroke_ends(trial: Path, count: int) -> dict[str, Any]:
             "end_s": float(samples["time_s"][last]),
             "ink_m": float(np.linalg.norm(np.diff(ink[first:last + 1], axis=0), axis=1).sum()),
             "past_m": float(gap @ direction),
-            "gap_m": float(np.linalg.norm(gap)),
         })
     return {"trial": str(trial), "command": source, "paper_height_m": float(samples["paper_height_m"][0]),
             "strokes": rows}

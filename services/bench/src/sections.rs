@@ -453,7 +453,7 @@ fn throughput_rows(
     let single = throughput::in_process_median(5)?;
     // Where the in-process baseline's time goes (issue 18: once the exchange and the trial
     // boundaries are cheap, what is left is the stepping itself).
-    let (whole, sim_only, ctrl_only) = throughput::in_process_split(5)?;
+    let (sim_only, ctrl_only) = throughput::in_process_split(5)?;
     let t = throughput::TRIAL_S;
     rows.push(
         Row::new(
@@ -470,7 +470,7 @@ fn throughput_rows(
             "issue 18's target: ≥ 200× on this 2-core machine; of the in-process trial's {:.1} ms \
              the simulator's steps alone take {:.1} ms and the controller's {:.2} ms, on the same \
              trajectory",
-            whole * 1e3,
+            single * 1e3,
             sim_only * 1e3,
             ctrl_only * 1e3
         )),

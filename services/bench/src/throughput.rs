@@ -35,22 +35,21 @@ fn in_process(seed: u64) -> anyhow::Result<f64> {
     Ok(t0.elapsed().as_secs_f64())
 }
 
-/// Where the in-process trial's time goes: (the whole trial, the simulator's steps alone, the
-/// controller's steps alone), wall seconds, medians of `trials` seeds. The trial is stepped
-/// once as `in_process` does, recording every sample and command; then a fresh simulator is
-/// stepped through the recorded commands and a fresh controller through the recorded samples,
-/// so each part is timed on the very trajectory of the whole (both are deterministic).
-pub fn in_process_split(trials: usize) -> anyhow::Result<(f64, f64, f64)> {
+/// Where the in-process trial's time goes: (the simulator's steps alone, the controller's
+/// steps alone), wall seconds, medians of `trials` seeds. Each trial is stepped once untimed as
+/// [`in_process`] does, recording every sample and command; then a fresh simulator is stepped
+/// through the recorded commands and a fresh controller through the recorded samples, so each
+/// part is timed on the very trajectory of the whole (both are deterministic).
+pub fn in_process_split(trials: usize) -> anyhow::Result<(f64, f64)> {
     let cond = Condition::Drawing {
         inclination_deg: 20.0,
         line: ReferenceLine::B,
     };
-    let (mut whole, mut sim_only, mut ctrl_only) = (vec![], vec![], vec![]);
+    let (mut sim_only, mut ctrl_only) = (vec![], vec![]);
     for seed in 0..trials as u64 {
         let mut sim = Simulator::new(SimConfig::new(cond, seed))?;
         let mut ctrl = BilateralController::new(ControllerConfig::default(), &sim.sensor());
         let (mut samples, mut commands) = (Vec::with_capacity(4096), Vec::with_capacity(4096));
-        let t0 = Instant::now();
         loop {
             let s = sim.sensor();
             let out = ctrl.step(&s);
@@ -61,7 +60,6 @@ pub fn in_process_split(trials: usize) -> anyhow::Result<(f64, f64, f64)> {
                 break;
             }
         }
-        whole.push(t0.elapsed().as_secs_f64());
         let mut sim = Simulator::new(SimConfig::new(cond, seed))?;
         let t0 = Instant::now();
         for command in &commands {
@@ -75,11 +73,7 @@ pub fn in_process_split(trials: usize) -> anyhow::Result<(f64, f64, f64)> {
         }
         ctrl_only.push(t0.elapsed().as_secs_f64());
     }
-    Ok((
-        median(&mut whole),
-        median(&mut sim_only),
-        median(&mut ctrl_only),
-    ))
+    Ok((median(&mut sim_only), median(&mut ctrl_only)))
 }
 
 /// The error for a set command that exited unsuccessfully: its exit status, the verdict lines
