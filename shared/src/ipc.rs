@@ -358,6 +358,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     service: &'static str,
     buffer: usize,
+    history: usize,
     safe_overflow: bool,
     publishers: usize,
 ) -> Result<PubSubFactory<Ipc, T, ()>, IpcError> {
@@ -366,7 +367,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
     node.service_builder(&name)
         .publish_subscribe::<T>()
         .subscriber_max_buffer_size(buffer)
-        .history_size(0)
+        .history_size(history)
         .enable_safe_overflow(safe_overflow)
         .max_publishers(publishers)
         .max_subscribers(topics::MAX_SUBSCRIBERS)
@@ -406,6 +407,9 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
     const SAFE_OVERFLOW: bool;
     /// Most publishers (one per process that writes the topic, plus a test probe).
     const PUBLISHERS: usize = 2;
+    /// The samples each publisher keeps for a subscriber that asks for them on connecting
+    /// ([`Topic::late_subscriber`]); an ordinary [`Topic::subscriber`] asks for none.
+    const HISTORY: usize = 0;
 
     /// The service's port factory.
     fn service(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Self, ()>, IpcError> {
@@ -413,6 +417,7 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
             node,
             Self::NAME,
             Self::BUFFER,
+            Self::HISTORY,
             Self::SAFE_OVERFLOW,
             Self::PUBLISHERS,
         )
@@ -437,19 +442,32 @@ pub trait Topic: Debug + ZeroCopySend + Copy + Sized + 'static {
             })
     }
 
-    /// A subscriber with the topic's buffer.
+    /// A subscriber with the topic's buffer: it receives what is published from its
+    /// connection on, nothing sent before.
     fn subscriber(node: &Node<Ipc>) -> Result<Sub<Self>, IpcError> {
-        Self::service(node)?
-            .subscriber_builder()
-            .buffer_size(Self::BUFFER)
-            .set_degradation_handler(count_degradation)
-            .create()
-            .map_err(|x| IpcError::Port {
-                port: "subscriber",
-                service: Self::NAME,
-                source: cause(x),
-            })
+        subscriber_with_history::<Self>(node, 0)
     }
+
+    /// A subscriber that also receives the last [`Topic::HISTORY`] samples each publisher
+    /// sent before it connected: the replacement for a subscriber iceoryx2 never connected
+    /// (the recorder's world, docs/status.md), which must not lose what was sent meanwhile.
+    fn late_subscriber(node: &Node<Ipc>) -> Result<Sub<Self>, IpcError> {
+        subscriber_with_history::<Self>(node, Self::HISTORY)
+    }
+}
+
+fn subscriber_with_history<T: Topic>(node: &Node<Ipc>, history: usize) -> Result<Sub<T>, IpcError> {
+    T::service(node)?
+        .subscriber_builder()
+        .buffer_size(T::BUFFER)
+        .history_request(history)
+        .set_degradation_handler(count_degradation)
+        .create()
+        .map_err(|x| IpcError::Port {
+            port: "subscriber",
+            service: T::NAME,
+            source: cause(x),
+        })
 }
 
 impl Topic for SensorSample {
@@ -472,7 +490,15 @@ impl Topic for WorldBatch {
     // As many cycles as the state topic holds.
     const BUFFER: usize = topics::RECORDED_BUFFER / crate::msg::WORLD_BATCH;
     const SAFE_OVERFLOW: bool = false;
+    // 1 024 cycles: the recorder reopens a world subscriber that received nothing after 2,
+    // 4 and 6 batches of states ([`WORLD_RECONNECT_BATCHES`]), when at most 7 were sent.
+    const HISTORY: usize = 16;
 }
+
+/// The recorder reopens its world subscriber when this many batches' worth of controller
+/// states have arrived and not one world sample: the simulator publishes each batch as its
+/// last sample is sent, so by then the world should have come ([`Topic::late_subscriber`]).
+pub const WORLD_RECONNECT_BATCHES: usize = 2;
 impl Topic for ModelCommand {
     const NAME: &'static str = topics::MODEL_COMMAND;
     const BUFFER: usize = topics::HARDWARE_BUFFER;

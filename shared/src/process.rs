@@ -62,10 +62,33 @@ pub const READY_LINE: &str = "READY";
 /// the reason to the supervisor.
 pub const EXIT_NO_SPACE: u8 = 28;
 
+/// Exit status of a recorder whose subscriber iceoryx2 never connected to its publisher while
+/// the other recorded stream came in full (EX_TEMPFAIL's number): nothing was wrong with the
+/// trial, and the same trial through fresh processes records what it should
+/// ([`UNCONNECTED_REASON`]; docs/status.md).
+pub const EXIT_UNCONNECTED: u8 = 75;
+
+/// [`exit_reason`] of [`EXIT_UNCONNECTED`]. iceoryx2 0.10 at times does not tell a port about
+/// a counterpart created after it (eclipse-iceoryx/iceoryx2#129) and retries only when the
+/// list of counterparts changes again.
+pub const UNCONNECTED_REASON: &str =
+    "iceoryx2 never connected a recorder subscriber to its publisher (eclipse-iceoryx/iceoryx2#129)";
+
 /// What an exit status of ours means, where it means more than "failed".
 pub fn exit_reason(code: i32) -> Option<&'static str> {
-    (code == i32::from(EXIT_NO_SPACE))
-        .then_some("no space left on the device: its files could not be written")
+    if code == i32::from(EXIT_NO_SPACE) {
+        Some("no space left on the device: its files could not be written")
+    } else if code == i32::from(EXIT_UNCONNECTED) {
+        Some(UNCONNECTED_REASON)
+    } else {
+        None
+    }
+}
+
+/// Whether an exit status in words (`describe_exit` of the supervisor) is
+/// [`EXIT_UNCONNECTED`]'s.
+pub fn status_means_unconnected(status: &str) -> bool {
+    status.contains(UNCONNECTED_REASON)
 }
 
 /// The exit status for a failure: [`EXIT_NO_SPACE`] when any error in `e`'s chain is the

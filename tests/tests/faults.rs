@@ -76,6 +76,59 @@ fn the_recorder_fails_loudly_on_a_gap() {
     let _ = ipc::remove_run_files(&prefix);
 }
 
+/// The failure iceoryx2 0.10 makes now and then with fresh processes (docs/status.md), made on
+/// purpose: a world publisher that exists but never sends, and every state. The recorder must
+/// exit with the status that tells the set runner to run the trial again (and only that one),
+/// and say which subscriber was left without its publisher.
+#[test]
+fn a_recorder_never_connected_to_the_world_says_so_with_its_own_exit_status() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("bl_unconnected_{}_", std::process::id());
+    let rec = Command::new(bin("bilateral-recorder"))
+        .args(["--out", dir.path().to_str().unwrap(), "--cycles", "400"])
+        .args(["--task", "drawing", "--stall-timeout-s", "0.5"])
+        .args(["--prefix", &prefix])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let node = ipc::node("test_publisher", &prefix).unwrap();
+    let state = BilateralState::publisher(&node, Delivery::Lossless).unwrap();
+    let _silent_world = WorldBatch::publisher(&node, Delivery::Lossless).unwrap();
+    let t0 = Instant::now();
+    while ipc::subscriber_count::<BilateralState>(&node).unwrap() == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "recorder never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for cycle in 0..400 {
+        ipc::send(
+            &state,
+            BilateralState {
+                cycle,
+                ..Default::default()
+            },
+        );
+    }
+    let out = rec.wait_with_output().unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(i32::from(shared::process::EXIT_UNCONNECTED)),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("400 states and 0 world samples")
+            && msg.contains("the world subscriber was never connected")
+            && msg.contains("reopening the world subscriber (3 of 3"),
+        "{msg}"
+    );
+    drop((state, _silent_world, node));
+    let _ = ipc::remove_run_files(&prefix);
+}
+
 fn pids_of(name: &str, marker: &str) -> Vec<i32> {
     let mut pids = Vec::new();
     for e in std::fs::read_dir("/proc").unwrap().flatten() {

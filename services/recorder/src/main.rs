@@ -58,7 +58,17 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             tracing::error!("recorder: {e:#}");
-            ExitCode::from(shared::process::failure_exit_code(e.as_ref()))
+            let unconnected = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<RecordError>(),
+                    Some(RecordError::Unconnected { .. })
+                )
+            });
+            ExitCode::from(if unconnected {
+                shared::process::EXIT_UNCONNECTED
+            } else {
+                shared::process::failure_exit_code(e.as_ref())
+            })
         }
     }
 }
@@ -70,7 +80,7 @@ fn run() -> Result<ExitCode> {
         .prefix
         .clone()
         .unwrap_or_else(shared::ipc::prefix_from_env);
-    let ports =
+    let mut ports =
         Ports::open(&prefix, args.world, args.clock).context("opening the recorder's ports")?;
     let timeouts = Timeouts {
         first: Duration::from_secs_f64(args.first_timeout_s),
@@ -87,7 +97,7 @@ fn run() -> Result<ExitCode> {
             let writer =
                 DatasetWriter::<SampleRecord>::create(&path)?.durability(Durability::Committer);
             let code = record_trial(
-                &ports,
+                &mut ports,
                 &args,
                 condition,
                 writer,
@@ -109,14 +119,16 @@ fn run() -> Result<ExitCode> {
     let path = out.join("samples.npy");
     let writer = DatasetWriter::<SampleRecord>::create(&path)?;
     shared::process::notify_ready();
-    let code = record_trial(&ports, &args, condition, writer, &path, cycles, timeouts)?;
+    let code = record_trial(
+        &mut ports, &args, condition, writer, &path, cycles, timeouts,
+    )?;
     Ok(ExitCode::from(code))
 }
 
 /// Records one trial into `writer` (at `path`); the exit status it calls for (0, or 130 when
 /// interrupted), or the error that broke the recording.
 fn record_trial(
-    ports: &Ports,
+    ports: &mut Ports,
     args: &Args,
     condition: Condition,
     writer: DatasetWriter<SampleRecord>,

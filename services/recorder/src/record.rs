@@ -53,6 +53,18 @@ impl Ports {
         })
     }
 
+    /// Replaces the world subscriber by one that receives the batches the simulator's
+    /// publisher keeps ([`Topic::late_subscriber`]): a new port is a change in the service's
+    /// subscriber list, which makes both sides connect afresh.
+    fn reopen_world(&mut self) -> Result<(), IpcError> {
+        if self.world.is_some() {
+            // The old port goes first: the service allows only so many subscribers.
+            self.world = None;
+            self.world = Some(WorldBatch::late_subscriber(&self.node)?);
+        }
+        Ok(())
+    }
+
     /// Waits before the next drain: realtime, [`DRAIN_PERIOD`]; lockstep, until the
     /// controller says a batch waits (or, once every state is in, briefly for the last world
     /// samples).
@@ -76,14 +88,34 @@ fn unmade_connections() -> Option<String> {
     })
 }
 
-/// A stall with every state in and not one world sample: the simulator publishes its world
-/// right after each sample the states answer, so it did not stop; the subscriber was never
-/// connected (seen in 1–3 % of fresh per-trial processes on a quiet 2-core host while the
-/// simulator's sends reported delivery; docs/status.md).
-fn world_never_connected(with_world: bool, states: u64, worlds: u64) -> Option<String> {
-    (with_world && states >= 2 * shared::msg::WORLD_BATCH as u64 && worlds == 0).then(|| {
-        format!("{states} states but no world sample: the world subscriber was never connected to the simulator's publisher")
-    })
+/// The stream whose subscriber was never connected, when a stall has one stream empty and
+/// the other two batches or more in: the simulator publishes its world right after each sample
+/// the states answer, so neither publisher stopped (seen in 1–3 % of fresh per-trial processes
+/// on a quiet 2-core host while the publishers' sends reported delivery; docs/status.md).
+fn never_connected(with_world: bool, states: u64, worlds: u64) -> Option<&'static str> {
+    let plenty = 2 * shared::msg::WORLD_BATCH as u64;
+    if !with_world {
+        None
+    } else if states >= plenty && worlds == 0 {
+        Some("world")
+    } else if worlds >= plenty && states == 0 {
+        Some("state")
+    } else {
+        None
+    }
+}
+
+/// How often the recorder reopens a world subscriber that received nothing, at
+/// [`ipc::WORLD_RECONNECT_BATCHES`], twice and three times as many batches of states: the
+/// publisher keeps [`Topic::HISTORY`] batches, more than the last one leaves behind.
+const WORLD_REOPENS: u64 = 3;
+
+/// Whether the world subscriber should be reopened now, after `reopened` reopens: states have
+/// come for the next threshold's batches and the world not at all (a subscriber iceoryx2 never
+/// connected to the simulator's publisher; docs/status.md).
+fn world_reopen_due(with_world: bool, states: u64, worlds: u64, reopened: u64) -> bool {
+    let due_at = (reopened + 1) * (ipc::WORLD_RECONNECT_BATCHES * shared::msg::WORLD_BATCH) as u64;
+    with_world && worlds == 0 && reopened < WORLD_REOPENS && states >= due_at
 }
 
 /// Why a recording failed.
@@ -114,6 +146,20 @@ pub enum RecordError {
         /// The first failure iceoryx2 reported while receiving, if any: then the data may
         /// have been sent but never reached this process.
         receive_error: Option<String>,
+    },
+    /// One recorded stream came in full and the other not at all: iceoryx2 never connected
+    /// that subscriber to its publisher ([`shared::process::UNCONNECTED_REASON`]); the file
+    /// holds no record. The trial itself ran; fresh processes record it.
+    #[error("{states} states and {worlds} world samples received, then nothing for {idle_s:.1} s: the {stream} subscriber was never connected to its publisher ({})", shared::process::UNCONNECTED_REASON)]
+    Unconnected {
+        /// "state" or "world".
+        stream: &'static str,
+        /// State samples received.
+        states: u64,
+        /// World samples received.
+        worlds: u64,
+        /// How long it waited, s.
+        idle_s: f64,
     },
     /// SIGINT/SIGTERM before the run ended; the file holds what arrived.
     #[error("interrupted after {written} of {expected} records")]
@@ -153,7 +199,7 @@ fn take<T>(received: Result<Option<T>, IpcError>, first_error: &mut Option<Strin
 /// received) in every outcome but a dataset error; only the caller decides whether the trial
 /// counts as complete.
 pub fn record(
-    ports: &Ports,
+    ports: &mut Ports,
     joiner: &mut Joiner,
     mut writer: DatasetWriter<SampleRecord>,
     expected: u64,
@@ -163,6 +209,7 @@ pub fn record(
     let mut last_progress = Instant::now();
     // Kept, not logged at once: a failing receive repeats every poll.
     let mut receive_error: Option<String> = None;
+    let mut world_reopens = 0u64;
     let outcome = loop {
         let mut progress = false;
         let mut broken = None;
@@ -199,6 +246,23 @@ pub fn record(
         if let Some(source) = broken {
             break Err(RecordError::Continuity { written, source });
         }
+        if world_reopen_due(
+            ports.world.is_some(),
+            joiner.states_received(),
+            joiner.worlds_received(),
+            world_reopens,
+        ) {
+            world_reopens += 1;
+            tracing::warn!(
+                "recorder: {} states but no world sample: reopening the world subscriber ({world_reopens} of {WORLD_REOPENS}; {} connection failure(s) counted)",
+                joiner.states_received(),
+                ipc::connection_failures()
+            );
+            if let Err(e) = ports.reopen_world() {
+                receive_error.get_or_insert_with(|| e.to_string());
+            }
+            progress = true;
+        }
         if written >= expected {
             break Ok(written);
         }
@@ -212,27 +276,30 @@ pub fn record(
                 ports.pause(joiner.states_received() >= expected);
             }
         } else {
-            let limit = if written == 0 && joiner.states_received() == 0 {
+            let limit = if joiner.states_received() == 0 && joiner.worlds_received() == 0 {
                 timeouts.first
             } else {
                 timeouts.between
             };
             let idle = last_progress.elapsed();
+            let (states, worlds) = (joiner.states_received(), joiner.worlds_received());
+            if idle > limit && receive_error.is_none() {
+                if let Some(stream) = never_connected(ports.world.is_some(), states, worlds) {
+                    break Err(RecordError::Unconnected {
+                        stream,
+                        states,
+                        worlds,
+                        idle_s: idle.as_secs_f64(),
+                    });
+                }
+            }
             if idle > limit {
                 break Err(RecordError::Stalled {
                     written,
                     states: joiner.states_received(),
                     worlds: joiner.worlds_received(),
                     idle_s: idle.as_secs_f64(),
-                    receive_error: receive_error.clone().or_else(unmade_connections).or_else(
-                        || {
-                            world_never_connected(
-                                ports.world.is_some(),
-                                joiner.states_received(),
-                                joiner.worlds_received(),
-                            )
-                        },
-                    ),
+                    receive_error: receive_error.clone().or_else(unmade_connections),
                 });
             }
             ports.pause(joiner.states_received() >= expected);
@@ -279,10 +346,118 @@ mod tests {
             "{text}"
         );
         assert!(stalled(None).to_string().ends_with("a publisher stopped"));
-        let unconnected = world_never_connected(true, 3001, 0).unwrap();
-        assert!(unconnected.contains("never connected"), "{unconnected}");
-        assert_eq!(world_never_connected(true, 3001, 64), None);
-        assert_eq!(world_never_connected(false, 3001, 0), None);
-        assert_eq!(world_never_connected(true, 10, 0), None);
+        assert_eq!(never_connected(true, 3001, 0), Some("world"));
+        assert_eq!(never_connected(true, 0, 3001), Some("state"));
+        assert_eq!(never_connected(true, 3001, 64), None);
+        assert_eq!(never_connected(false, 3001, 0), None);
+        assert_eq!(never_connected(true, 10, 0), None);
+        let unconnected = RecordError::Unconnected {
+            stream: "world",
+            states: 3001,
+            worlds: 0,
+            idle_s: 3.0,
+        }
+        .to_string();
+        assert!(
+            unconnected.contains("the world subscriber was never connected")
+                && unconnected.contains("iceoryx2#129"),
+            "{unconnected}"
+        );
+    }
+
+    #[test]
+    fn world_reopens_only_while_nothing_came_and_within_the_publishers_history() {
+        let batch = shared::msg::WORLD_BATCH as u64;
+        assert!(!world_reopen_due(true, 2 * batch - 1, 0, 0));
+        assert!(world_reopen_due(true, 2 * batch, 0, 0));
+        assert!(!world_reopen_due(true, 2 * batch, 0, 1));
+        assert!(world_reopen_due(true, 4 * batch, 0, 1));
+        assert!(!world_reopen_due(true, 100 * batch, 0, WORLD_REOPENS));
+        assert!(!world_reopen_due(true, 4 * batch, 1, 0));
+        assert!(!world_reopen_due(false, 4 * batch, 0, 0));
+        // The last reopen comes while the publisher still keeps every batch sent so far.
+        let last = WORLD_REOPENS * ipc::WORLD_RECONNECT_BATCHES as u64 + 1;
+        assert!(last < WorldBatch::HISTORY as u64);
+    }
+
+    /// The failure seen with fresh per-trial processes (docs/status.md), made on purpose: the
+    /// recorder's world subscriber is connected to nothing (it lives under another prefix),
+    /// so every state arrives and no world batch. Through real iceoryx2 the recorder must
+    /// notice, reopen the subscriber under its own node, receive the batches it missed from the
+    /// publisher's history, and write every record with its world.
+    #[test]
+    fn a_world_subscriber_that_never_connected_is_reopened_and_nothing_is_lost() {
+        use shared::msg::WorldSample;
+        use shared::task::{Condition, ReferenceLine};
+        const CYCLES: u64 = 3001;
+        let pid = std::process::id();
+        let prefix = format!("bl_reopen_{pid}_");
+        let elsewhere = format!("bl_reopen_other_{pid}_");
+        let node = ipc::node("recorder", &prefix).unwrap();
+        let other = ipc::node("recorder", &elsewhere).unwrap();
+        let mut ports = Ports {
+            state: BilateralState::subscriber(&node).unwrap(),
+            world: Some(WorldBatch::subscriber(&other).unwrap()),
+            recorded_ready: None,
+            node,
+        };
+        let simulator = {
+            let prefix = prefix.clone();
+            std::thread::spawn(move || {
+                let node = ipc::node("test_sim", &prefix).unwrap();
+                let state = BilateralState::publisher(&node, ipc::Delivery::Lossless).unwrap();
+                let world = WorldBatch::publisher(&node, ipc::Delivery::Lossless).unwrap();
+                let mut batch = WorldBatch::default();
+                for cycle in 0..CYCLES {
+                    // As the simulator and controller do: the world of a cycle goes out
+                    // (in its batch) before the state the controller makes of it.
+                    batch.push(WorldSample {
+                        cycle,
+                        paper_normal_force_n: cycle as f64,
+                        ..Default::default()
+                    });
+                    if batch.is_full() || cycle == CYCLES - 1 {
+                        ipc::send(&world, batch);
+                        batch.clear();
+                        // Lets the recorder drain between batches, as on a loaded host.
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                    ipc::send(
+                        &state,
+                        BilateralState {
+                            cycle,
+                            ..Default::default()
+                        },
+                    );
+                }
+                // Kept open until the recorder is done: a publisher's history goes with it.
+                std::thread::sleep(Duration::from_secs(2));
+            })
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("samples.npy");
+        let condition = Condition::Drawing {
+            inclination_deg: 20.0,
+            line: ReferenceLine::B,
+        };
+        let mut joiner = crate::join::Joiner::new(condition, true);
+        let writer = DatasetWriter::<SampleRecord>::create(&path).unwrap();
+        let timeouts = Timeouts {
+            first: Duration::from_secs(10),
+            between: Duration::from_secs(3),
+        };
+        let written = record(&mut ports, &mut joiner, writer, CYCLES, timeouts).unwrap();
+        simulator.join().unwrap();
+        assert_eq!(written, CYCLES);
+        let records: Vec<SampleRecord> = dataset::read_npy(&path).unwrap();
+        assert_eq!(records.len() as u64, CYCLES);
+        // Each record carries its own cycle's world, from the history's first batch on.
+        assert!(records
+            .iter()
+            .all(|r| r.f_paper == r.cycle as f64 && r.cycle as f64 * 1e-3 == r.time_s));
+        assert_eq!(joiner.worlds_received(), CYCLES);
+        drop((ports, other));
+        let _ = ipc::remove_run_files(&prefix);
+        let _ = ipc::remove_run_files(&elsewhere);
     }
 }

@@ -277,8 +277,13 @@ pub fn run_set(req: &SetRequest) -> Result<SetOutcome> {
             }
             (None, _) => String::new(),
         };
+        let rerun = if result.reran_after.is_some() {
+            "  [run a second time: the first attempt's recorder was never connected]"
+        } else {
+            ""
+        };
         println!(
-            "{name}  {:<24} seed {:<6} {}  {}{bilateral}{fault}  ({:.2} s wall, {:.0}× real time)",
+            "{name}  {:<24} seed {:<6} {}  {}{bilateral}{fault}  ({:.2} s wall, {:.0}× real time){rerun}",
             plan.condition.to_string(),
             plan.seed,
             if s.success { "success" } else { "FAILED " },

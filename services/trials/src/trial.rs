@@ -89,6 +89,9 @@ pub struct TrialResult {
     pub dir: PathBuf,
     /// Wall time of the processes, s.
     pub wall_s: f64,
+    /// Why the trial was run a second time, if it was: its first attempt's recorder was never
+    /// connected to a publisher ([`TrialRunner::run`]).
+    pub reran_after: Option<String>,
 }
 
 fn os(v: impl Into<OsString>) -> OsString {
@@ -354,6 +357,34 @@ pub fn servable(config: &SystemConfig, plan: &TrialPlan) -> bool {
         .all(|f| **f != OnFailure::Continue)
 }
 
+/// Whether a trial failed only because its recorder was never connected to a publisher.
+fn never_connected(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<supervisor::RunError>(),
+            Some(supervisor::RunError::ChildFailed { role: "recorder", status, .. })
+                if shared::process::status_means_unconnected(status)
+        )
+    })
+}
+
+/// Adds `reran_after` to the trial's `run.json`.
+fn note_rerun(dir: &Path, why: &str) -> Result<()> {
+    let path = dir.join("run.json");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut run: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    if let Some(map) = run.as_object_mut() {
+        map.insert(
+            "reran_after".into(),
+            serde_json::Value::String(why.to_string()),
+        );
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&run)?)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Whether a trial's error is one of starting the processes (a model refused at its warm-up,
 /// a missing binary, a process that never said READY): the next trial would meet it too.
 pub fn is_start_failure(e: &anyhow::Error) -> bool {
@@ -435,7 +466,34 @@ impl<'a> TrialRunner<'a> {
     /// Runs one trial into `out`; `Ok(None)` if it was interrupted by a signal (the partial
     /// folder stays). An error fails this trial alone; [`is_start_failure`] tells whether
     /// the processes could not even start.
+    ///
+    /// A trial whose recorder was never connected to one of its publishers
+    /// ([`shared::process::UNCONNECTED_REASON`]: the trial ran, iceoryx2 did not deliver it)
+    /// runs once more through fresh processes. It is not a blind retry: that failure, and only
+    /// it, says the trial itself was sound, and the run is deterministic, so the second
+    /// attempt records what the first should have. The first attempt's folder stays beside the
+    /// trial (`.trial-NNN.partial-1`), and its `run.json` says why (`reran_after`).
     pub fn run(&mut self, out: &Path, plan: &TrialPlan) -> Result<Option<TrialResult>> {
+        match self.run_once(out, plan) {
+            Err(e) if never_connected(&e) => {
+                let why = format!("{e:#}");
+                tracing::warn!(
+                    "trial {}: {}; running it again through fresh processes",
+                    plan.index,
+                    shared::process::UNCONNECTED_REASON
+                );
+                let mut result = self.run_once(out, plan)?;
+                if let Some(r) = result.as_mut() {
+                    note_rerun(&r.dir, &why)?;
+                    r.reran_after = Some(why);
+                }
+                Ok(result)
+            }
+            other => other,
+        }
+    }
+
+    fn run_once(&mut self, out: &Path, plan: &TrialPlan) -> Result<Option<TrialResult>> {
         if !servable(self.config, plan) {
             self.finish();
             return run_trial(self.bins, self.config, out, plan);
@@ -617,6 +675,7 @@ fn finish_trial(
         summary,
         dir,
         wall_s,
+        reran_after: None,
     })
 }
 
@@ -691,4 +750,32 @@ fn analyse_trial(
     )
     .with_context(|| format!("writing {}", partial.join("run.json").display()))?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_recorder_never_connected_runs_a_trial_again() {
+        use std::os::unix::process::ExitStatusExt;
+        let failed = |role: &'static str, code: i32| {
+            let status = std::process::ExitStatus::from_raw(code << 8);
+            anyhow::Error::from(supervisor::RunError::ChildFailed {
+                role,
+                status: supervisor::spawn::describe_exit(&status),
+                log: PathBuf::from("recorder.log"),
+                log_tail: String::new(),
+            })
+            .context("trial 3 (inclination=20,line=B, seed 4)")
+        };
+        let unconnected = i32::from(shared::process::EXIT_UNCONNECTED);
+        assert!(never_connected(&failed("recorder", unconnected)));
+        assert!(!never_connected(&failed("recorder", 1)));
+        assert!(!never_connected(&failed("sim", unconnected)));
+        assert!(!never_connected(&failed(
+            "recorder",
+            i32::from(shared::process::EXIT_NO_SPACE)
+        )));
+    }
 }
