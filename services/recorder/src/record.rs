@@ -401,6 +401,7 @@ mod tests {
             recorded_ready: None,
             node,
         };
+        let (done, recorded) = std::sync::mpsc::channel::<()>();
         let simulator = {
             let prefix = prefix.clone();
             std::thread::spawn(move || {
@@ -419,8 +420,6 @@ mod tests {
                     if batch.is_full() || cycle == CYCLES - 1 {
                         ipc::send(&world, batch);
                         batch.clear();
-                        // Lets the recorder drain between batches, as on a loaded host.
-                        std::thread::sleep(Duration::from_millis(1));
                     }
                     ipc::send(
                         &state,
@@ -429,9 +428,19 @@ mod tests {
                             ..Default::default()
                         },
                     );
+                    // A simulator goes on sending while the recorder reopens (64 ms a batch
+                    // in realtime); here it waits, 8 batches in, so that a starved test
+                    // thread cannot fall further behind than the publisher's history.
+                    if cycle == 8 * shared::msg::WORLD_BATCH as u64 - 1 {
+                        let t0 = std::time::Instant::now();
+                        while ipc::subscriber_count::<WorldBatch>(&node).unwrap() == 0 {
+                            assert!(t0.elapsed() < Duration::from_secs(20), "never reopened");
+                            std::thread::sleep(Duration::from_millis(1));
+                        }
+                    }
                 }
                 // Kept open until the recorder is done: a publisher's history goes with it.
-                std::thread::sleep(Duration::from_secs(2));
+                let _ = recorded.recv_timeout(Duration::from_secs(20));
             })
         };
         let dir = tempfile::tempdir().unwrap();
@@ -446,8 +455,10 @@ mod tests {
             first: Duration::from_secs(10),
             between: Duration::from_secs(3),
         };
-        let written = record(&mut ports, &mut joiner, writer, CYCLES, timeouts).unwrap();
+        let written = record(&mut ports, &mut joiner, writer, CYCLES, timeouts);
+        let _ = done.send(());
         simulator.join().unwrap();
+        let written = written.unwrap();
         assert_eq!(written, CYCLES);
         let records: Vec<SampleRecord> = dataset::read_npy(&path).unwrap();
         assert_eq!(records.len() as u64, CYCLES);
