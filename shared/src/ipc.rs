@@ -491,14 +491,9 @@ impl Topic for WorldBatch {
     const BUFFER: usize = topics::RECORDED_BUFFER / crate::msg::WORLD_BATCH;
     const SAFE_OVERFLOW: bool = false;
     // 1 024 cycles: the recorder reopens a world subscriber that received nothing after 2,
-    // 4 and 6 batches of states ([`WORLD_RECONNECT_BATCHES`]), when at most 7 were sent.
+    // 4 and 6 batches of states, when at most 7 were sent (recorder::record).
     const HISTORY: usize = 16;
 }
-
-/// The recorder reopens its world subscriber when this many batches' worth of controller
-/// states have arrived and not one world sample: the simulator publishes each batch as its
-/// last sample is sent, so by then the world should have come ([`Topic::late_subscriber`]).
-pub const WORLD_RECONNECT_BATCHES: usize = 2;
 impl Topic for ModelCommand {
     const NAME: &'static str = topics::MODEL_COMMAND;
     const BUFFER: usize = topics::HARDWARE_BUFFER;

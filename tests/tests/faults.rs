@@ -5,27 +5,27 @@ use bilateral_tests::{bin, text};
 use dataset::{read_npy, SampleRecord};
 use shared::ipc::{self, Delivery, Topic};
 use shared::msg::{BilateralState, WorldBatch, WorldSample};
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+/// A drawing recorder of `cycles` into `out` under `prefix`, its output captured.
+fn spawn_recorder(out: &Path, prefix: &str, cycles: u64, extra: &[&str]) -> Child {
+    Command::new(bin("bilateral-recorder"))
+        .args(["--out", out.to_str().unwrap(), "--task", "drawing"])
+        .args(["--cycles", &cycles.to_string(), "--prefix", prefix])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
 
 #[test]
 fn the_recorder_fails_loudly_on_a_gap() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("bl_gap_{}_", std::process::id());
-    let rec = Command::new(bin("bilateral-recorder"))
-        .args([
-            "--out",
-            dir.path().to_str().unwrap(),
-            "--cycles",
-            "200",
-            "--task",
-            "drawing",
-        ])
-        .args(["--prefix", &prefix])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let rec = spawn_recorder(dir.path(), &prefix, 200, &[]);
     // Publish once the recorder is subscribed.
     let node = ipc::node("test_publisher", &prefix).unwrap();
     let state = BilateralState::publisher(&node, Delivery::Lossless).unwrap();
@@ -84,14 +84,7 @@ fn the_recorder_fails_loudly_on_a_gap() {
 fn a_recorder_never_connected_to_the_world_says_so_with_its_own_exit_status() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("bl_unconnected_{}_", std::process::id());
-    let rec = Command::new(bin("bilateral-recorder"))
-        .args(["--out", dir.path().to_str().unwrap(), "--cycles", "400"])
-        .args(["--task", "drawing", "--stall-timeout-s", "0.5"])
-        .args(["--prefix", &prefix])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let rec = spawn_recorder(dir.path(), &prefix, 400, &["--stall-timeout-s", "0.5"]);
     let node = ipc::node("test_publisher", &prefix).unwrap();
     let state = BilateralState::publisher(&node, Delivery::Lossless).unwrap();
     let _silent_world = WorldBatch::publisher(&node, Delivery::Lossless).unwrap();

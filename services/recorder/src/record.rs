@@ -105,16 +105,21 @@ fn never_connected(with_world: bool, states: u64, worlds: u64) -> Option<&'stati
     }
 }
 
+/// The world subscriber is reopened when this many batches' worth of controller states have
+/// arrived and not one world sample: the simulator publishes each batch as its last sample is
+/// sent, so by then the world should have come ([`Topic::late_subscriber`]).
+const WORLD_REOPEN_BATCHES: u64 = 2;
+
 /// How often the recorder reopens a world subscriber that received nothing, at
-/// [`ipc::WORLD_RECONNECT_BATCHES`], twice and three times as many batches of states: the
-/// publisher keeps [`Topic::HISTORY`] batches, more than the last one leaves behind.
+/// [`WORLD_REOPEN_BATCHES`], twice and three times as many batches of states: the publisher
+/// keeps [`Topic::HISTORY`] batches, more than the last one leaves behind.
 const WORLD_REOPENS: u64 = 3;
 
 /// Whether the world subscriber should be reopened now, after `reopened` reopens: states have
 /// come for the next threshold's batches and the world not at all (a subscriber iceoryx2 never
 /// connected to the simulator's publisher; docs/status.md).
 fn world_reopen_due(with_world: bool, states: u64, worlds: u64, reopened: u64) -> bool {
-    let due_at = (reopened + 1) * (ipc::WORLD_RECONNECT_BATCHES * shared::msg::WORLD_BATCH) as u64;
+    let due_at = (reopened + 1) * WORLD_REOPEN_BATCHES * shared::msg::WORLD_BATCH as u64;
     with_world && worlds == 0 && reopened < WORLD_REOPENS && states >= due_at
 }
 
@@ -376,7 +381,7 @@ mod tests {
         assert!(!world_reopen_due(true, 4 * batch, 1, 0));
         assert!(!world_reopen_due(false, 4 * batch, 0, 0));
         // The last reopen comes while the publisher still keeps every batch sent so far.
-        let last = WORLD_REOPENS * ipc::WORLD_RECONNECT_BATCHES as u64 + 1;
+        let last = WORLD_REOPENS * WORLD_REOPEN_BATCHES + 1;
         assert!(last < WorldBatch::HISTORY as u64);
     }
 
