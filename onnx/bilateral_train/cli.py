@@ -86,6 +86,9 @@ def _parser() -> argparse.ArgumentParser:
                           "times: the first commands set which way the arm goes from rest (default 1)")
     fit.add_argument("--first-steps", type=int, default=FIRST_STEPS, metavar="N",
                      help=f"how many 20 ms steps from t = 0 --first-steps-weight weighs (default {FIRST_STEPS})")
+    fit.add_argument("--ar-tf-weight", type=float, default=0.0, metavar="W",
+                     help="autoregressive: add the same windows' teacher-forcing loss at weight W to the free "
+                          "runs' loss (default 0: the free runs' alone, the paper's AR learning)")
     fit.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
                      help="add Gaussian noise of this standard deviation (in normalised units: a fraction of "
                           "each value's range over the training set) to every training window's inputs, the "
@@ -199,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                 first_steps=args.first_steps,
                 input_noise=args.input_noise,
                 ar_feedback=args.ar_feedback,
+                ar_tf_weight=args.ar_tf_weight,
                 height_shift_m=args.height_shift_m,
                 height_shift_t0=args.height_shift_t0,
                 select_every=args.select_every,

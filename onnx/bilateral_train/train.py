@@ -121,6 +121,7 @@ class Recipe:
     first_steps: int = FIRST_STEPS  # how many steps from t = 0 --first-steps-weight weighs
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
     ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
+    ar_tf_weight: float = 0.0  # autoregressive: the teacher-forcing loss of the same windows, added at this weight
     height_shift_m: float = 0.0  # each window moved up or down by up to this, m (kinematics.shift_height)
     height_shift_t0: str = "shift"  # whether the t0 windows are shifted too (HEIGHT_SHIFT_T0)
     select_every: int | None = None  # closed-loop selection every N epochs …
@@ -175,6 +176,10 @@ class Recipe:
             raise ConfigError(f"--height-shift-m must be 0 … {MAX_HEIGHT_SHIFT_M}, got {self.height_shift_m}")
         if self.height_shift_t0 not in HEIGHT_SHIFT_T0:
             raise ConfigError(f"--height-shift-t0 must be one of {', '.join(HEIGHT_SHIFT_T0)}, got {self.height_shift_t0!r}")
+        if not (math.isfinite(self.ar_tf_weight) and self.ar_tf_weight >= 0):
+            raise ConfigError(f"--ar-tf-weight must be 0 or more, got {self.ar_tf_weight}")
+        if self.ar_tf_weight and self.training != "autoregressive":
+            raise ConfigError("--ar-tf-weight is for --training autoregressive: teacher forcing has only that loss")
         if self.ar_feedback not in AR_FEEDBACKS:
             raise ConfigError(f"--ar-feedback {self.ar_feedback!r}: expected one of {list(AR_FEEDBACKS)}")
         if self.ar_feedback == "master" and (self.kind != "sm2sm" or self.training != "autoregressive"):
@@ -672,6 +677,10 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
             else:
                 predicted = policy(inputs, state)[first:]
             loss = weighted_mse(predicted, targets, weights)
+            if recipe.ar_tf_weight:
+                # The free runs' loss alone shortened the strokes of a teacher-forcing start
+                # (onnx/retrain, fifteenth sitting); the same windows teacher-forced hold the fit.
+                loss = loss + recipe.ar_tf_weight * weighted_mse(policy(inputs[first:], state), targets, weights)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), recipe.clip)

@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -314,6 +314,20 @@ case "${1:-}" in
         long_window "$letter" "$name-ar$lr-quiet-sm2sm-ar" --training autoregressive --ar-reset-steps 10 \
             --epochs "$epochs" --patience "$epochs" --lr "$lr" --select-every 5 "${recipe[@]}" \
             --input-noise 0 --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt"
+        ;;
+    pilot-writing-strokes-ar-mix)
+        # pilot-writing-strokes-ar-mix W LR EPOCHS FEEDBACK LETTER SEED START_WEIGHT END_WEIGHT
+        # NOISE FIRST_W [FIRST_STEPS|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]: an AR phase
+        # (FEEDBACK all: the paper's; master: the virtual master alone) whose loss adds the same
+        # windows' teacher-forcing loss at weight W (--ar-tf-weight), at LR for EPOCHS, scored
+        # every 5, from that pilot-writing-strokes run's closed-loop pick. The free runs' loss
+        # alone shortened A's strokes and undid its letters (fifteenth sitting).
+        local weight=$2 lr=$3 epochs=$4 feedback=$5
+        strokes_recipe "${@:6}"
+        long_window "$letter" "$name-ar$lr-$feedback-tf$weight-sm2sm-ar" --training autoregressive \
+            --ar-reset-steps 10 --ar-feedback "$feedback" --ar-tf-weight "$weight" --epochs "$epochs" \
+            --patience "$epochs" --lr "$lr" --select-every 5 "${recipe[@]}" \
+            --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt"
         ;;
     pilot-writing-strokes-ar-scratch)
         # pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START_WEIGHT END_WEIGHT NOISE

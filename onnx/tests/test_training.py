@@ -120,6 +120,23 @@ def test_input_noise_perturbs_the_training_resumes_bit_for_bit_and_is_checked(
     assert "--input-noise must be 0 or more, got -0.1" in capsys.readouterr().err
 
 
+def test_an_ar_run_can_add_the_teacher_forcing_loss_and_only_an_ar_run(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    free, mixed = tmp_path / "free.onnx", tmp_path / "mixed.onnx"
+    assert train(dataset, free, "sm2sm", "autoregressive", 2) == 0
+    assert train(dataset, mixed, "sm2sm", "autoregressive", 2, "--ar-tf-weight", "1") == 0
+    record = {p: json.loads(p.with_suffix(".train.json").read_text()) for p in (free, mixed)}
+    # The same windows (same seed) and the same first weights: the first epoch's training loss
+    # is the free runs' loss plus the teacher-forced one, so it is larger.
+    assert record[mixed]["history"][0]["train_loss"] > record[free]["history"][0]["train_loss"]
+    assert record[mixed]["recipe"]["ar_tf_weight"] == 1.0
+    assert record[free]["recipe"]["ar_tf_weight"] == 0.0
+    assert train(dataset, tmp_path / "tf.onnx", "sm2sm", "teacher-forcing", 1, "--ar-tf-weight", "1") == 2
+    assert "--ar-tf-weight is for --training autoregressive" in capsys.readouterr().err
+    assert train(dataset, tmp_path / "neg.onnx", "sm2sm", "autoregressive", 1, "--ar-tf-weight", "-1") == 2
+    assert "--ar-tf-weight must be 0 or more, got -1.0" in capsys.readouterr().err
+
+
 def test_master_feedback_feeds_back_the_virtual_master_only(
         dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     import bilateral_train.train as training
