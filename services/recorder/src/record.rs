@@ -288,23 +288,26 @@ pub fn record(
             };
             let idle = last_progress.elapsed();
             let (states, worlds) = (joiner.states_received(), joiner.worlds_received());
-            if idle > limit && receive_error.is_none() {
-                if let Some(stream) = never_connected(ports.world.is_some(), states, worlds) {
-                    break Err(RecordError::Unconnected {
+            if idle > limit {
+                let idle_s = idle.as_secs_f64();
+                let unconnected = receive_error
+                    .is_none()
+                    .then(|| never_connected(ports.world.is_some(), states, worlds))
+                    .flatten();
+                break Err(match unconnected {
+                    Some(stream) => RecordError::Unconnected {
                         stream,
                         states,
                         worlds,
-                        idle_s: idle.as_secs_f64(),
-                    });
-                }
-            }
-            if idle > limit {
-                break Err(RecordError::Stalled {
-                    written,
-                    states: joiner.states_received(),
-                    worlds: joiner.worlds_received(),
-                    idle_s: idle.as_secs_f64(),
-                    receive_error: receive_error.clone().or_else(unmade_connections),
+                        idle_s,
+                    },
+                    None => RecordError::Stalled {
+                        written,
+                        states,
+                        worlds,
+                        idle_s,
+                        receive_error: receive_error.clone().or_else(unmade_connections),
+                    },
                 });
             }
             ports.pause(joiner.states_received() >= expected);
