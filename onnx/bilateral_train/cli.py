@@ -93,6 +93,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="add Gaussian noise of this standard deviation (in normalised units: a fraction of "
                           "each value's range over the training set) to every training window's inputs, the "
                           "targets left clean (default 0: none)")
+    fit.add_argument("--dropout", type=float, default=0.0, metavar="P",
+                     help="dropout of probability P on each LSTM layer's output but the last, while training "
+                          "only (the exported graph has none; default 0). A regulariser: the writing models' "
+                          "validation loss rises from mid-run while their training loss keeps falling")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")
@@ -201,6 +205,7 @@ def main(argv: list[str] | None = None) -> int:
                 first_steps_weight=args.first_steps_weight,
                 first_steps=args.first_steps,
                 input_noise=args.input_noise,
+                dropout=args.dropout,
                 ar_feedback=args.ar_feedback,
                 ar_tf_weight=args.ar_tf_weight,
                 height_shift_m=args.height_shift_m,

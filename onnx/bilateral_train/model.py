@@ -12,9 +12,11 @@ class Policy(nn.Module):
     """nn.LSTM (tanh) with `layers` layers of `units`, then nn.Linear to the output values.
     Sequences are time-major: [steps, batch, values]."""
 
-    def __init__(self, n_in: int, n_out: int, layers: int, units: int) -> None:
+    def __init__(self, n_in: int, n_out: int, layers: int, units: int, dropout: float = 0.0) -> None:
         super().__init__()
-        self.lstm = nn.LSTM(n_in, units, layers)
+        # dropout: on each LSTM layer's output but the last, in training only (nn.LSTM's own),
+        # so the exported graph and every runtime are the same with or without it.
+        self.lstm = nn.LSTM(n_in, units, layers, dropout=dropout if layers > 1 else 0.0)
         self.head = nn.Linear(units, n_out)
         self._initialise()
 
@@ -61,6 +63,7 @@ def rollout(policy: Policy, recorded: Tensor, fed_back_from: int, reset_steps: i
     over 1-step chunks. `state` ((h, c), each [layers, batch, units]) starts it, zeros if None.
     Returns the outputs [steps, batch, n_out]."""
     weights = policy.layer_weights()
+    dropout = policy.lstm.dropout if policy.training else 0.0
     batch = recorded.shape[1]
     units = policy.lstm.hidden_size
     if state is None:
@@ -77,6 +80,8 @@ def rollout(policy: Policy, recorded: Tensor, fed_back_from: int, reset_steps: i
         for layer, layer_weights in enumerate(weights):
             h[layer], c[layer] = torch.lstm_cell(x, (h[layer], c[layer]), *layer_weights)
             x = h[layer]
+            if dropout and layer + 1 < len(weights):  # as nn.LSTM applies it, so both paths train alike
+                x = torch.nn.functional.dropout(x, dropout, training=True)
         outputs.append(policy.head(x))
     return torch.stack(outputs)
 

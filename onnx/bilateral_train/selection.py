@@ -166,6 +166,12 @@ SPLITS: dict[str, Split] = {s.name: s for s in (
     _split("erasing-between", "erasing", [f"height={h}" for h in (40, 50, 60, 70)], seed=10001, trials=3),
     _split("writing-between", "writing",
            [f"height={h},letter={letter}" for h in (45, 60, 70) for letter in "AB"], seed=10001, trials=2),
+    # Every height the protocol does not use, the demonstrated 35 and 75 mm included: a model
+    # can write at one height alone (letter B, seed 2: 55 mm, not 35 or 75), which three
+    # heights between the protocol's cannot see; 14 trials a letter tell runs 3 of 30 apart.
+    _split("writing-heights", "writing",
+           [f"height={h},letter={letter}" for h in (35, 40, 45, 50, 60, 70, 75) for letter in "AB"],
+           seed=10001, trials=2),
 )}
 
 

@@ -120,6 +120,7 @@ class Recipe:
     first_steps_weight: float = 1.0  # the loss weight of a trial's first `first_steps` steps
     first_steps: int = FIRST_STEPS  # how many steps from t = 0 --first-steps-weight weighs
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
+    dropout: float = 0.0  # dropout between the LSTM layers while training (none at run time)
     ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
     ar_tf_weight: float = 0.0  # autoregressive: the teacher-forcing loss of the same windows, added at this weight
     height_shift_m: float = 0.0  # each window moved up or down by up to this, m (kinematics.shift_height)
@@ -172,6 +173,10 @@ class Recipe:
             raise ConfigError(f"--first-steps must be at least 1, got {self.first_steps}")
         if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
             raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
+        if not (math.isfinite(self.dropout) and 0 <= self.dropout < 1):
+            raise ConfigError(f"--dropout must be 0 or more and below 1, got {self.dropout}")
+        if self.dropout and self.layers < 2:
+            raise ConfigError(f"--dropout acts between LSTM layers; --layers {self.layers} has none")
         if not (math.isfinite(self.height_shift_m) and 0 <= self.height_shift_m <= MAX_HEIGHT_SHIFT_M):
             raise ConfigError(f"--height-shift-m must be 0 … {MAX_HEIGHT_SHIFT_M}, got {self.height_shift_m}")
         if self.height_shift_t0 not in HEIGHT_SHIFT_T0:
@@ -613,7 +618,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     torch.manual_seed(recipe.seed)
     np_rng = np.random.default_rng(recipe.seed)
     random.seed(recipe.seed)
-    policy = Policy(len(in_columns), len(out_columns), recipe.layers, recipe.units)
+    policy = Policy(len(in_columns), len(out_columns), recipe.layers, recipe.units, recipe.dropout)
     optimiser = torch.optim.Adam(policy.parameters(), lr=recipe.lr)
     sampler = WindowSampler(dataset.train, normaliser, recipe.window, recipe.prime_steps, recipe.kind,
                             recipe.t0_windows, recipe.window_starts, recipe.stroke_start_weight,

@@ -266,6 +266,16 @@ case "${1:-}" in
         long_window "$letter" "$name-sm2sm-wo-ar" --training teacher-forcing --epochs 200 --patience 200 \
             --lr 3e-3 --select-every 10 "${recipe[@]}"
         ;;
+    pilot-writing-strokes-dropout)
+        # pilot-writing-strokes-dropout P LETTER SEED START_WEIGHT END_WEIGHT [NOISE …]: that
+        # pilot-writing-strokes run with dropout P between the LSTM layers. B seed 2's validation
+        # loss doubles from epoch 120 to 200 while its training loss keeps falling, and it
+        # writes at 55 mm alone (not at 35 or 75 mm, where it was trained, nor between).
+        local dropout=$2
+        strokes_recipe "${@:3}"
+        long_window "$letter" "$name-drop$dropout-sm2sm-wo-ar" --training teacher-forcing --epochs 200 \
+            --patience 200 --lr 3e-3 --select-every 10 "${recipe[@]}" --dropout "$dropout"
+        ;;
     pilot-writing-strokes-ar)
         # pilot-writing-strokes-ar LR EPOCHS LETTER SEED START_WEIGHT END_WEIGHT NOISE FIRST_W
         # [FIRST_STEPS|- [HISTORY]]: an AR phase at LR for EPOCHS, scored every 5, from that pilot-writing-

@@ -19,7 +19,7 @@ from bilateral_train import contract, export, selection, train as training
 from bilateral_train.cli import main
 from bilateral_train.dataset import (DatasetError, Normaliser, letter_start_records, load_dataset,
                                      stroke_end_records, stroke_start_records)
-from bilateral_train.selection import SPLITS, SelectionError, Split, check_split, get_split
+from bilateral_train.selection import SPLITS, SelectionError, Split, check_split, get_split, parse_condition
 from bilateral_train.model import Policy
 from bilateral_train.train import Recipe, WindowSampler, load_checkpoint
 from synthetic import write_dataset
@@ -288,6 +288,9 @@ def test_splits_are_disjoint_from_the_reported_protocol() -> None:
             selection.BilateralScorer(BINARY)(Path("unused.onnx"), Split("x", "erasing", ("height=35",), 10001, 1, 8.0))
     assert get_split("writing-between", "writing", ["letter=A"]).conditions == (
         "height=45,letter=A", "height=60,letter=A", "height=70,letter=A")
+    heights = get_split("writing-heights", "writing", ["letter=B"])
+    assert [parse_condition("writing", c)[1] for c in heights.conditions] == [35, 40, 45, 50, 60, 70, 75]
+    assert heights.size == 14 and heights.name == "writing-heights[letter=B]"
     with pytest.raises(SelectionError, match="is a drawing split"):
         get_split("drawing-offgrid", "erasing")
 

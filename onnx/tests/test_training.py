@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from bilateral_train.cli import main
+from bilateral_train.model import Policy, rollout
 from bilateral_train.train import ConfigError, Recipe, load_checkpoint
 
 SMALL = ["--layers", "2", "--units", "16", "--window", "30", "--batch", "16", "--batches-per-epoch", "4",
@@ -118,6 +119,49 @@ def test_input_noise_perturbs_the_training_resumes_bit_for_bit_and_is_checked(
     assert json.loads(whole.with_suffix(".train.json").read_text())["recipe"]["input_noise"] == 0.05
     assert train(dataset, tmp_path / "bad.onnx", "sm2sm", "teacher-forcing", 1, "--input-noise", "-0.1") == 2
     assert "--input-noise must be 0 or more, got -0.1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("training", ["teacher-forcing", "autoregressive"])
+def test_dropout_acts_in_training_only_resumes_bit_for_bit_and_is_checked(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], training: str) -> None:
+    clean, whole, pieces = tmp_path / "clean.onnx", tmp_path / "whole.onnx", tmp_path / "pieces.onnx"
+    dropout = ("--dropout", "0.3")
+    assert train(dataset, clean, "sm2sm", training, 4) == 0
+    assert train(dataset, whole, "sm2sm", training, 4, *dropout) == 0
+    assert train(dataset, pieces, "sm2sm", training, 4, *dropout, "--stop-after", "2") == 0
+    assert train(dataset, pieces, "sm2sm", training, 4, *dropout, "--resume") == 0
+    record = {p: json.loads(p.with_suffix(".train.json").read_text()) for p in (clean, whole, pieces)}
+    losses = {p: [(h["train_loss"], h["val_loss"]) for h in record[p]["history"]] for p in record}
+    # The dropout masks are drawn from the checkpoint's random state: a resumed run is the same run.
+    assert losses[pieces] == losses[whole]
+    # Same windows, same first weights: the first epoch's training loss differs (masks), its
+    # first validation (no dropout at run time) is a different model only through that epoch.
+    assert losses[whole][0][0] != losses[clean][0][0]
+    assert record[whole]["recipe"]["dropout"] == 0.3
+    # The exported graph is the network without dropout: the export check holds as tightly.
+    assert record[whole]["export_max_abs_diff"] <= 1e-5
+    assert train(dataset, tmp_path / "one.onnx", "sm2sm", training, 1, "--dropout", "1") == 2
+    assert "--dropout must be 0 or more and below 1, got 1.0" in capsys.readouterr().err
+    assert train(dataset, tmp_path / "flat.onnx", "sm2sm", training, 1, "--dropout", "0.2", "--layers", "1") == 2
+    assert "--dropout acts between LSTM layers; --layers 1 has none" in capsys.readouterr().err
+
+
+def test_the_rollout_drops_out_as_nn_lstm_does_and_not_in_eval_mode() -> None:
+    torch.manual_seed(0)
+    policy = Policy(3, 3, 3, 8, dropout=0.5)
+    inputs = torch.randn(6, 2, 3)
+    policy.eval()
+    with torch.no_grad():
+        # Teacher forcing fed back at every step is the plain forward pass; without dropout in
+        # eval mode the step-by-step rollout is the network nn.LSTM runs.
+        assert torch.allclose(rollout(policy, inputs, 0, 1), policy(inputs), atol=1e-6)
+        policy.train()
+        torch.manual_seed(1)
+        dropped = rollout(policy, inputs, 0, 1)
+        torch.manual_seed(1)
+        again = rollout(policy, inputs, 0, 1)
+    assert torch.equal(dropped, again)
+    assert not torch.allclose(dropped, policy.eval()(inputs), atol=1e-3)
 
 
 def test_an_ar_run_can_add_the_teacher_forcing_loss_and_only_an_ar_run(
