@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|pick-seed …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|score|pick-seed …`."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from .dataset import DatasetError
 from .export import ExportError, export_checkpoint
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
-from .selection import SPLITS, SelectionError
+from .selection import DEFAULT_BINARY, SPLITS, SelectionError, score_report
 from .train import AR_FEEDBACKS, FIRST_STEPS, HEIGHT_SHIFT_T0, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
@@ -145,6 +145,15 @@ def _parser() -> argparse.ArgumentParser:
     budget = commands.add_parser("budget", help="the training time of finished models, as a markdown table")
     budget.add_argument("records", type=Path, nargs="+", help="NAME.train.json files")
 
+    score = commands.add_parser("score", help="score finished models in closed loop on a named selection split")
+    score.add_argument("models", type=Path, nargs="+", help="ONNX models (onnx/CONTRACT.md)")
+    score.add_argument("--split", required=True, choices=sorted(SPLITS),
+                       help="the selection split (never the reported protocol's conditions or seeds)")
+    score.add_argument("--where", action="append", default=[], metavar="KEY=VALUE",
+                       help="keep the split's conditions with this key=value, e.g. letter=B for a letter's model")
+    score.add_argument("--jobs", type=int, default=2, help="bilateral runs at once (default 2)")
+    score.add_argument("--binary", type=Path, default=DEFAULT_BINARY, help="the bilateral executable")
+
     seeds = commands.add_parser("pick-seed",
                                 help="which training seed of one variant to ship, by its closed-loop split score")
     seeds.add_argument("records", type=Path, nargs="+", help="NAME.train.json of the same recipe, one per seed")
@@ -237,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
             print(stroke_ends.report(trials, args.strokes))
         elif args.command == "budget":
             print(table(args.records))
+        elif args.command == "score":
+            print(score_report(args.models, args.split, args.where, binary=args.binary, jobs=args.jobs))
         elif args.command == "pick-seed":
             winner, rows = pick_seed(args.records)
             print(seed_report(winner, rows))

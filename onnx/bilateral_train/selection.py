@@ -428,3 +428,21 @@ def better(candidate: dict[str, Any], incumbent: dict[str, Any] | None) -> bool:
     if secondary is not None and incumbent_secondary is not None and abs(secondary - incumbent_secondary) > SECONDARY_TIE:
         return secondary > incumbent_secondary
     return candidate["val_loss"] < incumbent["val_loss"]
+
+
+def score_report(models: Sequence[Path], split_name: str, where: Sequence[str], scorer: Scorer | None = None,
+                 binary: Path = DEFAULT_BINARY, jobs: int = 2) -> str:
+    """`python -m bilateral_train score`: every model scored on a named split as training would
+    score a snapshot (the same checks: never a reported condition or seed), one line per model
+    with its successes, secondary measure and per-condition successes. For ranking finished
+    runs on more trials than they were selected on, e.g. a wider split."""
+    from . import contract
+    lines = []
+    for model in models:
+        task = contract.check_file(model)["bilateral.task"]
+        split = get_split(split_name, task, where)
+        score = (scorer or BilateralScorer(binary, jobs=jobs))(model, split)
+        conditions = " ".join(f"{c}:{k}" for c, k in score["per_condition"].items())
+        lines.append(f"{model.name}: {score['successes']}/{score['trials']} on {split.name} "
+                     f"(secondary {score['secondary']:.3f}) | {conditions}")
+    return "\n".join(lines)

@@ -569,7 +569,7 @@ def test_a_trial_lost_to_the_models_own_refused_prediction_is_a_failure_not_scor
 
 
 @pytest.mark.skipif(not BINARY.is_file(), reason=f"{BINARY} not built (cargo build --release --bins)")
-def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> None:
+def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "tiny.onnx"
     assert main(["train", "--data", str(dataset), "--kind", "s2m", "--training", "teacher-forcing", "--epochs", "1",
                  "--layers", "1", "--units", "4", "--window", "20", "--batch", "4", "--out", str(out)]) == 0
@@ -580,6 +580,13 @@ def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path) -> N
     assert (score["successes"], score["trials"]) == (int(summary["success"]), 1)
     assert math.isclose(score["secondary"], min(summary["line_along_edge_m"] / 0.05, 1.0))
     assert score["per_condition"] == {"inclination=-25,line=B": f"{int(summary['success'])}/1"}
+    # `score` runs the same scorer on a finished model and says so in one line.
+    assert main(["score", str(out), "--split", "drawing-one", "--jobs", "1"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith(f"tiny.onnx: {int(summary['success'])}/1 on drawing-one (secondary ")
+    assert line.endswith(f"| inclination=-25,line=B:{int(summary['success'])}/1")
+    assert main(["score", str(out), "--split", "erasing-between"]) == 2
+    assert "is a erasing split, the data is drawing" in capsys.readouterr().err
 
 
 def test_first_command_error_is_measured_as_the_runtime_primes(dataset: Path, tmp_path: Path) -> None:
