@@ -151,6 +151,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="the selection split (never the reported protocol's conditions or seeds)")
     score.add_argument("--where", action="append", default=[], metavar="KEY=VALUE",
                        help="keep the split's conditions with this key=value, e.g. letter=B for a letter's model")
+    score.add_argument("--trials", type=int, help="trials per condition (default: the split's)")
+    score.add_argument("--seed", type=int, help="seed of each condition's first trial (default: the split's; at least 10000)")
     score.add_argument("--jobs", type=int, default=2, help="bilateral runs at once (default 2)")
     score.add_argument("--binary", type=Path, default=DEFAULT_BINARY, help="the bilateral executable")
 
@@ -247,7 +249,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "budget":
             print(table(args.records))
         elif args.command == "score":
-            print(score_report(args.models, args.split, args.where, binary=args.binary, jobs=args.jobs))
+            print(score_report(args.models, args.split, args.where, binary=args.binary, jobs=args.jobs,
+                               trials=args.trials, seed=args.seed))
         elif args.command == "pick-seed":
             winner, rows = pick_seed(args.records)
             print(seed_report(winner, rows))

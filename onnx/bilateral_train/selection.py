@@ -431,16 +431,22 @@ def better(candidate: dict[str, Any], incumbent: dict[str, Any] | None) -> bool:
 
 
 def score_report(models: Sequence[Path], split_name: str, where: Sequence[str], scorer: Scorer | None = None,
-                 binary: Path = DEFAULT_BINARY, jobs: int = 2) -> str:
+                 binary: Path = DEFAULT_BINARY, jobs: int = 2, trials: int | None = None,
+                 seed: int | None = None) -> str:
     """`python -m bilateral_train score`: every model scored on a named split as training would
     score a snapshot (the same checks: never a reported condition or seed), one line per model
     with its successes, secondary measure and per-condition successes. For ranking finished
-    runs on more trials than they were selected on, e.g. a wider split."""
+    runs on more trials than they were selected on: a wider split, or `trials` per condition
+    from `seed` (never below the selection seeds)."""
     from . import contract
     lines = []
     for model in models:
         task = contract.check_file(model)["bilateral.task"]
         split = get_split(split_name, task, where)
+        if trials is not None or seed is not None:  # more trials, other seeds: checked again
+            split = Split(split.name, split.task, split.conditions, seed if seed is not None else split.seed,
+                          trials if trials is not None else split.trials, split.duration_s)
+            check_split(split)
         score = (scorer or BilateralScorer(binary, jobs=jobs))(model, split)
         conditions = " ".join(f"{c}:{k}" for c, k in score["per_condition"].items())
         lines.append(f"{model.name}: {score['successes']}/{score['trials']} on {split.name} "

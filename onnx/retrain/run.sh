@@ -19,7 +19,7 @@ long_window() {
     cd "$onnx"
     nice -n 15 ../.venv/bin/python -m bilateral_train train --data "$demos/writing-40" --layers 6 --units 50 \
         --window 400 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
-        --t0-windows 10 --window-starts any --where "letter=$letter" --kind sm2sm --select-split writing-between \
+        --t0-windows 10 --window-starts any --where "letter=$letter" --kind sm2sm --select-split "${SELECT_SPLIT:-writing-between}" \
         --select-jobs 1 "$@" --out "retrain/pilot/$name.onnx" --checkpoint "retrain/pilot/$name.pt" --resume
 }
 long_window_b() { long_window B "$@"; }
@@ -104,6 +104,8 @@ strokes_recipe() {
     [[ -n ${7:-} && $7 != - ]] && name+="x$7" && recipe+=(--first-steps "$7")
     [[ -n ${9:-} && $9 != 0 ]] && name+="-hs$9" && recipe+=(--height-shift-m "$9")
     [[ -n ${10:-} && ${10} != shift ]] && name+="-t0${10}" && recipe+=(--height-shift-t0 "${10}")
+    # SELECT_SPLIT=writing-heights: snapshots scored on every height the protocol does not use.
+    [[ ${SELECT_SPLIT:-writing-between} != writing-between ]] && name+="-$SELECT_SPLIT"
     return 0
 }
 # The whole script is one function, parsed before it runs, and the call and the exit are one

@@ -585,6 +585,10 @@ def test_the_real_system_scores_a_tiny_model(dataset: Path, tmp_path: Path, caps
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert line.startswith(f"tiny.onnx: {int(summary['success'])}/1 on drawing-one (secondary ")
     assert line.endswith(f"| inclination=-25,line=B:{int(summary['success'])}/1")
+    assert main(["score", str(out), "--split", "drawing-one", "--jobs", "1", "--trials", "2", "--seed", "20001"]) == 0
+    assert "/2 on drawing-one (secondary " in capsys.readouterr().out
+    assert main(["score", str(out), "--split", "drawing-one", "--seed", "5"]) == 2
+    assert "seed 5 < 10000 overlaps the protocol's" in capsys.readouterr().err
     assert main(["score", str(out), "--split", "erasing-between"]) == 2
     assert "is a erasing split, the data is drawing" in capsys.readouterr().err
 
