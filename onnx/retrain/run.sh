@@ -334,12 +334,26 @@ case "${1:-}" in
         # windows' teacher-forcing loss at weight W (--ar-tf-weight), at LR for EPOCHS, scored
         # every 5, from that pilot-writing-strokes run's closed-loop pick. The free runs' loss
         # alone shortened A's strokes and undid its letters (fifteenth sitting).
-        local weight=$2 lr=$3 epochs=$4 feedback=$5
+        local weight=$2 lr=$3 epochs=$4 feedback=$5 length=""
+        [[ $epochs != 40 ]] && length="-e$epochs"  # the fifteenth sitting's runs were 40 epochs
         strokes_recipe "${@:6}"
-        long_window "$letter" "$name-ar$lr-$feedback-tf$weight-sm2sm-ar" --training autoregressive \
+        long_window "$letter" "$name-ar$lr$length-$feedback-tf$weight-sm2sm-ar" --training autoregressive \
             --ar-reset-steps 10 --ar-feedback "$feedback" --ar-tf-weight "$weight" --epochs "$epochs" \
             --patience "$epochs" --lr "$lr" --select-every 5 "${recipe[@]}" \
             --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt"
+        ;;
+    pilot-writing-strokes-ar-mix-shift)
+        # pilot-writing-strokes-ar-mix-shift M W LR EPOCHS FEEDBACK LETTER SEED START_WEIGHT
+        # END_WEIGHT NOISE FIRST_W [FIRST_STEPS|- [HISTORY]]: pilot-writing-strokes-ar-mix from
+        # the unshifted teacher-forcing pick, the windows of the AR phase alone moved up or down
+        # by up to M metres (--height-shift-m M, the t = 0 windows kept). That AR phase made B
+        # write at the three demonstrated heights and at none between (sixteenth sitting).
+        local shift=$2 weight=$3 lr=$4 epochs=$5 feedback=$6
+        strokes_recipe "${@:7}"
+        long_window "$letter" "$name-ar$lr-$feedback-tf$weight-hs$shift-sm2sm-ar" --training autoregressive \
+            --ar-reset-steps 10 --ar-feedback "$feedback" --ar-tf-weight "$weight" --epochs "$epochs" \
+            --patience "$epochs" --lr "$lr" --select-every 5 "${recipe[@]}" \
+            --height-shift-m "$shift" --height-shift-t0 keep --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt"
         ;;
     pilot-writing-strokes-ar-scratch)
         # pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START_WEIGHT END_WEIGHT NOISE
