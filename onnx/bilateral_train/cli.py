@@ -95,8 +95,8 @@ def _parser() -> argparse.ArgumentParser:
                           "targets left clean (default 0: none)")
     fit.add_argument("--dropout", type=float, default=0.0, metavar="P",
                      help="dropout of probability P on each LSTM layer's output but the last, while training "
-                          "only (the exported graph has none; default 0). A regulariser: the writing models' "
-                          "validation loss rises from mid-run while their training loss keeps falling")
+                          "only (the exported graph has none; default 0). A regulariser; on the writing "
+                          "recipes 0.2 lost the letters (retrain/README.md, sixteenth sitting)")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")

@@ -440,6 +440,7 @@ def score_report(models: Sequence[Path], split_name: str, where: Sequence[str], 
     from `seed` (never below the selection seeds)."""
     from . import contract
     lines = []
+    scorer = scorer or BilateralScorer(binary, jobs=jobs)
     for model in models:
         task = contract.check_file(model)["bilateral.task"]
         split = get_split(split_name, task, where)
@@ -447,7 +448,7 @@ def score_report(models: Sequence[Path], split_name: str, where: Sequence[str], 
             split = Split(split.name, split.task, split.conditions, seed if seed is not None else split.seed,
                           trials if trials is not None else split.trials, split.duration_s)
             check_split(split)
-        score = (scorer or BilateralScorer(binary, jobs=jobs))(model, split)
+        score = scorer(model, split)
         conditions = " ".join(f"{c}:{k}" for c, k in score["per_condition"].items())
         lines.append(f"{model.name}: {score['successes']}/{score['trials']} on {split.name} "
                      f"(secondary {score['secondary']:.3f}) | {conditions}")

@@ -134,8 +134,7 @@ def test_dropout_acts_in_training_only_resumes_bit_for_bit_and_is_checked(
     losses = {p: [(h["train_loss"], h["val_loss"]) for h in record[p]["history"]] for p in record}
     # The dropout masks are drawn from the checkpoint's random state: a resumed run is the same run.
     assert losses[pieces] == losses[whole]
-    # Same windows, same first weights: the first epoch's training loss differs (masks), its
-    # first validation (no dropout at run time) is a different model only through that epoch.
+    # Same windows, same first weights: the masks alone change the first epoch's training loss.
     assert losses[whole][0][0] != losses[clean][0][0]
     assert record[whole]["recipe"]["dropout"] == 0.3
     # The exported graph is the network without dropout: the export check holds as tightly.
@@ -152,8 +151,8 @@ def test_the_rollout_drops_out_as_nn_lstm_does_and_not_in_eval_mode() -> None:
     inputs = torch.randn(6, 2, 3)
     policy.eval()
     with torch.no_grad():
-        # Teacher forcing fed back at every step is the plain forward pass; without dropout in
-        # eval mode the step-by-step rollout is the network nn.LSTM runs.
+        # The recorded input put back at every step is the plain forward pass: in eval mode the
+        # step-by-step rollout is the network nn.LSTM runs, dropout or not.
         assert torch.allclose(rollout(policy, inputs, 0, 1), policy(inputs), atol=1e-6)
         policy.train()
         torch.manual_seed(1)
