@@ -271,7 +271,7 @@ case "${1:-}" in
     pilot-writing-strokes-dropout)
         # pilot-writing-strokes-dropout P LETTER SEED START_WEIGHT END_WEIGHT [NOISE …]: that
         # pilot-writing-strokes run with dropout P between the LSTM layers. B seed 2's validation
-        # loss doubles from epoch 120 to 200 while its training loss keeps falling, and it
+        # loss rises by 70 % from epoch 120 to 200 while its training loss keeps falling, and it
         # writes at 55 mm alone (not at 35 or 75 mm, where it was trained, nor between).
         local dropout=$2
         strokes_recipe "${@:3}"
