@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|score|pick-seed …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|score|pick-seed|replay-model …`."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
 from .export import ExportError, export_checkpoint
+from .replay import ReplayError, write_replay
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
 from .selection import DEFAULT_BINARY, SPLITS, SelectionError, score_report
@@ -97,6 +98,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="dropout of probability P on each LSTM layer's output but the last, while training "
                           "only (the exported graph has none; default 0). A regulariser; on the writing "
                           "recipes 0.2 lost the letters (retrain/README.md, sixteenth sitting)")
+    fit.add_argument("--master-torque-smoothing-s", type=float, default=0.0, metavar="SIGMA",
+                     help="smooth the recorded master torques (targets, and sm2sm's master inputs) by a zero-phase "
+                          "Gaussian of standard deviation SIGMA s before training (default 0: as recorded); the "
+                          "hand's tremor in them cannot be predicted, and a demonstration replayed without it "
+                          "writes the same letters")
     fit.add_argument("--select-every", type=int, metavar="N",
                      help="closed-loop selection: every N epochs (and at the last) score the weights with the "
                           "real system on --select-split and ship the best-scoring snapshot")
@@ -155,6 +161,19 @@ def _parser() -> argparse.ArgumentParser:
     score.add_argument("--seed", type=int, help="seed of each condition's first trial (default: the split's; at least 10000)")
     score.add_argument("--jobs", type=int, default=2, help="bilateral runs at once (default 2)")
     score.add_argument("--binary", type=Path, default=DEFAULT_BINARY, help="the bilateral executable")
+
+    replay = commands.add_parser("replay-model",
+                                 help="a recording as an sm2sm model that replays its master (bilateral run then drives the slave with it)")
+    replay.add_argument("samples", type=Path, help="a trial's samples.npy")
+    replay.add_argument("--out", type=Path, required=True, help="the .onnx to write")
+    replay.add_argument("--task", required=True, choices=contract.TASKS)
+    replay.add_argument("--conditions", help="the contract's bilateral.conditions, e.g. letter=B")
+    replay.add_argument("--height-shift-m", type=float, default=0.0,
+                        help="move the recording up (+) or down as training's --height-shift-m does")
+    replay.add_argument("--torque-noise-nm", type=float, default=0.0,
+                        help="rms of low-pass Gaussian noise on the master torques, N*m (default none)")
+    replay.add_argument("--noise-time-s", type=float, default=0.2, help="its correlation time (default 0.2 s)")
+    replay.add_argument("--noise-seed", type=int, default=0)
 
     seeds = commands.add_parser("pick-seed",
                                 help="which training seed of one variant to ship, by its closed-loop split score")
@@ -217,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
                 first_steps=args.first_steps,
                 input_noise=args.input_noise,
                 dropout=args.dropout,
+                master_torque_smoothing_s=args.master_torque_smoothing_s,
                 ar_feedback=args.ar_feedback,
                 ar_tf_weight=args.ar_tf_weight,
                 height_shift_m=args.height_shift_m,
@@ -251,6 +271,10 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "score":
             print(score_report(args.models, args.split, args.where, binary=args.binary, jobs=args.jobs,
                                trials=args.trials, seed=args.seed))
+        elif args.command == "replay-model":
+            steps = write_replay(args.samples, args.out, args.task, args.conditions, args.height_shift_m,
+                                 args.torque_noise_nm, args.noise_time_s, args.noise_seed)
+            print(f"wrote {args.out} ({steps} steps of {args.samples})")
         elif args.command == "pick-seed":
             winner, rows = pick_seed(args.records)
             print(seed_report(winner, rows))
@@ -260,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _inspect(args.model)
     except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError,
-            SeedPickError, command_height.CommandHeightError, stroke_ends.StrokeEndsError) as error:
+            SeedPickError, ReplayError, command_height.CommandHeightError, stroke_ends.StrokeEndsError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0

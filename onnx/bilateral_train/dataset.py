@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +125,33 @@ def condition_matches(condition: str, where: Sequence[str]) -> bool:
     """Whether a trial's `key=value,…` condition has every `key=value` of `where`."""
     pairs = set(condition.split(","))
     return all(w in pairs for w in where)
+
+
+MASTER_TORQUE_COLUMNS = tuple(VALUES.index(f"tau_m{j}") for j in (1, 2, 3))
+
+
+def smooth_master_torque(dataset: Dataset, sigma_s: float) -> Dataset:
+    """The dataset with every trial's master torques smoothed by a zero-phase Gaussian of
+    standard deviation `sigma_s` (the ends padded with their value). The writer's master
+    torque carries its hand's tremor (a fifth of τm2's variance at 5–15 Hz), which no model
+    can predict step by step; replayed without it, a demonstration writes the same letters."""
+    if sigma_s <= 0:
+        return dataset
+    sigma = sigma_s * 1000.0  # in 1 ms records
+    reach = int(math.ceil(4 * sigma))
+    t = np.arange(-reach, reach + 1)
+    kernel = np.exp(-0.5 * (t / sigma) ** 2)
+    kernel /= kernel.sum()
+
+    def smoothed(trial: Trial) -> Trial:
+        values = trial.values.copy()
+        for column in MASTER_TORQUE_COLUMNS:
+            padded = np.pad(values[:, column], reach, mode="edge")
+            values[:, column] = np.convolve(padded, kernel, mode="valid")
+        return replace(trial, values=values)
+
+    return replace(dataset, train=tuple(smoothed(t) for t in dataset.train),
+                   validation=tuple(smoothed(t) for t in dataset.validation))
 
 
 def load_dataset(folders: Sequence[Path], where: Sequence[str] = ()) -> Dataset:

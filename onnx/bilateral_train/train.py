@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from . import contract
 from .dataset import (Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset,
-                      stroke_end_records, stroke_start_records)
+                      smooth_master_torque, stroke_end_records, stroke_start_records)
 from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
 from .kinematics import shift_height
 from .model import Policy, rollout
@@ -121,6 +121,7 @@ class Recipe:
     first_steps: int = FIRST_STEPS  # how many steps from t = 0 --first-steps-weight weighs
     input_noise: float = 0.0  # std of the Gaussian noise added to the window's inputs (normalised units)
     dropout: float = 0.0  # dropout between the LSTM layers while training (none at run time)
+    master_torque_smoothing_s: float = 0.0  # the recorded master torques smoothed by a Gaussian of this σ, s
     ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
     ar_tf_weight: float = 0.0  # autoregressive: the teacher-forcing loss of the same windows, added at this weight
     height_shift_m: float = 0.0  # each window moved up or down by up to this, m (kinematics.shift_height)
@@ -175,6 +176,8 @@ class Recipe:
             raise ConfigError(f"--input-noise must be 0 or more, got {self.input_noise}")
         if not (math.isfinite(self.dropout) and 0 <= self.dropout < 1):
             raise ConfigError(f"--dropout must be 0 or more and below 1, got {self.dropout}")
+        if not (math.isfinite(self.master_torque_smoothing_s) and 0 <= self.master_torque_smoothing_s <= 0.1):
+            raise ConfigError(f"--master-torque-smoothing-s must be 0 … 0.1 s, got {self.master_torque_smoothing_s}")
         if self.dropout and self.layers < 2:
             raise ConfigError(f"--dropout acts between LSTM layers; --layers {self.layers} has none")
         if not (math.isfinite(self.height_shift_m) and 0 <= self.height_shift_m <= MAX_HEIGHT_SHIFT_M):
@@ -599,7 +602,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     best of them."""
     recipe.check()
     run_started = time.perf_counter()
-    dataset = load_dataset([Path(d) for d in recipe.data], recipe.where)
+    dataset = smooth_master_torque(load_dataset([Path(d) for d in recipe.data], recipe.where),
+                                   recipe.master_torque_smoothing_s)
     split = None
     if recipe.select_split is not None:
         try:

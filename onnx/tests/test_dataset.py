@@ -9,7 +9,7 @@ import numpy.lib.recfunctions as rfn
 import pytest
 
 from bilateral_train.cli import main
-from bilateral_train.dataset import DatasetError, downsample, load_dataset
+from bilateral_train.dataset import MASTER_TORQUE_COLUMNS, DatasetError, downsample, load_dataset, smooth_master_torque
 from synthetic import write_dataset
 
 
@@ -91,3 +91,29 @@ def test_the_docs_one_call_pandas_example_runs_in_this_venv(dataset: Path) -> No
     df = pd.DataFrame(a)
     assert df.shape == (len(a), len(a.dtype.names))
     assert list(df.columns) == list(a.dtype.names)
+
+
+def test_smoothing_the_master_torques_removes_the_tremor_band_and_touches_nothing_else(
+        dataset: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = load_dataset([dataset])
+    plain = data.train[0].values
+    # A 10 Hz "tremor" on the master torques of a trial, on top of its slow motion.
+    t = np.arange(len(plain)) / 1000.0
+    tremor = 0.01 * np.sin(2 * np.pi * 10 * t)
+    noisy = plain.copy()
+    noisy[:, list(MASTER_TORQUE_COLUMNS)] += tremor[:, None]
+    from dataclasses import replace
+    data = replace(data, train=(replace(data.train[0], values=noisy),) + data.train[1:])
+    smoothed = smooth_master_torque(data, 0.04).train[0].values
+    others = [c for c in range(18) if c not in MASTER_TORQUE_COLUMNS]
+    np.testing.assert_array_equal(smoothed[:, others], noisy[:, others])
+    inner = slice(100, -100)  # away from the padded ends
+    # A Gaussian of σ = 40 ms passes 10 Hz by exp(−(2π·10·0.04)²/2) = 4 % and the synthetic
+    # motion (at most 1.1 Hz, 0.02 N·m) by 96 % and more: at most 0.4 + 0.8 mN·m are left.
+    left = smoothed[inner][:, list(MASTER_TORQUE_COLUMNS)] - plain[inner][:, list(MASTER_TORQUE_COLUMNS)]
+    assert np.abs(left).max() < 1.5e-3
+    assert smooth_master_torque(data, 0.0) is data
+    assert main(["train", "--data", str(dataset), "--kind", "s2m", "--training", "teacher-forcing", "--epochs", "1",
+                 "--master-torque-smoothing-s", "0.5",
+                 "--out", "x.onnx"]) == 2
+    assert "--master-torque-smoothing-s must be 0 … 0.1 s, got 0.5" in capsys.readouterr().err

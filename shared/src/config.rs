@@ -24,6 +24,8 @@
 //! miss_policy = "safe-stop"   # count | degrade | safe-stop
 //! miss_run_limit = 50         # consecutive misses that trigger it
 //! max_command_age_cycles = 60 # autonomous: a model command older than this → safe stop
+//! teleop_slave_perturbation_nm = 0.0    # teleop: rms random torque on the slave's reference
+//! teleop_slave_perturbation_time_s = 0.2 # … and its correlation time
 //!
 //! [inference]
 //! priority = 40
@@ -110,6 +112,12 @@ pub struct ControllerSection {
     pub miss_run_limit: u32,
     /// Autonomous: model command age that latches safe stop, cycles.
     pub max_command_age_cycles: u64,
+    /// Teleoperation: rms of a random torque added to the slave's reference on every joint,
+    /// N·m (0: none, the default; `shared::control::perturbation`). Demonstrations recorded
+    /// with it show the person correcting the errors a learned force command makes.
+    pub teleop_slave_perturbation_nm: f64,
+    /// Teleoperation: that torque's correlation time, s.
+    pub teleop_slave_perturbation_time_s: f64,
     /// SCHED_FIFO priority in realtime runs.
     pub priority: i32,
     /// CPU core to pin to.
@@ -126,6 +134,8 @@ impl Default for ControllerSection {
             miss_policy: MissPolicy::DEFAULT.action,
             miss_run_limit: MissPolicy::DEFAULT.run_limit,
             max_command_age_cycles: settings::MAX_COMMAND_AGE_CYCLES,
+            teleop_slave_perturbation_nm: 0.0,
+            teleop_slave_perturbation_time_s: 0.2,
             priority: settings::CONTROLLER_PRIORITY,
             cpu: None,
             on_failure: OnFailure::StopRun,
@@ -319,6 +329,22 @@ impl SystemConfig {
                 "must be 1 … 1000 cycles (1 s): a larger age turns the stale-command safe stop off",
             ));
         }
+        let perturbation = c.controller.teleop_slave_perturbation_nm;
+        if !(perturbation.is_finite() && (0.0..=0.05).contains(&perturbation)) {
+            return Err(bad(
+                "controller.teleop_slave_perturbation_nm",
+                perturbation.to_string(),
+                "must be 0 … 0.05 N·m (a few mN·m is what a learned force command misses by)",
+            ));
+        }
+        let time = c.controller.teleop_slave_perturbation_time_s;
+        if !(time.is_finite() && (0.005..=5.0).contains(&time)) {
+            return Err(bad(
+                "controller.teleop_slave_perturbation_time_s",
+                time.to_string(),
+                "must be 0.005 … 5 s",
+            ));
+        }
         let margin = c.inference.range_margin;
         if !(margin.is_finite() && (0.0..=settings::RANGE_MARGIN_LIMIT).contains(&margin)) {
             return Err(bad(
@@ -455,6 +481,14 @@ mod tests {
             (
                 "[controller]\nmax_command_age_cycles = 0\n",
                 "controller.max_command_age_cycles = 0",
+            ),
+            (
+                "[controller]\nteleop_slave_perturbation_nm = 0.5\n",
+                "controller.teleop_slave_perturbation_nm = 0.5",
+            ),
+            (
+                "[controller]\nteleop_slave_perturbation_time_s = 0\n",
+                "controller.teleop_slave_perturbation_time_s = 0",
             ),
         ] {
             let e = SystemConfig::parse(Path::new("c.toml"), text)

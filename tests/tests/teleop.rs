@@ -392,3 +392,110 @@ fn first_pid(lock: &std::path::Path) -> u32 {
         .and_then(|p| p.parse().ok())
         .unwrap_or_else(|| panic!("lock file {s:?}"))
 }
+
+#[test]
+fn a_perturbed_demonstration_moves_the_slave_not_the_master_alike_in_every_process_layout() {
+    // `[controller] teleop_slave_perturbation_nm`: a random torque on the slave's reference
+    // (shared::control::perturbation). The person holds the master, so the slave runs further
+    // from it than in a plain demonstration; the torque is drawn from the trial's seed, which
+    // a served set (one set of processes) and fresh processes per trial hand over differently:
+    // both must record the same trial.
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let perturbed = "[controller]\nteleop_slave_perturbation_nm = 0.004\n";
+    let served = write("served.toml", perturbed);
+    let fresh = write(
+        "fresh.toml",
+        &format!("{perturbed}[supervisor]\nprocesses_per_trial = true\n"),
+    );
+    let run = |config: Option<&std::path::Path>, name: &str| {
+        let out = dir.path().join(name);
+        let mut args = Vec::new();
+        if let Some(c) = config {
+            args.extend(["--config", c.to_str().unwrap()]);
+        }
+        args.extend([
+            "teleop",
+            "--task",
+            "writing",
+            "--condition",
+            "height=55,letter=B",
+            "--trials",
+            "2",
+            "--seed",
+            "21",
+            "--duration-s",
+            "4",
+            "--out",
+        ]);
+        let out_text = out.to_str().unwrap().to_string();
+        args.push(&out_text);
+        let o = bilateral(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        out
+    };
+    let plain = run(None, "plain");
+    let a = run(Some(&served), "served");
+    let b = run(Some(&fresh), "fresh");
+    for trial in ["trial-000", "trial-001"] {
+        let records = |set: &std::path::Path| -> Vec<SampleRecord> {
+            read_npy(set.join(trial).join("samples.npy")).unwrap()
+        };
+        let (p, q) = (records(&plain), records(&a));
+        // How far each arm's tip ran from where it ran in the plain trial of the same seed.
+        let departure = |tip: fn(&SampleRecord) -> [f64; 3]| {
+            let sq: f64 = p
+                .iter()
+                .zip(&q)
+                .map(|(x, y)| {
+                    let (x, y) = (tip(x), tip(y));
+                    (0..3).map(|i| (x[i] - y[i]).powi(2)).sum::<f64>()
+                })
+                .sum();
+            (sq / p.len() as f64).sqrt()
+        };
+        let slave = departure(|r| [r.tip_s_x, r.tip_s_y, r.tip_s_z]);
+        let master = departure(|r| [r.tip_m_x, r.tip_m_y, r.tip_m_z]);
+        // Measured: the slave 2.8–3.3 mm rms, the master (in the person's hand) 0.3 mm.
+        assert!(
+            slave > 1e-3,
+            "{trial}: the slave ran {slave:.2e} m rms from the plain trial"
+        );
+        assert!(
+            master < slave / 3.0,
+            "{trial}: the master ran {master:.2e} m rms from the plain trial, the slave {slave:.2e}"
+        );
+        let bytes =
+            |set: &std::path::Path| std::fs::read(set.join(trial).join("samples.npy")).unwrap();
+        assert!(
+            bytes(&a) == bytes(&b),
+            "{trial}: a served set and fresh processes recorded different trials"
+        );
+    }
+    // A size that is no perturbation is refused, naming the key.
+    let bad = write(
+        "bad.toml",
+        "[controller]\nteleop_slave_perturbation_nm = 1.0\n",
+    );
+    let o = bilateral(&[
+        "--config",
+        bad.to_str().unwrap(),
+        "teleop",
+        "--task",
+        "writing",
+        "--trials",
+        "1",
+        "--out",
+        dir.path().join("bad").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("controller.teleop_slave_perturbation_nm"),
+        "{}",
+        text(&o)
+    );
+}

@@ -11,12 +11,18 @@
 //! prediction ([`ModelCommand`]) instead of the master's response; the master is gravity
 //! compensated only. A command older than [`AutonomousConfig::max_command_age_cycles`], or an
 //! invalid one, latches the same safe stop.
+//!
+//! Teleoperation may add a random torque to the slave's reference
+//! ([`ControllerConfig::perturbation`], `shared::control::perturbation`): demonstrations that
+//! show the person correcting the errors a learned force command makes.
 
-use shared::control::{FourChannelLaw, Observation, Response, RobotObserver};
+use shared::control::{
+    FourChannelLaw, Observation, PerturbationConfig, Response, RobotObserver, SlavePerturbation,
+};
 use shared::msg::{
     BilateralState, ControlMode, FaultFlags, ModelCommand, MotorCommand, RobotState, SensorSample,
 };
-use shared::params::{ControlGains, JointVec, PlantParams, SafetyLimits, JOINTS};
+use shared::params::{ControlGains, JointVec, PlantParams, SafetyLimits, CONTROL_PERIOD_S, JOINTS};
 
 /// Everything the controller is built from.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -29,6 +35,9 @@ pub struct ControllerConfig {
     pub limits: SafetyLimits,
     /// `Some` for autonomous operation (model commands), `None` for teleoperation.
     pub autonomous: Option<AutonomousConfig>,
+    /// Teleoperation only: a random torque added to the slave's reference every cycle (the
+    /// `[controller] teleop_slave_perturbation_nm` setting); ignored in autonomous operation.
+    pub perturbation: Option<PerturbationConfig>,
 }
 
 /// How model commands are used in autonomous mode.
@@ -168,6 +177,9 @@ pub struct BilateralController {
     /// slave torque saturated.
     joint_limit_run: u64,
     saturated_run: u64,
+    /// Teleoperation with a perturbation: its generator and this cycle's torque, N·m.
+    perturbation: Option<SlavePerturbation>,
+    perturbation_nm: JointVec,
 }
 
 impl BilateralController {
@@ -197,6 +209,11 @@ impl BilateralController {
             pending_faults: FaultFlags::NONE,
             joint_limit_run: 0,
             saturated_run: 0,
+            perturbation: match (config.autonomous, config.perturbation) {
+                (None, Some(p)) => Some(SlavePerturbation::new(p, CONTROL_PERIOD_S)),
+                _ => None,
+            },
+            perturbation_nm: [0.0; JOINTS],
             model: config.autonomous.map(|a| {
                 let start = Response {
                     theta_rad: first.slave_theta_rad,
@@ -337,6 +354,9 @@ impl BilateralController {
         self.last_slave = self
             .slave
             .step(&sample.slave_theta_rad, &self.applied_slave_nm);
+        if let Some(p) = &mut self.perturbation {
+            self.perturbation_nm = p.step();
+        }
         self.output(sample.cycle, sample.timestamp_ns, faults, entered)
     }
 
@@ -410,6 +430,12 @@ impl BilateralController {
             ),
         };
         let slave_ref = self.law.slave_reference(&slave_command, &s.response);
+        // Into the reference, where the observers see it as commanded (module doc).
+        let slave_ref = if mode == ControlMode::Teleoperation {
+            add(&slave_ref, &self.perturbation_nm)
+        } else {
+            slave_ref
+        };
         let (model_prediction, model_steps) = match &self.model {
             Some(ModelTrack {
                 current: Some((prediction, _)),

@@ -7,6 +7,7 @@ use controller::io::Ports;
 use controller::rt::{self, LoopEnd, LoopOptions, MissPolicy};
 use shared::clock::ClockMode;
 use shared::config::SystemConfig;
+use shared::control::PerturbationConfig;
 use shared::msg::ProcessKind;
 use shared::realtime::LockstepSide;
 use shared::realtime::{self, RealtimeRequest};
@@ -48,6 +49,10 @@ struct Args {
     /// timing file in the trial's folder), until SIGTERM.
     #[arg(long)]
     serve_trials: bool,
+    /// Seed of the trial (per-trial processes; a served set takes each trial's from its
+    /// announcement): draws the teleoperation perturbation, if one is configured.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
     /// Seconds to wait for the hardware's first sample.
     #[arg(long, default_value_t = 10.0)]
     first_sample_timeout_s: f64,
@@ -108,8 +113,22 @@ fn run() -> Result<std::process::ExitCode> {
             max_command_age_cycles: settings.max_command_age_cycles,
             ..AutonomousConfig::default()
         }),
+        perturbation: (settings.teleop_slave_perturbation_nm > 0.0 && !args.autonomous).then_some(
+            PerturbationConfig {
+                rms_nm: settings.teleop_slave_perturbation_nm,
+                correlation_time_s: settings.teleop_slave_perturbation_time_s,
+                seed: args.seed,
+            },
+        ),
         ..ControllerConfig::default()
     };
+    if let Some(p) = &config.perturbation {
+        tracing::info!(
+            "controller: teleoperation with a random torque on the slave's reference, {} N·m rms per joint, correlation time {} s",
+            p.rms_nm,
+            p.correlation_time_s
+        );
+    }
     let opts = LoopOptions {
         clock: args.clock,
         first_sample_timeout: Duration::from_secs_f64(args.first_sample_timeout_s),
@@ -138,6 +157,13 @@ fn run() -> Result<std::process::ExitCode> {
             );
             // The model's answer to the last state of the previous trial was never taken.
             let _ = ports.newest_model_command();
+            let config = ControllerConfig {
+                perturbation: config.perturbation.map(|p| PerturbationConfig {
+                    seed: trial.seed,
+                    ..p
+                }),
+                ..config
+            };
             let report = rt::run(&ports, config, opts);
             let end = report.end;
             let code = finish(report, Some(&trial.folder()), args.clock)?;

@@ -331,3 +331,69 @@ fn a_slave_held_against_its_soft_limit_latches_a_safe_stop_after_a_tenth_of_a_se
         assert_eq!(teleop.step(&held_sample(k, beyond)).entered_safe_stop, None);
     }
 }
+
+#[test]
+fn the_teleoperation_perturbation_pulls_the_slave_from_the_master() {
+    // Robots at rest, nobody pushing: without the perturbation they stay synchronised; with
+    // 2 mN·m rms on the slave's reference (0.2 s) the slave leaves the master. The torque is
+    // a reference, not a disturbance, so the slave's DOB does not cancel it, and the position
+    // coupling is soft ((J2/2)·Kp = 0.26 N·m/rad: 2 mN·m against it is ≈ 8 mrad). With no hand
+    // on the master the pair also drifts together (nothing holds the sum mode).
+    let run = |perturbation| {
+        let mut pair = Pair::new(THETA0);
+        let config = ControllerConfig {
+            perturbation,
+            ..ControllerConfig::default()
+        };
+        let mut ctrl = BilateralController::new(config, &pair.sample());
+        let mut sync_sq = 0.0;
+        for _ in 0..5000 {
+            let out = ctrl.step(&pair.sample());
+            assert_eq!(out.state.mode, ControlMode::Teleoperation as u32);
+            pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
+            sync_sq += (pair.master.theta[1] - pair.slave.theta[1]).powi(2);
+        }
+        (sync_sq / 5000.0).sqrt()
+    };
+    let config = shared::control::PerturbationConfig {
+        rms_nm: 0.002,
+        correlation_time_s: 0.2,
+        seed: 11,
+    };
+    let still = run(None);
+    assert!(still < 1e-6, "at rest the robots parted by {still:.2e} rad");
+    let sync = run(Some(config));
+    assert!(
+        (1e-3..3e-2).contains(&sync),
+        "the slave ran {sync:.2e} rad rms from the master"
+    );
+    // The same seed gives the same trial.
+    assert_eq!(run(Some(config)), sync);
+}
+
+#[test]
+fn autonomous_operation_ignores_the_teleoperation_perturbation() {
+    let config = ControllerConfig {
+        perturbation: Some(shared::control::PerturbationConfig {
+            rms_nm: 0.01,
+            correlation_time_s: 0.2,
+            seed: 5,
+        }),
+        ..autonomous()
+    };
+    let mut plain = BilateralController::new(autonomous(), &held_sample(0, THETA0));
+    let mut perturbed = BilateralController::new(config, &held_sample(0, THETA0));
+    let command = model_command(0, THETA0, [0.01, -0.02, 0.0]);
+    plain.step(&held_sample(0, THETA0));
+    perturbed.step(&held_sample(0, THETA0));
+    plain.set_model_command(&command);
+    perturbed.set_model_command(&command);
+    for k in 1..200 {
+        let a = plain.step(&held_sample(k, THETA0));
+        let b = perturbed.step(&held_sample(k, THETA0));
+        assert_eq!(
+            a.command.slave_torque_nm, b.command.slave_torque_nm,
+            "cycle {k}"
+        );
+    }
+}

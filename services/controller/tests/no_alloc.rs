@@ -66,6 +66,27 @@ fn the_control_path_allocates_nothing() {
     });
     assert_eq!(n, 0, "controller step allocated {n} times");
 
+    // 1a. Teleoperation with the random torque on the slave's reference (its generator steps
+    // every cycle).
+    let mut pair = Pair::new([0.0, 0.3, 0.2]);
+    let config = ControllerConfig {
+        perturbation: Some(shared::control::PerturbationConfig {
+            rms_nm: 0.002,
+            correlation_time_s: 0.2,
+            seed: 3,
+        }),
+        ..ControllerConfig::default()
+    };
+    let mut ctrl = BilateralController::new(config, &pair.sample());
+    let (_, n) = alloc_count::counted(|| {
+        let mut out = ctrl.step(&pair.sample());
+        for _ in 0..3000u64 {
+            pair.step(&out.command, &[0.0; 3], &[0.0; 3]);
+            out = ctrl.step(&pair.sample());
+        }
+    });
+    assert_eq!(n, 0, "a perturbed teleoperation step allocated {n} times");
+
     // 1b. Autonomous mode: model commands taken, interpolated, then one going stale.
     let mut pair = Pair::new([0.0, 0.3, 0.2]);
     let config = ControllerConfig {

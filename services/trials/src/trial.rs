@@ -145,6 +145,10 @@ fn process_specs(
     let mut controller = vec![os("--clock"), os(&clock)];
     controller.extend(settings());
     out(&mut controller);
+    if partial.is_some() {
+        // Draws the teleoperation perturbation, where one is configured.
+        controller.extend([os("--seed"), os(plan.seed.to_string())]);
+    }
     let mut hardware = vec![os("--task"), os(&task), os("--clock"), os(&clock)];
     hardware.extend(settings());
     if partial.is_some() {

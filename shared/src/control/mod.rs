@@ -5,6 +5,7 @@ pub mod bilateral;
 pub mod dob;
 pub mod filter;
 pub mod observer;
+pub mod perturbation;
 pub mod pseudo_diff;
 pub mod rfob;
 
@@ -12,5 +13,6 @@ pub use bilateral::{FourChannelLaw, Response};
 pub use dob::DisturbanceObserver;
 pub use filter::LowPass;
 pub use observer::{Observation, RobotObserver};
+pub use perturbation::{PerturbationConfig, SlavePerturbation};
 pub use pseudo_diff::PseudoDifferentiator;
 pub use rfob::ReactionForceObserver;
