@@ -17,7 +17,10 @@ long_window() {
     shift 2
     mkdir -p "$here/pilot"
     cd "$onnx"
-    nice -n 15 ../.venv/bin/python -m bilateral_train train --data "${WRITING_DEMOS:-$demos/writing-40}" --layers 6 --units 50 \
+    local data=() folder
+    IFS=: read -ra folders <<< "${WRITING_DEMOS:-$demos/writing-40}"
+    for folder in "${folders[@]}"; do data+=(--data "$folder"); done
+    nice -n 15 ../.venv/bin/python -m bilateral_train train "${data[@]}" --layers 6 --units 50 \
         --window 400 --batch 100 --batches-per-epoch 5 --seed 1 --threads 1 --prime-steps 10 \
         --t0-windows 10 --window-starts any --where "letter=$letter" --kind sm2sm --select-split "${SELECT_SPLIT:-writing-between}" \
         --select-jobs 1 "$@" --out "retrain/pilot/$name.onnx" --checkpoint "retrain/pilot/$name.pt" --resume
@@ -106,9 +109,15 @@ strokes_recipe() {
     [[ -n ${10:-} && ${10} != shift ]] && name+="-t0${10}" && recipe+=(--height-shift-t0 "${10}")
     # SELECT_SPLIT=writing-heights: snapshots scored on every height the protocol does not use.
     [[ ${SELECT_SPLIT:-writing-between} != writing-between ]] && name+="-$SELECT_SPLIT"
-    # WRITING_DEMOS=DIR: another recording of the 40-letter set (e.g. runs/demos/writing-40-dart0.001,
-    # recorded with a random torque on the slave's reference); its folder name ends the run's name.
-    [[ -n ${WRITING_DEMOS:-} ]] && name+="-${WRITING_DEMOS##*/writing-40-}"
+    # WRITING_DEMOS=DIR[:DIR…]: other recordings of the 40-letter set (absolute paths, e.g.
+    # runs/demos/writing-40-dart0.001, recorded with a random torque on the slave's reference);
+    # the first folder's name ends the run's name, with "+K" for K more folders.
+    if [[ -n ${WRITING_DEMOS:-} ]]; then
+        local first=${WRITING_DEMOS%%:*} more
+        more=$(tr -cd : <<< "$WRITING_DEMOS" | wc -c)
+        name+="-${first##*/writing-40-}"
+        [[ $more -gt 0 ]] && name+="+$more"
+    fi
     return 0
 }
 # The whole script is one function, parsed before it runs, and the call and the exit are one
@@ -262,18 +271,19 @@ case "${1:-}" in
             --epochs 200 --patience 200 --lr 3e-3 --select-every 10 --t0-windows 30 --stroke-start-weight 5 --seed 3
         ;;
     record-writing-perturbed)
-        # record-writing-perturbed RMS_NM: the 40-letter writing set as runs/demos/writing-40
+        # record-writing-perturbed RMS_NM [SEED]: the 40-letter writing set as runs/demos/writing-40
         # (66 trials from seed 1) recorded with a random torque of RMS_NM rms per joint (0.2 s
         # correlation) on the slave's reference ([controller] teleop_slave_perturbation_nm,
-        # docs/demonstrations.md), into runs/demos/writing-40-dartRMS_NM. Train on it with
-        # WRITING_DEMOS=runs/demos/writing-40-dartRMS_NM (absolute path) before a pilot line.
-        local rms=$2 out="$demos/writing-40-dart$2"
+        # docs/demonstrations.md), into runs/demos/writing-40-dartRMS_NM; with SEED, 66 more
+        # attempts from SEED into runs/demos/writing-40-dartRMS_NM-sSEED (the person fails more
+        # often when perturbed). Train on them with WRITING_DEMOS=DIR[:DIR] before a pilot line.
+        local rms=$2 out="$demos/writing-40-dart$2${3:+-s$3}"
         [[ -f $out/index.json ]] && { echo "$out: recorded already"; return 0; }
         mkdir -p "$demos"
         printf '[controller]\nteleop_slave_perturbation_nm = %s\nteleop_slave_perturbation_time_s = 0.2\n' "$rms" \
             > "$demos/writing-40-dart$rms.toml"
         "$onnx/../target/release/bilateral" --config "$demos/writing-40-dart$rms.toml" teleop --task writing \
-            --trials 66 --seed 1 --out "$out"
+            --trials 66 --seed "${3:-1}" --out "$out"
         ;;
     pilot-writing-strokes)
         # A letter's stroke-weighted recipe (A: pilot-writing-a-long-history-stroke5, B:
