@@ -17,7 +17,7 @@ long_window() {
     shift 2
     mkdir -p "$here/pilot"
     cd "$onnx"
-    local data=() folder
+    local data=() folder folders
     IFS=: read -ra folders <<< "${WRITING_DEMOS:-$demos/writing-40}"
     for folder in "${folders[@]}"; do data+=(--data "$folder"); done
     nice -n 15 ../.venv/bin/python -m bilateral_train train "${data[@]}" --layers 6 --units 50 \
