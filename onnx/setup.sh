@@ -18,12 +18,16 @@ if [[ ! -x "$venv/bin/python" ]]; then
     "$python" -m venv "$venv"
 fi
 echo "setup.sh: installing onnx/requirements.txt into $venv (torch pulls ~3 GB of CUDA wheels)" >&2
+# No wheel cache: it would keep another ~3 GB on the disk the Rust build needs next. The install
+# peaks at ~9 GiB (the downloads in $TMPDIR plus ~6 GiB unpacked), so a failure says how much
+# room there was where.
 log="$(mktemp)"
-if ! "$venv/bin/python" -m pip install --disable-pip-version-check --quiet \
+if ! "$venv/bin/python" -m pip install --disable-pip-version-check --quiet --no-cache-dir \
         -r "$requirements" >"$log" 2>&1; then
     cat "$log" >&2
     rm -f "$log"
-    echo "setup.sh: pip install failed" >&2
+    echo "setup.sh: pip install failed; it needs ~9 GiB free, and had:" >&2
+    df -h "$venv" "${TMPDIR:-/tmp}" >&2 || true
     exit 1
 fi
 rm -f "$log"
