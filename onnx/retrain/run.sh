@@ -109,6 +109,8 @@ strokes_recipe() {
     [[ -n ${10:-} && ${10} != shift ]] && name+="-t0${10}" && recipe+=(--height-shift-t0 "${10}")
     # SELECT_SPLIT=writing-heights: snapshots scored on every height the protocol does not use.
     [[ ${SELECT_SPLIT:-writing-between} != writing-between ]] && name+="-$SELECT_SPLIT"
+    # EPOCHS=N: a teacher-forcing run of N epochs (the cosine schedule spans them) instead of 200.
+    [[ ${EPOCHS:-200} != 200 ]] && name+="-ep$EPOCHS"
     # WRITING_DEMOS=DIR[:DIR…]: other recordings of the 40-letter set (absolute paths, e.g.
     # runs/demos/writing-40-dart0.001, recorded with a random torque on the slave's reference);
     # the first folder's name ends the run's name, with "+K" for K more folders.
@@ -292,8 +294,8 @@ case "${1:-}" in
         # [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]]] (END_WEIGHT 1: the ends weigh like any
         # step; INPUT_NOISE 0: none; HEIGHT_SHIFT_T0 keep: the t = 0 windows stay unshifted).
         strokes_recipe "${@:2}"
-        long_window "$letter" "$name-sm2sm-wo-ar" --training teacher-forcing --epochs 200 --patience 200 \
-            --lr 3e-3 --select-every 10 "${recipe[@]}"
+        long_window "$letter" "$name-sm2sm-wo-ar" --training teacher-forcing --epochs "${EPOCHS:-200}" \
+            --patience "${EPOCHS:-200}" --lr 3e-3 --select-every 10 "${recipe[@]}"
         ;;
     pilot-writing-strokes-smooth)
         # pilot-writing-strokes-smooth SIGMA LETTER SEED START_WEIGHT END_WEIGHT [NOISE …]: that
