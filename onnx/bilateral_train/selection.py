@@ -172,6 +172,12 @@ SPLITS: dict[str, Split] = {s.name: s for s in (
     _split("writing-heights", "writing",
            [f"height={h},letter={letter}" for h in (35, 40, 45, 50, 60, 70, 75) for letter in "AB"],
            seed=10001, trials=2),
+    # The four heights beside the protocol's 55 and 65 mm, 4 trials each (16 a letter): on
+    # writing-between's 6 a single lucky trial decided picks (B seed 3, 400 epochs: a lone 4/6
+    # at epoch 140 among 1–2/6 picked, 15/30 on the protocol); a snapshot costs ~4 s per 6.
+    _split("writing-near", "writing",
+           [f"height={h},letter={letter}" for h in (45, 50, 60, 70) for letter in "AB"],
+           seed=10001, trials=4),
 )}
 
 

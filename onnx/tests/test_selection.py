@@ -291,6 +291,9 @@ def test_splits_are_disjoint_from_the_reported_protocol() -> None:
     heights = get_split("writing-heights", "writing", ["letter=B"])
     assert [parse_condition("writing", c)[1] for c in heights.conditions] == [35, 40, 45, 50, 60, 70, 75]
     assert heights.size == 14 and heights.name == "writing-heights[letter=B]"
+    near = get_split("writing-near", "writing", ["letter=A"])
+    assert [parse_condition("writing", c)[1] for c in near.conditions] == [45, 50, 60, 70]
+    assert near.size == 16 and len(set(near.seeds)) == 4
     with pytest.raises(SelectionError, match="is a drawing split"):
         get_split("drawing-offgrid", "erasing")
 
