@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED|score-writing-five NAME   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -570,6 +570,35 @@ case "${1:-}" in
             --ar-reset-steps 10 --epochs 150 --patience 150 --lr 5e-5 --select-every 10 \
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
+        ;;
+    score-writing-five)
+        # score-writing-five NAME: a pilot's writing model (retrain/pilot/NAME.onnx) on the
+        # protocol (55 and 65 mm, 3 trials each) with five evaluation seed sets, 1… (the
+        # protocol's), 2001…, 4001…, 6001… and 8001… (none used by any selection), into
+        # runs/pilot-eval/NAME-sSEED; prints the successes per set and per height. What a
+        # pilot's "protocol, 30 trials" in README.md is. Resumes as `bilateral eval` does.
+        local name=$2 seed sets=(1 2001 4001 6001 8001) out=()
+        for seed in "${sets[@]}"; do
+            out+=("$onnx/../runs/pilot-eval/$name-s$seed")
+            RUST_LOG=warn "$onnx/../target/release/bilateral" eval --task writing --model "$here/pilot/$name.onnx" \
+                --seed "$seed" --out "${out[-1]}" > /dev/null
+        done
+        python3 - "${out[@]}" <<'PY'
+import json, pathlib, sys
+per_set, per_height = [], {}
+for folder in sys.argv[1:]:
+    ok = 0
+    for summary in sorted(pathlib.Path(folder).glob("*/trial-*/summary.json")):
+        s = json.loads(summary.read_text())
+        height = dict(kv.split("=") for kv in s["condition"].split(","))["height"]
+        passed, total = per_height.get(height, (0, 0))
+        per_height[height] = (passed + s["success"], total + 1)
+        ok += s["success"]
+    per_set.append(ok)
+print("per seed set (1, 2001, 4001, 6001, 8001):", ", ".join(f"{n}/6" for n in per_set),
+      f"all {sum(per_set)}/{6 * len(per_set)};",
+      " / ".join(f"{h} mm {p}/{t}" for h, (p, t) in sorted(per_height.items())))
+PY
         ;;
     *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED" >&2; exit 2 ;;
 esac
