@@ -18,15 +18,18 @@ if [[ ! -x "$venv/bin/python" ]]; then
     "$python" -m venv "$venv"
 fi
 echo "setup.sh: installing onnx/requirements.txt into $venv (torch pulls ~3 GB of CUDA wheels)" >&2
-# No wheel cache: it would keep another ~3 GB on the disk the Rust build needs next. The install
-# peaks at ~9 GiB (the downloads in $TMPDIR plus ~6 GiB unpacked), so a failure says how much
-# room there was where.
+# uv, not pip, installs them: it unpacks each wheel as it downloads it, so the disk peaks at
+# the installed size (~6 GiB, measured) where pip keeps every download beside the unpacked
+# files until the end (~9 GiB); a CI disk ran out under pip. No cache: it would keep another
+# copy on the disk the Rust build needs next. A failure says how much room there was where.
 log="$(mktemp)"
-if ! "$venv/bin/python" -m pip install --disable-pip-version-check --quiet --no-cache-dir \
-        -r "$requirements" >"$log" 2>&1; then
+if ! { "$venv/bin/python" -m pip install --disable-pip-version-check --quiet --no-cache-dir \
+           "uv==0.13.15" &&
+       "$venv/bin/python" -m uv pip install --quiet --no-cache --python "$venv/bin/python" \
+           -r "$requirements"; } >"$log" 2>&1; then
     cat "$log" >&2
     rm -f "$log"
-    echo "setup.sh: pip install failed; it needs ~9 GiB free, and had:" >&2
+    echo "setup.sh: installing the requirements failed; it needs ~6 GiB free, and had:" >&2
     df -h "$venv" "${TMPDIR:-/tmp}" >&2 || true
     exit 1
 fi
