@@ -19,8 +19,8 @@ if [[ ! -x "$venv/bin/python" ]]; then
 fi
 echo "setup.sh: installing onnx/requirements.txt into $venv (torch pulls ~3 GB of CUDA wheels)" >&2
 # uv, not pip, installs them: it unpacks each wheel as it downloads it, so the disk peaks at
-# the installed size (~6 GiB, measured) where pip keeps every download beside the unpacked
-# files until the end (~9 GiB); a CI disk ran out under pip. No cache: it would keep another
+# the installed size (5.8 GiB, measured) where pip keeps every download (~3 GB of wheels)
+# beside the unpacked files until the end; a CI disk ran out under pip. No cache: it would keep another
 # copy on the disk the Rust build needs next. A failure says how much room there was where.
 log="$(mktemp)"
 if ! { "$venv/bin/python" -m pip install --disable-pip-version-check --quiet --no-cache-dir \
