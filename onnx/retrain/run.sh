@@ -583,21 +583,25 @@ case "${1:-}" in
             RUST_LOG=warn "$onnx/../target/release/bilateral" eval --task writing --model "$here/pilot/$name.onnx" \
                 --seed "$seed" --out "${out[-1]}" > /dev/null
         done
+        # The counts are `bilateral eval`'s own (results.json: a trial lost to a refused
+        # prediction or a dead process counts as a failure there and is named here).
         python3 - "${out[@]}" <<'PY'
 import json, pathlib, sys
-per_set, per_height = [], {}
+per_set, per_height, errors, passed_all, total_all = [], {}, [], 0, 0
 for folder in sys.argv[1:]:
-    ok = 0
-    for summary in sorted(pathlib.Path(folder).glob("*/trial-*/summary.json")):
-        s = json.loads(summary.read_text())
-        height = dict(kv.split("=") for kv in s["condition"].split(","))["height"]
-        passed, total = per_height.get(height, (0, 0))
-        per_height[height] = (passed + s["success"], total + 1)
-        ok += s["success"]
-    per_set.append(ok)
-print("per seed set (1, 2001, 4001, 6001, 8001):", ", ".join(f"{n}/6" for n in per_set),
-      f"all {sum(per_set)}/{6 * len(per_set)};",
+    (model,) = json.loads((pathlib.Path(folder) / "results.json").read_text())["models"]
+    for condition, passed, total in model["by_condition"]:
+        height = dict(kv.split("=") for kv in condition.split(","))["height"]
+        p, t = per_height.get(height, (0, 0))
+        per_height[height] = (p + passed, t + total)
+    per_set.append(f"{model['successes']}/{model['trials']}")
+    passed_all, total_all = passed_all + model["successes"], total_all + model["trials"]
+    if model["run_errors"]:
+        errors.append(f"{folder}: {model['run_errors']} trials lost (results.json)")
+print("per seed set (1, 2001, 4001, 6001, 8001):", ", ".join(per_set), f"all {passed_all}/{total_all};",
       " / ".join(f"{h} mm {p}/{t}" for h, (p, t) in sorted(per_height.items())))
+if errors:
+    print(*errors, sep="\n", file=sys.stderr)
 PY
         ;;
     *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED" >&2; exit 2 ;;
