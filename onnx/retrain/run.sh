@@ -90,7 +90,7 @@ erasing_ar_reset() {
 }
 first="sm2sm-wo-ar sm2sm-ar"
 rest="s2m-wo-ar s2s-wo-ar s2s-ar"
-# pilot-writing-strokes' name and options (sets `letter`, `name` and `recipe`): LETTER SEED
+# pilot-writing-strokes' name and options (sets `letter`, `name`, `tf_name` and `recipe`): LETTER SEED
 # START_WEIGHT END_WEIGHT [INPUT_NOISE [FIRST_STEPS_WEIGHT [FIRST_STEPS|- [HISTORY
 # [HEIGHT_SHIFT_M]]]]] (FIRST_STEPS -: the default span; HISTORY: --window-history, by default
 # trial for A, prime for B; HEIGHT_SHIFT_M: --height-shift-m, default 0).
@@ -108,17 +108,25 @@ strokes_recipe() {
     [[ -n ${9:-} && $9 != 0 ]] && name+="-hs$9" && recipe+=(--height-shift-m "$9")
     [[ -n ${10:-} && ${10} != shift ]] && name+="-t0${10}" && recipe+=(--height-shift-t0 "${10}")
     # SELECT_SPLIT=writing-heights: snapshots scored on every height the protocol does not use.
+    # TF_SPLIT=NAME (an AR line): the teacher-forcing run it starts from was picked on NAME
+    # (default: SELECT_SPLIT), so its checkpoint is tf_name's.
+    local tf_split=${TF_SPLIT:-${SELECT_SPLIT:-writing-between}}
+    tf_name=$name
+    [[ $tf_split != writing-between ]] && tf_name+="-$tf_split"
     [[ ${SELECT_SPLIT:-writing-between} != writing-between ]] && name+="-$SELECT_SPLIT"
+    [[ -n ${TF_SPLIT:-} && $TF_SPLIT != "${SELECT_SPLIT:-writing-between}" ]] && name+="-from-$TF_SPLIT"
     # EPOCHS=N: a teacher-forcing run of N epochs (the cosine schedule spans them) instead of 200.
-    [[ ${EPOCHS:-200} != 200 ]] && name+="-ep$EPOCHS"
+    [[ ${EPOCHS:-200} != 200 ]] && name+="-ep$EPOCHS" && tf_name+="-ep$EPOCHS"
     # WRITING_DEMOS=DIR[:DIR…]: other recordings of the 40-letter set (absolute paths, e.g.
     # runs/demos/writing-40-dart0.001, recorded with a random torque on the slave's reference);
     # the first folder's name ends the run's name, with "+K" for K more folders.
     if [[ -n ${WRITING_DEMOS:-} ]]; then
-        local first=${WRITING_DEMOS%%:*} more
+        local first=${WRITING_DEMOS%%:*} more tag
         more=$(tr -cd : <<< "$WRITING_DEMOS" | wc -c)
-        name+="-${first##*/writing-40-}"
-        [[ $more -gt 0 ]] && name+="+$more"
+        tag=${first##*/}  # writing-40-dart0.001 → dart0.001; the unperturbed writing-40 stays whole
+        tag=${tag#writing-40-}
+        name+="-$tag" && tf_name+="-$tag"
+        [[ $more -gt 0 ]] && name+="+$more" && tf_name+="+$more"
     fi
     return 0
 }
@@ -379,7 +387,7 @@ case "${1:-}" in
         long_window "$letter" "$name-ar$lr$length-$feedback-tf$weight-sm2sm-ar" --training autoregressive \
             --ar-reset-steps 10 --ar-feedback "$feedback" --ar-tf-weight "$weight" --epochs "$epochs" \
             --patience "$epochs" --lr "$lr" --select-every 5 "${recipe[@]}" \
-            --init-from "retrain/pilot/$name-sm2sm-wo-ar.pt"
+            --init-from "retrain/pilot/$tf_name-sm2sm-wo-ar.pt"
         ;;
     pilot-writing-strokes-ar-mix-shift)
         # pilot-writing-strokes-ar-mix-shift M W LR EPOCHS FEEDBACK LETTER SEED START_WEIGHT
