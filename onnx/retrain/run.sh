@@ -585,7 +585,8 @@ case "${1:-}" in
         # protocol's), 2001…, 4001…, 6001… and 8001… (none used by any selection), into
         # runs/pilot-eval/NAME-sSEED; prints the successes per set and per height. What a
         # pilot's "protocol, 30 trials" in README.md is. Resumes as `bilateral eval` does.
-        local name=$2 seed sets=(1 2001 4001 6001 8001) out=()
+        local name=${2:?score-writing-five needs the NAME of retrain/pilot/NAME.onnx} seed sets=(1 2001 4001 6001 8001) out=()
+        [[ -f $here/pilot/$name.onnx ]] || { echo "score-writing-five: no model $here/pilot/$name.onnx" >&2; return 2; }
         for seed in "${sets[@]}"; do
             out+=("$onnx/../runs/pilot-eval/$name-s$seed")
             RUST_LOG=warn "$onnx/../target/release/bilateral" eval --task writing --model "$here/pilot/$name.onnx" \
@@ -612,7 +613,7 @@ if errors:
     print(*errors, sep="\n", file=sys.stderr)
 PY
         ;;
-    *) echo "usage: $0 erasing|writing|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|erasing-seeds LAYERS SEED" >&2; exit 2 ;;
+    *) echo "$0: unknown command '${1:-}'; the commands are in the Usage line at the top of $0" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit
