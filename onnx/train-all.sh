@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Records the paper's demonstration sets (where missing) and trains all 35 models of the three
+# Records the paper's demonstration sets (where missing; the writing set twice, unperturbed and
+# with writing-dart.toml's torque on the slave, see train-writing.sh) and trains all 35 models of the three
 # experiments into onnx/models/, two runs at a time (one per core), then prints the budget
 # table (python -m bilateral_train budget). Resumable: finished models are skipped, unfinished
 # ones resume from onnx/checkpoints/; rerun after an interruption.
@@ -12,16 +13,18 @@ bilateral="$repo/target/release/bilateral"
 [[ -x "$bilateral" ]] || { echo "train-all.sh: $bilateral missing: cargo build --release --bins" >&2; exit 2; }
 "$here/setup.sh"
 
-record() { # NAME TASK TRIALS SEED
-    local out="$demos/$1"
+record() { # NAME TASK TRIALS SEED [CONFIG]
+    local out="$demos/$1" config=()
     if [[ -f "$out/index.json" ]] && grep -q "\"trials_done\": $3," "$out/index.json"; then
         return
     fi
-    "$bilateral" teleop --task "$2" --trials "$3" --seed "$4" --out "$out" --resume | tail -1
+    [[ -n ${5:-} ]] && config=(--config "$5")
+    "$bilateral" "${config[@]}" teleop --task "$2" --trials "$3" --seed "$4" --out "$out" --resume | tail -1
 }
 record drawing drawing 24 1
 record erasing erasing 18 1
 record writing-40 writing 66 1
+record writing-40-dart0.001 writing 66 1 "$here/writing-dart.toml" # letter B's (train-writing.sh)
 record writing-4 writing 12 1001
 
 t0=$SECONDS

@@ -1,7 +1,8 @@
 # shellcheck shell=bash
 # The caller defines the arrays `common` (data, network and window options), `tf` and `ar`
 # (the teacher-forcing and autoregressive recipes) and `select_tf`, `select_ar` (closed-loop
-# selection: --select-every N --select-split NAME) before calling; they are read here.
+# selection: --select-every N --select-split NAME) before calling, and may define `ar_sm2sm`
+# (options of the SM2SM-AR run alone, e.g. --ar-feedback master); they are read here.
 # shellcheck disable=SC2154
 # Sourced by onnx/train-{drawing,erasing,writing}.sh: one resumable training run per model.
 # model NAME ARGS...: skips NAME when models/NAME.onnx and its .train.json exist, else trains
@@ -10,6 +11,8 @@
 # two models at a time, sets 1 so that no more than 2 trial processes run.
 # MODELS_DIR (default models) and CHECKPOINTS_DIR (default checkpoints), relative to onnx/: where
 # the models and their checkpoints go (a retrain beside the shipped set: MODELS_DIR=retrain).
+# ADOPT_FROM (a folder, relative to onnx/): a run not yet begun takes over a finished run there made
+# by the very same recipe and data (`train --adopt-from`, e.g. a pilot the procedure repeats).
 # VARIANTS (default all five, in the order the warm starts need): which of five_variants to
 # train, e.g. VARIANTS="sm2sm-wo-ar sm2sm-ar".
 model() {
@@ -20,8 +23,9 @@ model() {
         echo "$name: done already ($models/$name.onnx)"
         return
     fi
-    local t0=$SECONDS
-    ../.venv/bin/python -m bilateral_train train "${common[@]}" "$@" \
+    local t0=$SECONDS adopt=()
+    [[ -n ${ADOPT_FROM:-} ]] && adopt=(--adopt-from "$ADOPT_FROM")
+    ../.venv/bin/python -m bilateral_train train "${common[@]}" "$@" "${adopt[@]}" \
         --select-jobs "${SELECT_JOBS:-2}" --out "$models/$name.onnx" --checkpoint "$checkpoints/$name.pt" --resume
     echo "$name: trained in $((SECONDS - t0)) s"
 }
@@ -39,7 +43,7 @@ five_variants() {
             sm2sm-wo-ar) model "$prefix-sm2sm-wo-ar" --kind sm2sm "${tf[@]}" "${select_tf[@]}" ;;
             s2s-ar) model "$prefix-s2s-ar" --kind s2s "${ar[@]}" "${select_ar[@]}" \
                 --init-from "$checkpoints/$prefix-s2s-wo-ar.pt" ;;
-            sm2sm-ar) model "$prefix-sm2sm-ar" --kind sm2sm "${ar[@]}" "${select_ar[@]}" \
+            sm2sm-ar) model "$prefix-sm2sm-ar" --kind sm2sm "${ar[@]}" ${ar_sm2sm[@]+"${ar_sm2sm[@]}"} "${select_ar[@]}" \
                 --init-from "$checkpoints/$prefix-sm2sm-wo-ar.pt" ;;
             *) echo "VARIANTS: unknown variant '$variant'" >&2; return 2 ;;
         esac

@@ -1,57 +1,95 @@
 #!/usr/bin/env bash
-# Trains the paper's writing models (experiment 3) into onnx/models/: the five variants, 6 LSTM
-# layers × 50 units, mini-batches of 100 windows of 200 steps (4 s, at least one letter: the
-# operator's letter period is 3.5 s at unit speed), on 40 and on 4 letters per height and letter.
-# As the paper did, one model per letter (LETTERS="A B", the default: writing-40letters-A-*,
-# -B-*, each trained on its letter's trials with --where letter=X and selected on its letter);
-# LETTERS=both trains one model for both letters as before (writing-40letters-*).
+# Trains the paper's writing models (experiment 3): the five variants, one model per letter as
+# the paper recorded them (writing-{40,4}letters-{A,B}-VARIANT), 6 LSTM layers × 50 units, by
+# issue 14's writing procedure (onnx/retrain/README.md, sittings 13–21, where each choice was
+# measured):
+# - windows of 400 steps (8 s: a letter and the next one's start) from anywhere in a trial,
+#   30 of every mini-batch of 100 from t = 0, where a letter starts, with the trial's history
+#   before the window run through the LSTM first (--window-history trial); the first state
+#   primed for 10 steps; the first 10 steps weigh 10, a stroke's first steps 5 (which stroke
+#   comes next is decided there); Gaussian noise of 0.03 on the normalised inputs;
+# - teacher forcing for 400 epochs at 3e-3 cosine, a closed-loop score every 10 epochs on
+#   `writing-near` (45, 50, 60, 70 mm, seeds from 10001; never the protocol's 55 and 65 mm);
+# - then the AR variants from that pick: 40 epochs at 3e-5 with the same windows' teacher-
+#   forcing loss added at weight 1, scored every 5 epochs on the same split; the SM2SM-AR's
+#   rollout feeds back its virtual master alone (the slave half stays the recorded one), the
+#   S2S-AR's its slave (it has nothing else);
+# - every variant and letter with training seeds WRITING_SEEDS (default 1 2 3 4 5), then, per
+#   variant, the seed whose pick scores best on the split (`pick-seed`), never the protocol.
+# What differs by letter, measured: letter B learns from demonstrations recorded with a 1 mN·m
+# random torque on the slave's reference (DART; `bilateral --config onnx/writing-dart.toml
+# teleop …`, recorded by train-all.sh as DEMO_40-dart0.001), which show the slave put off
+# course and brought back (unperturbed, B wrote 1/15 at 55 mm); letter A from the unperturbed
+# ones (perturbed, 0–4/30 at every size tried), its windows moved up or down by up to 4 mm
+# (--height-shift-m 0.004, the t = 0 windows kept), which widened the band of heights it
+# writes at. The 4-letter set is one demonstration per height and letter, so it stays
+# unperturbed for both letters (half of the perturbed B demonstrations fail their judge).
 #   ./target/release/bilateral teleop --task writing --trials 66 --seed 1 --out runs/demos/writing-40
+#   ./target/release/bilateral --config onnx/writing-dart.toml teleop --task writing --trials 66 --seed 1 \
+#       --out runs/demos/writing-40-dart0.001
 #   ./target/release/bilateral teleop --task writing --trials 12 --seed 1001 --out runs/demos/writing-4
 # (trials cycle through heights 35, 55, 75 mm × letters A, B; the last trial of each of the six
 # validates: 10 trials × 4 letters = 40 letters per height and letter train, resp. 1 trial = 4.)
-# Usage: [LETTERS="A B"|both] onnx/train-writing.sh [DEMO_40] [DEMO_4] [SETS...]   (SETS: 40 4)
-# Resumable like train-drawing.sh. One epoch is 5 mini-batches for both sets (the same number of
-# weight updates whatever the data size). Windows start where a letter starts
-# (--window-starts letters: t = 0 and each later letter's first pen-down, from plan_segment),
-# 10 of every batch at t = 0; the first state primed for 10 steps. The procedure of issue 14:
-# teacher forcing 300 epochs at 3e-3 cosine, a closed-loop score every 20 epochs on the writing
-# split (45, 60, 70 mm; never the protocol's 55 and 65), then long AR from the pick: 200 epochs at
-# 1e-4, scored every 10. Early stopping by the offline loss is off (--patience = --epochs).
+# Usage: onnx/train-writing.sh [DEMO_40] [DEMO_4] [SETS...]   (SETS: 40 4; LETTERS="A B")
+# DEMO_40_B (default DEMO_40-dart0.001): letter B's 40-letter demonstrations.
+# The runs go to MODELS_DIR/seeds and CHECKPOINTS_DIR/seeds (writing-Nletters-L-VARIANT for seed 1,
+# writing-Nletters-L-seedS-VARIANT for the others), the picks to MODELS_DIR. Resumable like
+# train-drawing.sh (a finished run is skipped, the picks are made again).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(dirname "$here")"
 demo40="$(realpath "${1:-$repo/runs/demos/writing-40}")"
 demo4="$(realpath "${2:-$repo/runs/demos/writing-4}")"
+demo40b="$(realpath -m "${DEMO_40_B:-$demo40-dart0.001}")"
 shift 2 || shift $#
 sets=("$@")
 [[ ${#sets[@]} -gt 0 ]] || sets=(40 4)
+models="${MODELS_DIR:-models}" checkpoints="${CHECKPOINTS_DIR:-checkpoints}"
+read -r -a letters <<<"${LETTERS:-A B}"
+read -r -a seeds <<<"${WRITING_SEEDS:-1 2 3 4 5}"
 "$here/setup.sh"
 cd "$here"
 # shellcheck source-path=SCRIPTDIR source=train-lib.sh
 source "$here/train-lib.sh"
-# shellcheck disable=SC2034  # common, tf, ar, select_tf and select_ar are read by train-lib.sh
+# shellcheck disable=SC2034  # common, tf, ar, ar_sm2sm, select_tf and select_ar are read by train-lib.sh
 
-tf=(--training teacher-forcing --epochs 300 --patience 300 --lr 3e-3)
-ar=(--training autoregressive --ar-reset-steps 10 --epochs 200 --patience 200 --lr 1e-4)
-select_tf=(--select-every 20 --select-split writing-between)
-select_ar=(--select-every 10 --select-split writing-between)
-read -r -a letters <<<"${LETTERS:-A B}"
+tf=(--training teacher-forcing --epochs 400 --patience 400 --lr 3e-3)
+ar=(--training autoregressive --ar-reset-steps 10 --ar-tf-weight 1 --epochs 40 --patience 40 --lr 3e-5)
+ar_sm2sm=(--ar-feedback master)
+select_tf=(--select-every 10 --select-split writing-near)
+select_ar=(--select-every 5 --select-split writing-near)
+mkdir -p "$here/$models/seeds" "$here/$checkpoints/seeds"
 for n in "${sets[@]}"; do
-    case "$n" in
-        40) demo="$demo40" ;;
-        4) demo="$demo4" ;;
-        *) echo "train-writing.sh: unknown training set '$n' (40 or 4)" >&2; exit 2 ;;
-    esac
+    [[ $n == 40 || $n == 4 ]] || { echo "train-writing.sh: unknown training set '$n' (40 or 4)" >&2; exit 2; }
     for letter in "${letters[@]}"; do
-        common=(--data "$demo" --layers 6 --units 50 --window 200 --batch 100 --batches-per-epoch 5
-            --seed 1 --threads 1 --prime-steps 10 --t0-windows 10 --window-starts letters)
-        case "$letter" in
-            both) five_variants "writing-${n}letters" ;;
-            A | B)
-                common+=(--where "letter=$letter")
-                five_variants "writing-${n}letters-$letter"
-                ;;
-            *) echo "train-writing.sh: LETTERS: unknown '$letter' (A, B or both)" >&2; exit 2 ;;
+        case "$n$letter" in
+            40A) demo="$demo40" ;;
+            40B) demo="$demo40b" ;;
+            4A | 4B) demo="$demo4" ;;
+            *) echo "train-writing.sh: LETTERS: unknown '$letter' (A or B)" >&2; exit 2 ;;
         esac
+        [[ -f $demo/index.json ]] || { echo "train-writing.sh: no demonstrations in $demo (the commands above record them)" >&2; exit 2; }
+        shifted=()
+        [[ $letter == A ]] && shifted=(--height-shift-m 0.004 --height-shift-t0 keep)
+        for seed in "${seeds[@]}"; do
+            suffix=""
+            [[ $seed == 1 ]] || suffix="-seed$seed"
+            common=(--data "$demo" --where "letter=$letter" --layers 6 --units 50 --window 400 --batch 100
+                --batches-per-epoch 5 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 30
+                --window-starts any --window-history trial --first-steps-weight 10 --stroke-start-weight 5
+                --input-noise 0.03 "${shifted[@]}")
+            MODELS_DIR="$models/seeds" CHECKPOINTS_DIR="$checkpoints/seeds" five_variants "writing-${n}letters-$letter$suffix"
+        done
+        for variant in ${VARIANTS:-s2s-wo-ar s2m-wo-ar sm2sm-wo-ar s2s-ar sm2sm-ar}; do
+            records=()
+            for seed in "${seeds[@]}"; do
+                suffix=""
+                [[ $seed == 1 ]] || suffix="-seed$seed"
+                records+=("$models/seeds/writing-${n}letters-$letter$suffix-$variant.train.json")
+            done
+            echo "writing-${n}letters-$letter-$variant: the seed picked on the split"
+            ../.venv/bin/python -m bilateral_train pick-seed "${records[@]}" \
+                --out "$models/writing-${n}letters-$letter-$variant.onnx"
+        done
     done
 done

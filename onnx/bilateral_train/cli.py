@@ -117,6 +117,9 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     fit.add_argument("--out", type=Path, required=True, help="the ONNX model to write (…/NAME.onnx)")
     fit.add_argument("--checkpoint", type=Path, help="default: NAME.ckpt.pt beside --out")
+    fit.add_argument("--adopt-from", type=Path, metavar="DIR",
+                     help="when --checkpoint does not exist yet: take over a finished run in DIR made by this very "
+                          "recipe on this data (e.g. a pilot a procedure repeats) instead of training it again")
     fit.add_argument("--resume", action="store_true",
                      help="continue from --checkpoint where it stopped (starts fresh when there is none)")
     fit.add_argument("--stop-after", type=int, metavar="EPOCHS",
@@ -249,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint = args.checkpoint or args.out.with_suffix(".ckpt.pt")
             command = "python -m bilateral_train " + shlex.join(sys.argv[1:] if argv is None else argv)
             train(recipe, args.out, checkpoint, args.resume, command, args.stop_after,
-                  select_binary=args.select_binary, select_jobs=args.select_jobs)
+                  select_binary=args.select_binary, select_jobs=args.select_jobs, adopt_from=args.adopt_from)
         elif args.command == "export":
             checkpoint = load_checkpoint(args.checkpoint)
             if checkpoint["best"]["state"] is None:

@@ -20,6 +20,7 @@ import torch
 from tqdm import tqdm
 
 from . import contract
+from .adopt import AdoptError, adopt
 from .dataset import (Dataset, DatasetError, Normaliser, Trial, downsample, letter_start_records, load_dataset,
                       smooth_master_torque, stroke_end_records, stroke_start_records)
 from .export import ExportError, export_checkpoint, export_snapshot, policy_from_checkpoint, shipped
@@ -594,12 +595,13 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
 
 def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, command_line: str,
           stop_after: int | None = None, scorer: Scorer | None = None, select_binary: Path | None = None,
-          select_jobs: int = 2) -> dict[str, Any] | None:
+          select_jobs: int = 2, adopt_from: Path | None = None) -> dict[str, Any] | None:
     """Trains (or resumes) and exports; returns the training record, or None when stopped by
     `stop_after` before the end (the checkpoint then holds everything to resume). With
     recipe.select_every, `scorer` (default: selection.BilateralScorer, the real system, with
     `select_binary` and `select_jobs`) scores the snapshots in closed loop and the run ships the
-    best of them."""
+    best of them. With `adopt_from` (a folder) and no checkpoint yet, a finished run there of
+    this very recipe and data is taken over instead (adopt.py) and resumed as this run's own."""
     recipe.check()
     run_started = time.perf_counter()
     dataset = smooth_master_torque(load_dataset([Path(d) for d in recipe.data], recipe.where),
@@ -632,6 +634,14 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     prime = recipe.prime_steps
     val_inputs, val_targets = validation[:-1][..., in_columns], validation[1:][..., out_columns]
 
+    if adopt_from is not None and not checkpoint_path.is_file():
+        try:
+            source = adopt(recipe, dataset, adopt_from, checkpoint_path)
+        except AdoptError as error:
+            raise ConfigError(str(error)) from error
+        if source is not None:
+            print(f"adopted {source}: a finished run of this recipe on this data, not trained again")
+            resume = True
     if resume and checkpoint_path.is_file():
         checkpoint = load_checkpoint(checkpoint_path)
         _check_resumable(checkpoint, recipe, dataset, checkpoint_path)

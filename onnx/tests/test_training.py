@@ -287,3 +287,48 @@ def test_height_shift_can_keep_the_t0_windows_at_their_recorded_height(dataset: 
     assert train(dataset, tmp_path / "kept.onnx", "sm2sm", "teacher-forcing", 1, "--height-shift-m", "0.005",
                  "--t0-windows", "2", "--height-shift-t0", "keep") == 0
     assert json.loads((tmp_path / "kept.train.json").read_text())["recipe"]["height_shift_t0"] == "keep"
+
+
+def test_a_finished_run_of_the_same_recipe_is_adopted_not_trained_again(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pilots, procedure = tmp_path / "pilots", tmp_path / "procedure"
+    pilots.mkdir()
+    procedure.mkdir()
+    assert train(dataset, pilots / "tf.onnx", "sm2sm", "teacher-forcing", 3) == 0
+    assert train(dataset, pilots / "ar.onnx", "sm2sm", "autoregressive", 2,
+                 "--init-from", str(pilots / "tf.ckpt.pt")) == 0
+    capsys.readouterr()
+
+    adopt = ["--adopt-from", str(pilots)]
+    assert train(dataset, procedure / "tf.onnx", "sm2sm", "teacher-forcing", 3, *adopt) == 0
+    assert "adopted" in capsys.readouterr().out
+    pilot = json.loads((pilots / "tf.train.json").read_text())
+    mine = json.loads((procedure / "tf.train.json").read_text())
+    assert mine["history"] == pilot["history"] and mine["wall_time_s"] == pytest.approx(pilot["wall_time_s"], abs=1.0)
+    assert mine["command_lines"][:-1] == pilot["command_lines"] and len(mine["command_lines"]) == 2
+    assert (procedure / "tf.onnx").read_bytes() == (pilots / "tf.onnx").read_bytes()
+    adopted = load_checkpoint(procedure / "tf.ckpt.pt")["adopted_from"]
+    assert adopted["checkpoint"] == str((pilots / "tf.ckpt.pt").resolve())
+
+    # The AR run from the adopted start is the pilot's AR run from the pilot's start.
+    assert train(dataset, procedure / "ar.onnx", "sm2sm", "autoregressive", 2,
+                 "--init-from", str(procedure / "tf.ckpt.pt"), *adopt) == 0
+    assert "adopted" in capsys.readouterr().out
+    assert (json.loads((procedure / "ar.train.json").read_text())["history"]
+            == json.loads((pilots / "ar.train.json").read_text())["history"])
+
+    # Another seed, or a warm start from another run, is another run: trained, not adopted.
+    assert train(dataset, procedure / "seed7.onnx", "sm2sm", "teacher-forcing", 3, "--seed", "7", *adopt) == 0
+    assert "adopted" not in capsys.readouterr().out
+    assert train(dataset, procedure / "ar7.onnx", "sm2sm", "autoregressive", 2,
+                 "--init-from", str(procedure / "seed7.ckpt.pt"), *adopt) == 0
+    assert "adopted" not in capsys.readouterr().out
+    assert len(json.loads((procedure / "ar7.train.json").read_text())["command_lines"]) == 1
+
+    # Two finished runs of the recipe: which one is not clear, so none is taken.
+    for suffix in (".onnx", ".train.json", ".ckpt.pt"):
+        (pilots / f"tf-copy{suffix}").write_bytes((pilots / f"tf{suffix}").read_bytes())
+    assert train(dataset, tmp_path / "again.onnx", "sm2sm", "teacher-forcing", 3, *adopt) == 2
+    assert "2 finished runs are this recipe (tf-copy.ckpt.pt, tf.ckpt.pt)" in capsys.readouterr().err
+    assert train(dataset, tmp_path / "none.onnx", "sm2sm", "teacher-forcing", 3, "--adopt-from", str(tmp_path / "no")) == 2
+    assert "not a folder" in capsys.readouterr().err
