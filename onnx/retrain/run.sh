@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing [A|B]|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED|score-writing-five NAME   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing [A|B]|writing-4-rest A|B|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED|score-writing-five NAME|PATH.onnx   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -588,16 +588,18 @@ case "${1:-}" in
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
         ;;
     score-writing-five)
-        # score-writing-five NAME: a pilot's writing model (retrain/pilot/NAME.onnx) on the
-        # protocol (55 and 65 mm, 3 trials each) with five evaluation seed sets, 1… (the
-        # protocol's), 2001…, 4001…, 6001… and 8001… (none used by any selection), into
-        # runs/pilot-eval/NAME-sSEED; prints the successes per set and per height. What a
+        # score-writing-five NAME|PATH.onnx: a pilot's writing model (retrain/pilot/NAME.onnx, or
+        # any model file) on the protocol (55 and 65 mm, 3 trials each) with five evaluation seed
+        # sets, 1… (the protocol's), 2001…, 4001…, 6001… and 8001… (none used by any selection),
+        # into runs/pilot-eval/NAME-sSEED; prints the successes per set and per height. What a
         # pilot's "protocol, 30 trials" in README.md is. Resumes as `bilateral eval` does.
-        local name=${2:?score-writing-five needs the NAME of retrain/pilot/NAME.onnx} seed sets=(1 2001 4001 6001 8001) out=()
-        [[ -f $here/pilot/$name.onnx ]] || { echo "score-writing-five: no model $here/pilot/$name.onnx" >&2; return 2; }
+        local name=${2:?score-writing-five needs the NAME of retrain/pilot/NAME.onnx} seed sets=(1 2001 4001 6001 8001) out=() model
+        model=$here/pilot/$name.onnx
+        [[ $name == *.onnx ]] && model=$(realpath -m "$name") && name=$(basename "$name" .onnx)
+        [[ -f $model ]] || { echo "score-writing-five: no model $model" >&2; return 2; }
         for seed in "${sets[@]}"; do
             out+=("$onnx/../runs/pilot-eval/$name-s$seed")
-            RUST_LOG=warn "$onnx/../target/release/bilateral" eval --task writing --model "$here/pilot/$name.onnx" \
+            RUST_LOG=warn "$onnx/../target/release/bilateral" eval --task writing --model "$model" \
                 --seed "$seed" --out "${out[-1]}" > /dev/null
         done
         # The counts are `bilateral eval`'s own (results.json: a trial lost to a refused

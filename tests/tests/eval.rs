@@ -1,6 +1,7 @@
 //! `bilateral eval` through the real processes: each task's protocol (drawing's 36 conditions,
 //! erasing's five heights, writing's two heights × two letters), the tables in the paper's
-//! layout, the pictures, and resuming a finished sweep without rerunning it.
+//! layout, the pictures, and resuming a finished sweep without rerunning it (and refusing to
+//! resume it as another sweep).
 
 use bilateral_tests::{bilateral, repo_file, text};
 
@@ -53,6 +54,21 @@ fn a_drawing_sweep_writes_the_table_and_resumes() {
     assert!(std::fs::read_to_string(out.join("results.md"))
         .unwrap()
         .contains("(0/36)"));
+    // Another seed would be other trials under the same folder names: refused, nothing touched.
+    let mut other_seed = args.to_vec();
+    other_seed.extend(["--seed", "7"]);
+    let o = bilateral(&other_seed);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("holds trials run with --seed 1 (now 7)"),
+        "{}",
+        text(&o)
+    );
+    let untouched = std::fs::metadata(&sample).unwrap().modified().unwrap();
+    assert_eq!(
+        before, untouched,
+        "a refused sweep touched a finished trial"
+    );
 }
 
 fn sweep(task: &str, fixture: &str, out: &std::path::Path) -> (String, serde_json::Value) {

@@ -88,7 +88,8 @@ enum Command {
     /// Run the paper's validation sweep of a task for one or more models (lockstep, through
     /// the real processes, several trials at a time) and write the success table in the
     /// paper's layout (results.md, results.json) and the picture of what each model did.
-    /// Finished trials are kept: rerunning the same command resumes.
+    /// Finished trials are kept: rerunning the same command resumes (into a folder of another
+    /// model file, seed, trial count or configuration it refuses, naming what differs).
     Eval {
         /// drawing, erasing or writing.
         #[arg(long)]

@@ -8,6 +8,8 @@ use crate::trial::{ModelRun, TrialPlan, TrialRunner};
 use analysis::eval::{EvalTrial, Sweep, SweepModel};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 use shared::clock::ClockMode;
 use shared::config::SystemConfig;
 use shared::task::Task;
@@ -62,6 +64,92 @@ impl EvalRequest {
     }
 }
 
+/// What the trials in a model's folder of a sweep were run with (`sweep.json` there). A rerun
+/// resumes them only when it would run the very same trials: the trial folders are named by
+/// index, and a trial's condition and seed follow from the seed, the trials per condition and
+/// the model's conditions, so a rerun with another model file (retrained under the same name),
+/// seed, count or configuration would otherwise mix two sweeps in one table without a word.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+struct SweepStamp {
+    model_sha256: String,
+    seed: u64,
+    trials_per_condition: usize,
+    config: SystemConfig,
+}
+
+const SWEEP_STAMP: &str = "sweep.json";
+
+impl SweepStamp {
+    fn of(req: &EvalRequest, model: &ModelRun) -> Result<Self> {
+        let bytes = std::fs::read(&model.path)
+            .with_context(|| format!("reading the model {}", model.path.display()))?;
+        let model_sha256 = Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        Ok(Self {
+            model_sha256,
+            seed: req.seed,
+            trials_per_condition: req.trials_per_condition,
+            config: req.config.clone(),
+        })
+    }
+
+    /// Writes the stamp into a new model folder, or checks it against the one there.
+    fn claim(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(SWEEP_STAMP);
+        let again = "choose another --out, or remove that folder to run its trials again";
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let before: SweepStamp = serde_json::from_str(&text)
+                    .with_context(|| format!("{}: not a sweep stamp; {again}", path.display()))?;
+                let mut differ = Vec::new();
+                if before.model_sha256 != self.model_sha256 {
+                    differ.push("another model file (its content differs)".to_string());
+                }
+                if before.seed != self.seed {
+                    differ.push(format!("--seed {} (now {})", before.seed, self.seed));
+                }
+                if before.trials_per_condition != self.trials_per_condition {
+                    differ.push(format!(
+                        "--trials {} (now {})",
+                        before.trials_per_condition, self.trials_per_condition
+                    ));
+                }
+                if before.config != self.config {
+                    differ.push("another --config".to_string());
+                }
+                if !differ.is_empty() {
+                    bail!(
+                        "{} holds trials run with {}: {again}",
+                        dir.display(),
+                        differ.join(", ")
+                    );
+                }
+                Ok(())
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let unstamped = std::fs::read_dir(dir)
+                    .with_context(|| format!("reading {}", dir.display()))?
+                    .filter_map(|entry| entry.ok())
+                    .any(|entry| entry.file_name().to_string_lossy().starts_with("trial-"));
+                if unstamped {
+                    bail!(
+                        "{} holds trials from before sweeps were stamped ({SWEEP_STAMP}): which \
+                         model and seed ran them cannot be checked; {again}",
+                        dir.display()
+                    );
+                }
+                let tmp = dir.join(format!(".{SWEEP_STAMP}.tmp"));
+                std::fs::write(&tmp, serde_json::to_string_pretty(self)?)
+                    .with_context(|| format!("writing {}", tmp.display()))?;
+                std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))
+            }
+            Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+        }
+    }
+}
+
 /// Runs the sweep; returns every trial's outcome (also written to `results.json`).
 pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     let bins = Binaries::beside_current_exe()?;
@@ -75,6 +163,7 @@ pub fn eval(req: &EvalRequest) -> Result<Vec<EvalTrial>> {
     for (m, model) in req.models.iter().enumerate() {
         let dir = req.out.join(model_name(model));
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        SweepStamp::of(req, model)?.claim(&dir)?;
         let mut index = 0;
         // A model trained for some conditions only (a per-letter writing model) is validated
         // on those; the table pools the models of one variant.
@@ -218,5 +307,53 @@ fn run_error_reason(text: &str) -> String {
             .next()
             .unwrap_or(first);
         format!("{role}: {last}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stamp(seed: u64) -> SweepStamp {
+        SweepStamp {
+            model_sha256: "ab".repeat(32),
+            seed,
+            trials_per_condition: 3,
+            config: SystemConfig::default(),
+        }
+    }
+
+    #[test]
+    fn a_rerun_resumes_only_the_same_sweep() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        stamp(1)
+            .claim(dir.path())
+            .expect("a new folder takes the stamp");
+        std::fs::create_dir(dir.path().join("trial-000")).expect("a finished trial");
+        stamp(1).claim(dir.path()).expect("the same sweep resumes");
+
+        let error = format!("{:#}", stamp(2001).claim(dir.path()).unwrap_err());
+        assert!(error.contains("--seed 1 (now 2001)"), "{error}");
+        let mut retrained = stamp(1);
+        retrained.model_sha256 = "cd".repeat(32);
+        let error = format!("{:#}", retrained.claim(dir.path()).unwrap_err());
+        assert!(error.contains("another model file"), "{error}");
+        let mut more = stamp(1);
+        more.trials_per_condition = 6;
+        let error = format!("{:#}", more.claim(dir.path()).unwrap_err());
+        assert!(error.contains("--trials 3 (now 6)"), "{error}");
+        let mut other = stamp(1);
+        other.config.hardware.watchdog_ms += 1.0;
+        let error = format!("{:#}", other.claim(dir.path()).unwrap_err());
+        assert!(error.contains("another --config"), "{error}");
+    }
+
+    #[test]
+    fn trials_without_a_stamp_are_not_resumed_blindly() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        std::fs::create_dir(dir.path().join("trial-000")).expect("an old trial");
+        let error = format!("{:#}", stamp(1).claim(dir.path()).unwrap_err());
+        assert!(error.contains("from before sweeps were stamped"), "{error}");
+        assert!(!dir.path().join(SWEEP_STAMP).exists());
     }
 }
