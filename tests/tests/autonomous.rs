@@ -341,6 +341,35 @@ fn the_shipped_sm2sm_ar_model_draws_along_the_ruler() {
     // lockstep test spins on the two cores beside it.
 }
 
+/// The shipped proposed letter-B model writes B five times in a row on its own, at the height
+/// it never saw (65 mm), within the default length of an autonomous run (the protocol's 20 s).
+#[test]
+fn the_shipped_letter_b_sm2sm_ar_model_writes_five_bs_in_a_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = repo_file("onnx/models/writing-40letters-B-sm2sm-ar.onnx");
+    let out = dir.path().join("b");
+    let o = bilateral(&[
+        "run",
+        "--model",
+        model.to_str().unwrap(),
+        "--task",
+        "writing",
+        "--condition",
+        "height=65,letter=B",
+        "--trials",
+        "2",
+        "--seed",
+        "900",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    for t in 0..2 {
+        let s = bilateral_tests::summary(&out.join(format!("trial-{t:03}")));
+        assert_eq!(s["success"], true, "trial {t}: {s}");
+    }
+}
+
 /// `bilateral-inference --check` prints the whole contract a model file carries: every field
 /// and every input and output value with its unit and trained range.
 #[test]

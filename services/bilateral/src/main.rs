@@ -56,7 +56,8 @@ struct SetArgs {
     /// Output folder (one trial-NNN/ per trial).
     #[arg(long)]
     out: PathBuf,
-    /// Trial length, s (default: the paper's, 3 / 10 / 15 s).
+    /// Trial length, s (default: the paper's; demonstrations 3 / 10 / 15 s, autonomous runs
+    /// as its validation, 3 / 8 / 20 s: five letters in a row need more than 15 s).
     #[arg(long)]
     duration_s: Option<f64>,
     /// Keep the finished trials already in --out and run the missing ones.
@@ -224,17 +225,22 @@ fn default_models(task: Task) -> Result<Vec<PathBuf>> {
 }
 
 impl SetArgs {
-    /// Validates the flags into a request (no process starts before this succeeds).
-    fn request(self, config: SystemConfig) -> Result<SetRequest> {
+    /// Validates the flags into a request (no process starts before this succeeds); an
+    /// `autonomous` run (a model drives the slave) lasts as the paper's validation trials do.
+    fn request(self, config: SystemConfig, autonomous: bool) -> Result<SetRequest> {
         let task: Task = self.task.parse()?;
         let conditions = self
             .condition
             .iter()
             .map(|c| Condition::parse(task, c))
             .collect::<Result<Vec<_>, _>>()?;
-        let duration_s = self
-            .duration_s
-            .unwrap_or_else(|| task.demonstration_duration_s());
+        let duration_s = self.duration_s.unwrap_or_else(|| {
+            if autonomous {
+                task.validation_duration_s()
+            } else {
+                task.demonstration_duration_s()
+            }
+        });
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
             anyhow::bail!("--duration-s {duration_s} must be in (0, 3600] s");
         }
@@ -312,7 +318,7 @@ fn run() -> Result<ExitCode> {
     shared::process::install_termination_handler().context("installing signal handlers")?;
     match cli.command {
         Command::Teleop { set } => {
-            let req = set.request(config)?;
+            let req = set.request(config, false)?;
             Ok(report(&req, run_set(&req)?))
         }
         Command::Run {
@@ -320,7 +326,7 @@ fn run() -> Result<ExitCode> {
             set,
             interpolate,
         } => {
-            let mut req = set.request(config)?;
+            let mut req = set.request(config, true)?;
             let bins = Binaries::beside_current_exe()?;
             let model = check_model(&bins, &model, req.task, interpolate)?;
             if !model.conditions.is_empty() {
