@@ -18,6 +18,8 @@ demo="$(realpath "${1:-$repo/runs/demos/erasing}")"
 shift || true
 layers=("$@")
 [[ ${#layers[@]} -gt 0 ]] || layers=(2 4)
+# shellcheck source-path=SCRIPTDIR source=train-lib.sh
+source "$here/train-lib.sh"
 models="${MODELS_DIR:-models}" checkpoints="${CHECKPOINTS_DIR:-checkpoints}"
 read -r -a seeds <<<"${ERASING_SEEDS:-1 2 3}"
 mkdir -p "$here/$models/seeds" "$here/$checkpoints/seeds"
@@ -27,15 +29,5 @@ for l in "${layers[@]}"; do
             bash "$here/train-erasing.sh" "$demo" "$l"
     done
     cd "$here"
-    for variant in ${VARIANTS:-s2s-wo-ar s2m-wo-ar sm2sm-wo-ar s2s-ar sm2sm-ar}; do
-        records=()
-        for seed in "${seeds[@]}"; do
-            suffix=""
-            [[ $seed == 1 ]] || suffix="-seed$seed"
-            records+=("$models/seeds/erasing-${l}layers$suffix-$variant.train.json")
-        done
-        echo "erasing-${l}layers-$variant: the seed picked on the split"
-        ../.venv/bin/python -m bilateral_train pick-seed "${records[@]}" \
-            --out "$models/erasing-${l}layers-$variant.onnx"
-    done
+    MODELS_DIR="$models" pick_seeds "erasing-${l}layers" "${seeds[@]}"
 done

@@ -49,3 +49,22 @@ five_variants() {
         esac
     done
 }
+
+# pick_seeds PREFIX SEED...: for each of VARIANTS, the training seed whose closed-loop pick
+# scores best on the split (`pick-seed`: successes, then the secondary measure, then the
+# validation loss; never the protocol), from MODELS_DIR/seeds/PREFIX[-seedS]-VARIANT (seed 1
+# without the suffix) to MODELS_DIR/PREFIX-VARIANT.{onnx,train.json,loss.png}.
+pick_seeds() {
+    local prefix="$1" models="${MODELS_DIR:-models}" variant seed suffix records
+    shift
+    for variant in ${VARIANTS:-s2s-wo-ar s2m-wo-ar sm2sm-wo-ar s2s-ar sm2sm-ar}; do
+        records=()
+        for seed in "$@"; do
+            suffix=""
+            [[ $seed == 1 ]] || suffix="-seed$seed"
+            records+=("$models/seeds/$prefix$suffix-$variant.train.json")
+        done
+        echo "$prefix-$variant: the seed picked on the split"
+        ../.venv/bin/python -m bilateral_train pick-seed "${records[@]}" --out "$models/$prefix-$variant.onnx"
+    done
+}

@@ -80,16 +80,6 @@ for n in "${sets[@]}"; do
                 --input-noise 0.03 "${shifted[@]}")
             MODELS_DIR="$models/seeds" CHECKPOINTS_DIR="$checkpoints/seeds" five_variants "writing-${n}letters-$letter$suffix"
         done
-        for variant in ${VARIANTS:-s2s-wo-ar s2m-wo-ar sm2sm-wo-ar s2s-ar sm2sm-ar}; do
-            records=()
-            for seed in "${seeds[@]}"; do
-                suffix=""
-                [[ $seed == 1 ]] || suffix="-seed$seed"
-                records+=("$models/seeds/writing-${n}letters-$letter$suffix-$variant.train.json")
-            done
-            echo "writing-${n}letters-$letter-$variant: the seed picked on the split"
-            ../.venv/bin/python -m bilateral_train pick-seed "${records[@]}" \
-                --out "$models/writing-${n}letters-$letter-$variant.onnx"
-        done
+        MODELS_DIR="$models" pick_seeds "writing-${n}letters-$letter" "${seeds[@]}"
     done
 done
