@@ -15,7 +15,7 @@ checkpoint, which re-exports the model and writes its record under this run's na
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -24,11 +24,6 @@ from .dataset import Dataset
 
 class AdoptError(Exception):
     """More than one finished run in the folder is this recipe: which to take is not clear."""
-
-
-def _recipe_defaults() -> dict[str, Any]:
-    from .train import Recipe
-    return {f.name: f.default for f in fields(Recipe)}
 
 
 def origin(path: Path, checkpoint: dict[str, Any]) -> str:
@@ -56,9 +51,9 @@ def _checkpoint_of(record_path: Path) -> Path | None:
 
 def find(recipe: Any, dataset: Dataset, folder: Path) -> tuple[Path, dict[str, Any]] | None:
     """The finished checkpoint in `folder` made by `recipe` on `dataset`, loaded; None if none."""
-    from .train import load_checkpoint
+    from .train import load_checkpoint, recipe_defaults
 
-    defaults = _recipe_defaults()
+    defaults = recipe_defaults()
     ours = asdict(recipe)
     wanted_init = None
     if recipe.init_from is not None:

@@ -277,7 +277,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "replay-model":
             steps = write_replay(args.samples, args.out, args.task, args.conditions, args.height_shift_m,
                                  args.torque_noise_nm, args.noise_time_s, args.noise_seed)
-            print(f"wrote {args.out} ({steps} steps of {args.samples})")
+            print(f"wrote {args.out} ({steps} steps of {args.samples}; replay it for as long as it was "
+                  f"recorded: bilateral run --duration-s {steps * 0.02:g} …)")
         elif args.command == "pick-seed":
             winner, rows = pick_seed(args.records)
             print(seed_report(winner, rows))

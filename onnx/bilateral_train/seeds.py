@@ -17,15 +17,6 @@ from .selection import better
 _MAY_DIFFER = ("seed", "init_from", "data")
 
 
-def _recipe_defaults() -> dict[str, Any]:
-    """The trainer's option defaults: a record written before an option existed lacks its key,
-    and it trained as that option's default does."""
-    from dataclasses import MISSING, fields
-
-    from .train import Recipe
-    return {f.name: f.default for f in fields(Recipe) if f.default is not MISSING}
-
-
 def _comparable(recipe: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in (defaults | recipe).items() if k not in _MAY_DIFFER}
 
@@ -50,7 +41,8 @@ def pick_seed(paths: list[Path]) -> tuple[Path, list[dict[str, Any]]]:
     except BudgetError as error:
         raise SeedPickError(str(error)) from error
     first_path, first = paths[0], records[0]
-    defaults = _recipe_defaults()
+    from .train import recipe_defaults
+    defaults = recipe_defaults()
     reference = _comparable(first["recipe"], defaults)
     seen_seeds: dict[int, Path] = {}
     rows = []

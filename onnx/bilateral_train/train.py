@@ -11,7 +11,7 @@ import random
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -200,6 +200,12 @@ class Recipe:
             raise ConfigError("--select-every and --select-split go together (every N epochs, on which split)")
         if self.select_every is not None and self.select_every < 1:
             raise ConfigError(f"--select-every must be at least 1, got {self.select_every}")
+
+
+def recipe_defaults() -> dict[str, Any]:
+    """Each option's default: a checkpoint or record written before an option existed lacks
+    its key, and it trained as that option's default does."""
+    return {f.name: f.default for f in fields(Recipe) if f.default is not MISSING}
 
 
 def _columns(layout: Sequence[str]) -> list[int]:
@@ -522,12 +528,11 @@ def _fresh_checkpoint(recipe: Recipe, dataset: Dataset, normaliser: Normaliser, 
 
 def _check_resumable(checkpoint: dict[str, Any], recipe: Recipe, dataset: Dataset, path: Path) -> None:
     stored = checkpoint["recipe"]
-    # A checkpoint written before an option existed ran with that option's default.
-    defaults = {f.name: f.default for f in fields(Recipe)}
+    defaults = recipe_defaults()
     differences = [  # the data folders are compared by content (the fingerprint), not by path
-        f"{name} {stored.get(name, defaults[name])!r} in the checkpoint, {value!r} now"
+        f"{name} {stored.get(name, defaults.get(name))!r} in the checkpoint, {value!r} now"
         for name, value in asdict(recipe).items()
-        if name != "data" and stored.get(name, defaults[name]) != value
+        if name != "data" and stored.get(name, defaults.get(name)) != value
     ]
     if differences:
         raise ConfigError(f"{path}: --resume with different options: " + "; ".join(differences))

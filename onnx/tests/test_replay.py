@@ -94,8 +94,9 @@ def test_the_real_system_writes_a_demonstration_again_from_its_master_and_where_
         assert main(["replay-model", str(samples), "--out", str(model), "--task", "writing", "--conditions", "letter=B",
                      "--height-shift-m", str(shift_mm / 1000)]) == 0
         out = tmp_path / f"run{shift_mm}"
+        # As long as the demonstration (an autonomous run lasts the protocol's 20 s by default).
         subprocess.run([str(BINARY), "run", "--model", str(model), *common, "--condition", f"height={height},letter=B",
-                        "--out", str(out)], check=True, capture_output=True)
+                        "--duration-s", "15", "--out", str(out)], check=True, capture_output=True)
         paths[shift_mm] = tip_path(out / "trial-000", "s") - np.array([0.0, 0.0, shift_mm / 1000])
         summary = json.loads((out / "trial-000" / "summary.json").read_text())
         assert summary["command_source"] == "model" and summary["faults"] == 0
