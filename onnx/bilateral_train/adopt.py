@@ -23,7 +23,8 @@ from .dataset import Dataset
 
 
 class AdoptError(Exception):
-    """More than one finished run in the folder is this recipe: which to take is not clear."""
+    """The folder cannot be adopted from: it is not a folder, or more than one finished run in
+    it is this recipe, so which to take is not clear."""
 
 
 def origin(path: Path, checkpoint: dict[str, Any]) -> str:
