@@ -14,8 +14,14 @@
 #   forcing loss added at weight 1, scored every 5 epochs on the same split; the SM2SM-AR's
 #   rollout feeds back its virtual master alone (the slave half stays the recorded one), the
 #   S2S-AR's its slave (it has nothing else);
-# - every variant and letter with training seeds WRITING_SEEDS (default 1 2 3 4 5), then, per
-#   variant, the seed whose pick scores best on the split (`pick-seed`), never the protocol.
+# - training seeds by a seed race (train-lib.sh race_variants, bilateral_train/race.py): on 40
+#   letters each variant trains seeds WRITING_SEEDS (default 1 2 3 4 5) to epoch
+#   WRITING_RACE_EPOCH (100) and the WRITING_RACE_KEEP (2) best on the split train on, the AR
+#   variants from those; the 4-letter set (not in the issue's targets) trains seeds
+#   WRITING_SEEDS_4 (default 1); then, per variant, the survivor whose pick scores best on the
+#   split (`pick-seed`), never the protocol. Why a race: one seed in five writes well for each
+#   letter, the split tells which by epoch 100 (it keeps the seeds of both shipped SM2SM-AR
+#   models), and training all five to the end cost twice the issue's 12 h.
 # What differs by letter, measured: letter B learns from demonstrations recorded with a 1 mN·m
 # random torque on the slave's reference (DART; `bilateral --config onnx/writing-dart.toml
 # teleop …`, recorded by train-all.sh as DEMO_40-dart0.001), which show the slave put off
@@ -46,7 +52,9 @@ sets=("$@")
 [[ ${#sets[@]} -gt 0 ]] || sets=(40 4)
 models="${MODELS_DIR:-models}" checkpoints="${CHECKPOINTS_DIR:-checkpoints}"
 read -r -a letters <<<"${LETTERS:-A B}"
-read -r -a seeds <<<"${WRITING_SEEDS:-1 2 3 4 5}"
+read -r -a seeds_40 <<<"${WRITING_SEEDS:-1 2 3 4 5}"
+read -r -a seeds_4 <<<"${WRITING_SEEDS_4:-1}"
+race_epoch="${WRITING_RACE_EPOCH:-100}" race_keep="${WRITING_RACE_KEEP:-2}"
 "$here/setup.sh"
 cd "$here"
 # shellcheck source-path=SCRIPTDIR source=train-lib.sh
@@ -58,6 +66,14 @@ ar=(--training autoregressive --ar-reset-steps 10 --ar-tf-weight 1 --epochs 40 -
 ar_sm2sm=(--ar-feedback master)
 select_tf=(--select-every 10 --select-split writing-near)
 select_ar=(--select-every 5 --select-split writing-near)
+# The data and network options of seed SEED, for race_variants: the letter's demonstrations
+# ($demo), the letter ($letter) and its height shift ($shifted), as the loop below sets them.
+common_for_seed() {
+    common=(--data "$demo" --where "letter=$letter" --layers 6 --units 50 --window 400 --batch 100
+        --batches-per-epoch 5 --seed "$1" --threads 1 --prime-steps 10 --t0-windows 30
+        --window-starts any --window-history trial --first-steps-weight 10 --stroke-start-weight 5
+        --input-noise 0.03 "${shifted[@]}")
+}
 mkdir -p "$here/$models/seeds" "$here/$checkpoints/seeds"
 for n in "${sets[@]}"; do
     [[ $n == 40 || $n == 4 ]] || { echo "train-writing.sh: unknown training set '$n' (40 or 4)" >&2; exit 2; }
@@ -71,15 +87,7 @@ for n in "${sets[@]}"; do
         [[ -f $demo/index.json ]] || { echo "train-writing.sh: no demonstrations in $demo (the commands above record them)" >&2; exit 2; }
         shifted=()
         [[ $letter == A ]] && shifted=(--height-shift-m 0.004 --height-shift-t0 keep)
-        for seed in "${seeds[@]}"; do
-            suffix=""
-            [[ $seed == 1 ]] || suffix="-seed$seed"
-            common=(--data "$demo" --where "letter=$letter" --layers 6 --units 50 --window 400 --batch 100
-                --batches-per-epoch 5 --seed "$seed" --threads 1 --prime-steps 10 --t0-windows 30
-                --window-starts any --window-history trial --first-steps-weight 10 --stroke-start-weight 5
-                --input-noise 0.03 "${shifted[@]}")
-            MODELS_DIR="$models/seeds" CHECKPOINTS_DIR="$checkpoints/seeds" five_variants "writing-${n}letters-$letter$suffix"
-        done
-        MODELS_DIR="$models" pick_seeds "writing-${n}letters-$letter" "${seeds[@]}"
+        if [[ $n == 40 ]]; then seeds=("${seeds_40[@]}"); else seeds=("${seeds_4[@]}"); fi
+        race_variants "writing-${n}letters-$letter" "$race_epoch" "$race_keep" "${seeds[@]}"
     done
 done

@@ -1,7 +1,8 @@
-"""`python -m bilateral_train budget FILE.train.json…`: the training budget as a markdown table,
-one row per model (epochs used and why it stopped, best epoch, validation loss, wall time,
-seconds per epoch), and the totals: core time (the sum of the runs) and, per task, what the
-runs cost when the scripts run two at a time on a 2-core machine."""
+"""`python -m bilateral_train budget FILE.train.json… [RACE.race.json…]`: the training budget as a
+markdown table, one row per model (epochs used and why it stopped, best epoch, validation loss,
+wall time, seconds per epoch), and the totals: core time (the sum of the runs) and, per task,
+what the runs cost when the scripts run two at a time on a 2-core machine. A seed race's record
+adds what its seeds that stopped at the round cost up to it (they have no training record)."""
 
 from __future__ import annotations
 
@@ -40,8 +41,23 @@ def _shipped(record: dict[str, Any]) -> str:
     return f"closed-loop pick: epoch {pick['epoch']}, {pick['successes']}/{pick['trials']} on {split}"
 
 
+def _race_losers(path: Path) -> tuple[str, int, float]:
+    """A race record's task, how many of its seeds stopped at the round, and their cost to it."""
+    try:
+        race = json.loads(path.read_text())
+    except OSError as error:
+        raise BudgetError(f"{path}: cannot read ({error.strerror})") from error
+    except json.JSONDecodeError as error:
+        raise BudgetError(f"{path}: not valid JSON ({error})") from error
+    if not {"task", "runs", "round_epoch"} <= race.keys():
+        raise BudgetError(f"{path}: not a seed race's record (written by `race --out`)")
+    losers = [r for r in race["runs"] if not r["survives"]]
+    return race["task"], len(losers), sum(r["seconds_to_round"] for r in losers)
+
+
 def table(paths: list[Path]) -> str:
-    records = [load_record(p) for p in paths]
+    races = [_race_losers(p) for p in paths if p.name.endswith(".race.json")]
+    records = [load_record(p) for p in paths if not p.name.endswith(".race.json")]
     lines = [
         "| model | layers × units | window | train trials | epochs used | best epoch | best validation loss | wall time | s/epoch (train + validation) | shipped |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -57,8 +73,13 @@ def table(paths: list[Path]) -> str:
             f"| {spe['train']:.2f} + {spe['validation']:.2f} s | {_shipped(r)} |"
         )
         per_task[r["task"]] = per_task.get(r["task"], 0.0) + r["wall_time_s"]
-    total = sum(per_task.values())
     lines.append("")
+    for task, losers, seconds in races:
+        per_task[task] = per_task.get(task, 0.0) + seconds
+    if races:
+        lines.append(f"- seed races: {sum(n for _, n, _ in races)} runs stopped at their round, "
+                     f"{sum(s for _, _, s in races) / 60:.1f} min of one core to it (counted in the totals below)")
+    total = sum(per_task.values())
     for task, seconds in per_task.items():
         lines.append(f"- {task}: {seconds / 60:.1f} min of one core")
     lines.append(f"- all {len(records)} models: {total / 60:.1f} min of one core "

@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|score|pick-seed|replay-model …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|score|pick-seed|race|replay-model …`."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from . import command_height, contract, stroke_ends
+from . import command_height, contract, race, stroke_ends
 from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
@@ -124,6 +124,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="continue from --checkpoint where it stopped (starts fresh when there is none)")
     fit.add_argument("--stop-after", type=int, metavar="EPOCHS",
                      help="train at most this many epochs in this run, then stop (resume later)")
+    fit.add_argument("--pause-at", type=int, metavar="EPOCH",
+                     help="stop once the run has trained EPOCH epochs (the schedule stays that of --epochs), "
+                          "leaving no model, only the checkpoint: a seed race's round (`race`); resume later")
 
     export = commands.add_parser("export", help="export a checkpoint's best weights again")
     export.add_argument("--checkpoint", type=Path, required=True)
@@ -152,7 +155,8 @@ def _parser() -> argparse.ArgumentParser:
     first.add_argument("--steps", type=int, default=5, help="steps to report (default 5)")
 
     budget = commands.add_parser("budget", help="the training time of finished models, as a markdown table")
-    budget.add_argument("records", type=Path, nargs="+", help="NAME.train.json files")
+    budget.add_argument("records", type=Path, nargs="+",
+                        help="NAME.train.json files, and NAME.race.json of seed races (their stopped seeds' cost)")
 
     score = commands.add_parser("score", help="score finished models in closed loop on a named selection split")
     score.add_argument("models", type=Path, nargs="+", help="ONNX models (onnx/CONTRACT.md)")
@@ -182,6 +186,13 @@ def _parser() -> argparse.ArgumentParser:
                                 help="which training seed of one variant to ship, by its closed-loop split score")
     seeds.add_argument("records", type=Path, nargs="+", help="NAME.train.json of the same recipe, one per seed")
     seeds.add_argument("--out", type=Path, help="copy the winner's .onnx, .train.json and .loss.png to this NAME.onnx")
+    contest = commands.add_parser("race", help="a seed race: which training seeds of one variant train on after "
+                                               "epoch R, by their closed-loop split score up to R")
+    contest.add_argument("runs", type=Path, nargs="+",
+                         help="NAME.pt (paused at R) or NAME.train.json (finished) of the same recipe, one per seed")
+    contest.add_argument("--epoch", type=int, required=True, help="the round: snapshots up to this epoch count")
+    contest.add_argument("--keep", type=int, required=True, help="how many seeds go on")
+    contest.add_argument("--out", type=Path, help="write the result to this NAME.race.json")
     return parser
 
 
@@ -252,7 +263,8 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint = args.checkpoint or args.out.with_suffix(".ckpt.pt")
             command = "python -m bilateral_train " + shlex.join(sys.argv[1:] if argv is None else argv)
             train(recipe, args.out, checkpoint, args.resume, command, args.stop_after,
-                  select_binary=args.select_binary, select_jobs=args.select_jobs, adopt_from=args.adopt_from)
+                  select_binary=args.select_binary, select_jobs=args.select_jobs, adopt_from=args.adopt_from,
+                  pause_at=args.pause_at)
         elif args.command == "export":
             checkpoint = load_checkpoint(args.checkpoint)
             if checkpoint["best"]["state"] is None:
@@ -279,6 +291,11 @@ def main(argv: list[str] | None = None) -> int:
                                  args.torque_noise_nm, args.noise_time_s, args.noise_seed)
             print(f"wrote {args.out} ({steps} steps of {args.samples}; replay it for as long as it was "
                   f"recorded: bilateral run --duration-s {steps * 0.02:g} …)")
+        elif args.command == "race":
+            result = race.race(args.runs, args.epoch, args.keep)
+            if args.out:
+                race.write(result, args.out)
+            print(race.report(result))
         elif args.command == "pick-seed":
             winner, rows = pick_seed(args.records)
             print(seed_report(winner, rows))
@@ -288,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _inspect(args.model)
     except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError,
-            SeedPickError, ReplayError, command_height.CommandHeightError, stroke_ends.StrokeEndsError) as error:
+            SeedPickError, race.RaceError, ReplayError, command_height.CommandHeightError, stroke_ends.StrokeEndsError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0

@@ -17,7 +17,8 @@ from .selection import better
 _MAY_DIFFER = ("seed", "init_from", "data")
 
 
-def _comparable(recipe: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+def comparable_recipe(recipe: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """The recipe without what may differ between seeds of one variant, defaults filled in."""
     return {k: v for k, v in (defaults | recipe).items() if k not in _MAY_DIFFER}
 
 
@@ -43,13 +44,13 @@ def pick_seed(paths: list[Path]) -> tuple[Path, list[dict[str, Any]]]:
     first_path, first = paths[0], records[0]
     from .train import recipe_defaults
     defaults = recipe_defaults()
-    reference = _comparable(first["recipe"], defaults)
+    reference = comparable_recipe(first["recipe"], defaults)
     seen_seeds: dict[int, Path] = {}
     rows = []
     winner, winner_pick = None, None
     for path, record in zip(paths, records):
         pick = _pick(path, record)
-        recipe = _comparable(record["recipe"], defaults)
+        recipe = comparable_recipe(record["recipe"], defaults)
         # The split is part of the recipe (select_split): a run picked on another differs here.
         differ = sorted(k for k in set(reference) | set(recipe) if reference.get(k) != recipe.get(k))
         if differ:

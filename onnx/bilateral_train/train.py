@@ -600,14 +600,17 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
 
 def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, command_line: str,
           stop_after: int | None = None, scorer: Scorer | None = None, select_binary: Path | None = None,
-          select_jobs: int = 2, adopt_from: Path | None = None) -> dict[str, Any] | None:
+          select_jobs: int = 2, adopt_from: Path | None = None, pause_at: int | None = None) -> dict[str, Any] | None:
     """Trains (or resumes) and exports; returns the training record, or None when stopped by
-    `stop_after` before the end (the checkpoint then holds everything to resume). With
+    `stop_after` (epochs in this call) or `pause_at` (the run's epoch: a seed race's round,
+    race.py) before the end; the checkpoint then holds everything to resume. With
     recipe.select_every, `scorer` (default: selection.BilateralScorer, the real system, with
     `select_binary` and `select_jobs`) scores the snapshots in closed loop and the run ships the
     best of them. With `adopt_from` (a folder) and no checkpoint yet, a finished run there of
     this very recipe and data is taken over instead (adopt.py) and resumed as this run's own."""
     recipe.check()
+    if pause_at is not None and pause_at < 1:
+        raise ConfigError(f"--pause-at must be an epoch of at least 1, got {pause_at}")
     run_started = time.perf_counter()
     dataset = smooth_master_torque(load_dataset([Path(d) for d in recipe.data], recipe.where),
                                    recipe.master_torque_smoothing_s)
@@ -673,6 +676,11 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         if stop_after is not None and epochs_this_run == stop_after:
             bar.close()
             print(f"stopped after {stop_after} epoch(s) as asked; continue with --resume")
+            return None
+        if pause_at is not None and checkpoint["epoch"] >= pause_at:
+            bar.close()
+            print(f"paused at epoch {checkpoint['epoch']} of {recipe.epochs} as asked (--pause-at {pause_at}); "
+                  f"continue with --resume")
             return None
         epoch = checkpoint["epoch"]
         for group in optimiser.param_groups:

@@ -1,0 +1,96 @@
+"""A seed race (successive halving over training seeds): every seed trains to the round and
+pauses there (the schedule still the whole run's), the seeds whose closed-loop score up to the
+round is best go on, and a paused run resumed is the uninterrupted one. With a stub scorer per
+seed in place of the real system (test_selection.py scores through the real binary)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from bilateral_train import race, train as training
+from bilateral_train.budget import table
+from bilateral_train.cli import main
+from bilateral_train.train import load_checkpoint
+from test_selection import StubScorer, recipe
+
+ROUND = 3
+
+
+def _run(dataset: Path, folder: Path, seed: int, successes: dict[int, int], pause_at: int | None):
+    out = folder / f"seed{seed}.onnx"
+    return training.train(recipe(dataset, seed=seed), out, folder / f"seed{seed}.pt", True, "test",
+                          scorer=StubScorer(successes), pause_at=pause_at)
+
+
+def test_the_race_keeps_the_seeds_that_succeed_by_the_round_and_they_train_on_unchanged(
+        dataset: Path, tmp_path: Path) -> None:
+    # Seed 1 succeeds early; seed 2 would only succeed after the round; seed 3 a little.
+    scores = {1: {2: 5}, 2: {5: 9}, 3: {3: 2}}
+    for seed, successes in scores.items():
+        assert _run(dataset, tmp_path, seed, successes, pause_at=ROUND) is None
+        assert not (tmp_path / f"seed{seed}.onnx").exists()  # paused: a checkpoint, no model
+        assert load_checkpoint(tmp_path / f"seed{seed}.pt")["epoch"] == ROUND
+    # Asked again, a paused run stays paused and trains nothing.
+    assert _run(dataset, tmp_path, 1, scores[1], pause_at=ROUND) is None
+    assert load_checkpoint(tmp_path / "seed1.pt")["epoch"] == ROUND
+
+    result = race.race([tmp_path / f"seed{s}.pt" for s in scores], ROUND, keep=2)
+    assert result["survivors"] == [1, 3]
+    rows = {r["seed"]: r for r in result["runs"]}
+    assert rows[1]["best"]["epoch"] == 2 and rows[1]["best"]["successes"] == 5
+    assert not rows[2]["survives"] and rows[2]["seconds_to_round"] > 0
+
+    # A survivor resumed to the end is the run trained without a pause.
+    whole = tmp_path / "whole"
+    whole.mkdir()
+    uninterrupted = _run(dataset, whole, 1, scores[1], pause_at=None)
+    resumed = _run(dataset, tmp_path, 1, scores[1], pause_at=None)
+    assert resumed is not None and uninterrupted is not None
+    assert [(h["train_loss"], h["lr"]) for h in resumed["history"]] == \
+        [(h["train_loss"], h["lr"]) for h in uninterrupted["history"]]
+    a, b = load_checkpoint(whole / "seed1.pt")["model"], load_checkpoint(tmp_path / "seed1.pt")["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+    # A finished run competes with its snapshots up to the round only: seed 2's later 9 does not count.
+    assert _run(dataset, tmp_path, 2, scores[2], pause_at=None) is not None
+    again = race.race([tmp_path / "seed1.train.json", tmp_path / "seed2.train.json", tmp_path / "seed3.pt"],
+                      ROUND, keep=2)
+    assert again["survivors"] == [1, 3]
+
+    # The budget counts what the stopped seed cost up to the round.
+    out = tmp_path / "writing.race.json"
+    race.write(result, out)
+    text = table([tmp_path / "seed1.train.json", out])
+    assert "seed races: 1 runs stopped at their round" in text
+
+
+def test_runs_that_cannot_race_are_refused(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert _run(dataset, tmp_path, 1, {}, pause_at=ROUND) is None
+    assert _run(dataset, tmp_path, 2, {}, pause_at=ROUND - 1) is None
+    with pytest.raises(race.RaceError, match=r"seed2.pt: at epoch 2, not yet at the race's round \(epoch 3\)"):
+        race.race([tmp_path / "seed1.pt", tmp_path / "seed2.pt"], ROUND, keep=1)
+    with pytest.raises(race.RaceError, match="seed 1 again"):
+        race.race([tmp_path / "seed1.pt", tmp_path / "seed1.pt"], ROUND, keep=1)
+    with pytest.raises(race.RaceError, match="no such run"):
+        race.race([tmp_path / "seed1.pt", tmp_path / "seed9.pt"], ROUND, keep=1)
+    other = training.train(recipe(dataset, seed=3, lr=1e-2), tmp_path / "lr.onnx", tmp_path / "lr.pt", True, "test",
+                           scorer=StubScorer({}), pause_at=ROUND)
+    assert other is None
+    assert main(["race", str(tmp_path / "seed1.pt"), str(tmp_path / "lr.pt"), "--epoch", "3", "--keep", "1"]) == 2
+    assert "differs in lr" in capsys.readouterr().err
+
+
+def test_the_command_prints_the_survivors_for_the_scripts(dataset: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    for seed, successes in {4: {1: 1}, 5: {3: 4}}.items():
+        assert _run(dataset, tmp_path, seed, successes, pause_at=ROUND) is None
+    out = tmp_path / "r.race.json"
+    assert main(["race", str(tmp_path / "seed4.pt"), str(tmp_path / "seed5.pt"), "--epoch", "3", "--keep", "1",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.strip().splitlines()[-1] == "survivors: 5"
+    assert json.loads(out.read_text())["survivors"] == [5]
