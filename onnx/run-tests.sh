@@ -3,5 +3,5 @@
 set -uo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 "$here/setup.sh" || exit 1
-cd "$here"
+cd "$here" || exit 1
 exec ../.venv/bin/python -m pytest -q -p no:cacheprovider tests "$@"

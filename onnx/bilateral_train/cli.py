@@ -1,4 +1,4 @@
-"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|budget|score|pick-seed|race|replay-model …`."""
+"""Command line: `python -m bilateral_train train|export|inspect|first-command|command-height|stroke-ends|stroke-force|budget|score|pick-seed|race|replay-model …`."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from . import command_height, contract, race, stroke_ends
+from . import command_height, contract, race, stroke_ends, stroke_force
 from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
@@ -146,6 +146,12 @@ def _parser() -> argparse.ArgumentParser:
     ends.add_argument("folders", type=Path, nargs="+", help="trial, set or eval folders (every samples.npy below)")
     ends.add_argument("--strokes", type=int, default=4, help="strokes per trial from its start (default 4)")
 
+    force = commands.add_parser("stroke-force",
+                                help="what stops the slave at the first stroke's end: the 4ch law's terms before the lift")
+    force.add_argument("folders", type=Path, nargs="+", help="trial, set or eval folders (every samples.npy below)")
+    force.add_argument("--model", type=Path,
+                       help="on demonstrations: this model's push offline beside the person's, instead")
+
     first = commands.add_parser("first-command",
                                 help="how far a model's first commands are from the held-out demonstrations (mm)")
     first.add_argument("model", type=Path)
@@ -281,6 +287,12 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "stroke-ends":
             trials = [stroke_ends.stroke_ends(t, args.strokes) for t in command_height.trial_folders(args.folders)]
             print(stroke_ends.report(trials, args.strokes))
+        elif args.command == "stroke-force":
+            folders = command_height.trial_folders(args.folders)
+            if args.model:
+                print(stroke_force.offline_report(args.model, stroke_force.offline_push(args.model, folders)))
+            else:
+                print(stroke_force.report([stroke_force.stroke_force(t) for t in folders]))
         elif args.command == "budget":
             print(table(args.records))
         elif args.command == "score":
@@ -305,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _inspect(args.model)
     except (ConfigError, DatasetError, ContractError, ExportError, BudgetError, SelectionError,
-            SeedPickError, race.RaceError, ReplayError, command_height.CommandHeightError, stroke_ends.StrokeEndsError) as error:
+            SeedPickError, race.RaceError, ReplayError, command_height.CommandHeightError, stroke_ends.StrokeEndsError,
+            stroke_force.StrokeForceError) as error:
         print(f"bilateral_train: error: {error}", file=sys.stderr)
         return 2
     return 0
