@@ -38,6 +38,7 @@
 # validates: 10 trials × 4 letters = 40 letters per height and letter train, resp. 1 trial = 4.)
 # Usage: onnx/train-writing.sh [DEMO_40] [DEMO_4] [SETS...]   (SETS: 40 4; LETTERS="A B")
 # DEMO_40_B (default DEMO_40-dart0.001): letter B's 40-letter demonstrations.
+# WRITING_EXTRA: options added to every run's (a pilot's change to the procedure, e.g. --loss l1).
 # The runs go to MODELS_DIR/seeds and CHECKPOINTS_DIR/seeds (writing-Nletters-L-VARIANT for seed 1,
 # writing-Nletters-L-seedS-VARIANT for the others), the picks to MODELS_DIR. Resumable like
 # train-drawing.sh (a finished run is skipped, the picks are made again).
@@ -73,6 +74,9 @@ common_for_seed() {
         --batches-per-epoch 5 --seed "$1" --threads 1 --prime-steps 10 --t0-windows 30
         --window-starts any --window-history trial --first-steps-weight 10 --stroke-start-weight 5
         --input-noise 0.03 "${shifted[@]}")
+    local extra
+    read -r -a extra <<<"${WRITING_EXTRA:-}"
+    common+=(${extra[@]+"${extra[@]}"})
 }
 mkdir -p "$here/$models/seeds" "$here/$checkpoints/seeds"
 for n in "${sets[@]}"; do

@@ -18,7 +18,7 @@ from .replay import ReplayError, write_replay
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
 from .selection import DEFAULT_BINARY, SPLITS, SelectionError, score_report
-from .train import AR_FEEDBACKS, FIRST_STEPS, HEIGHT_SHIFT_T0, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
+from .train import AR_FEEDBACKS, FIRST_STEPS, HEIGHT_SHIFT_T0, LOSSES, WINDOW_HISTORIES, WINDOW_STARTS, ConfigError, Recipe, load_checkpoint, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -90,6 +90,11 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--ar-tf-weight", type=float, default=0.0, metavar="W",
                      help="autoregressive: add the same windows' teacher-forcing loss at weight W to the free "
                           "runs' loss (default 0: the free runs' alone, the paper's AR learning)")
+    fit.add_argument("--loss", choices=LOSSES, default="mse",
+                     help="the training loss on the normalised outputs: mse (the paper's, default) or l1, whose "
+                          "best answer where the data do not tell when something happens is the median rather "
+                          "than the mean (a push that rises at the lift instead of ramping up before it); the "
+                          "validation loss stays the MSE")
     fit.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
                      help="add Gaussian noise of this standard deviation (in normalised units: a fraction of "
                           "each value's range over the training set) to every training window's inputs, the "
@@ -259,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
                 master_torque_smoothing_s=args.master_torque_smoothing_s,
                 ar_feedback=args.ar_feedback,
                 ar_tf_weight=args.ar_tf_weight,
+                loss=args.loss,
                 height_shift_m=args.height_shift_m,
                 height_shift_t0=args.height_shift_t0,
                 select_every=args.select_every,

@@ -84,6 +84,13 @@ AR_FEEDBACKS = ("all", "master")
 # instead of 0.25 s and stalled 13 mm down it; fourteenth sitting), while the start was never
 # what failed at the unseen height.
 HEIGHT_SHIFT_T0 = ("shift", "keep")
+# The training loss on the normalised outputs: "mse" (the paper's) or "l1", the mean absolute
+# error. Where the demonstrations do not tell when something happens, the MSE's best answer is
+# the mean over the moments it might: letter A's model raises its push along the leg ~100 ms
+# before the person's lift, the push that in closed loop slides the slave past the foot
+# (retrain/README.md, twenty-second sitting). The L1's best answer is the median, which stays
+# low until the lift is more likely than not, then rises at once.
+LOSSES = ("mse", "l1")
 MAX_HEIGHT_SHIFT_M = 0.02
 
 
@@ -125,6 +132,7 @@ class Recipe:
     master_torque_smoothing_s: float = 0.0  # the recorded master torques smoothed by a Gaussian of this σ, s
     ar_feedback: str = "all"  # autoregressive: what the rollout feeds back (AR_FEEDBACKS)
     ar_tf_weight: float = 0.0  # autoregressive: the teacher-forcing loss of the same windows, added at this weight
+    loss: str = "mse"  # the training loss on the normalised outputs (LOSSES); validation stays the MSE
     height_shift_m: float = 0.0  # each window moved up or down by up to this, m (kinematics.shift_height)
     height_shift_t0: str = "shift"  # whether the t0 windows are shifted too (HEIGHT_SHIFT_T0)
     select_every: int | None = None  # closed-loop selection every N epochs …
@@ -189,6 +197,8 @@ class Recipe:
             raise ConfigError(f"--ar-tf-weight must be 0 or more, got {self.ar_tf_weight}")
         if self.ar_tf_weight and self.training != "autoregressive":
             raise ConfigError("--ar-tf-weight is for --training autoregressive: teacher forcing has only that loss")
+        if self.loss not in LOSSES:
+            raise ConfigError(f"--loss {self.loss!r}: expected one of {list(LOSSES)}")
         if self.ar_feedback not in AR_FEEDBACKS:
             raise ConfigError(f"--ar-feedback {self.ar_feedback!r}: expected one of {list(AR_FEEDBACKS)}")
         if self.ar_feedback == "master" and (self.kind != "sm2sm" or self.training != "autoregressive"):
@@ -404,10 +414,17 @@ def weighted_mse(predicted: torch.Tensor, targets: torch.Tensor, weights: torch.
     """The mean squared error over [steps, batch, n], each step's error times its weight
     [steps, batch] and divided by the weights' sum (so the loss keeps its scale); the plain
     mean for None."""
+    return weighted_loss(predicted, targets, weights, "mse")
+
+
+def weighted_loss(predicted: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None,
+                  loss: str) -> torch.Tensor:
+    """`weighted_mse`, or with loss "l1" the mean absolute error weighted the same way."""
+    error = predicted - targets
+    per_value = error.pow(2) if loss == "mse" else error.abs()
     if weights is None:
-        return torch.nn.functional.mse_loss(predicted, targets)
-    squared = (predicted - targets).pow(2).mean(dim=-1)
-    return (squared * weights).sum() / weights.sum()
+        return per_value.mean()
+    return (per_value.mean(dim=-1) * weights).sum() / weights.sum()
 
 
 def history_state(policy: Policy, history: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -708,11 +725,12 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
                 predicted = rollout(policy, inputs[first:], fed_back_from, recipe.ar_reset_steps, state=state)
             else:
                 predicted = policy(inputs, state)[first:]
-            loss = weighted_mse(predicted, targets, weights)
+            loss = weighted_loss(predicted, targets, weights, recipe.loss)
             if recipe.ar_tf_weight:
                 # The free runs' loss alone shortened the strokes of a teacher-forcing start
                 # (onnx/retrain, fifteenth sitting); the same windows teacher-forced hold the fit.
-                loss = loss + recipe.ar_tf_weight * weighted_mse(policy(inputs[first:], state), targets, weights)
+                loss = loss + recipe.ar_tf_weight * weighted_loss(policy(inputs[first:], state), targets, weights,
+                                                                  recipe.loss)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), recipe.clip)

@@ -332,3 +332,30 @@ def test_a_finished_run_of_the_same_recipe_is_adopted_not_trained_again(
     assert "2 finished runs are this recipe (tf-copy.ckpt.pt, tf.ckpt.pt)" in capsys.readouterr().err
     assert train(dataset, tmp_path / "none.onnx", "sm2sm", "teacher-forcing", 3, "--adopt-from", str(tmp_path / "no")) == 2
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_the_l1_loss_answers_an_uncertain_moment_with_the_median_not_the_mean(
+        dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from bilateral_train.train import weighted_loss
+    # A push that comes at one step in four: over many such windows the best constant answer
+    # before it is the mean (0.25) under the MSE, and 0 (the median) under the L1.
+    targets = torch.tensor([0.0, 0.0, 0.0, 1.0]).reshape(4, 1, 1)
+
+    def best(loss: str) -> float:
+        answers = torch.linspace(0, 1, 101)
+        costs = [weighted_loss(torch.full_like(targets, float(a)), targets, torch.ones(4, 1), loss) for a in answers]
+        return float(answers[int(torch.argmin(torch.stack(costs)))])
+
+    assert best("mse") == pytest.approx(0.25) and best("l1") == pytest.approx(0.0)
+    # Through the command line: recorded in the recipe, the validation loss still the MSE, and a
+    # resume with the other loss refused.
+    out = tmp_path / "l1.onnx"
+    assert train(dataset, out, "sm2sm", "teacher-forcing", 2, "--loss", "l1", "--stop-after", "1") == 0
+    assert train(dataset, out, "sm2sm", "teacher-forcing", 2, "--resume") == 2
+    assert "loss 'l1' in the checkpoint, 'mse' now" in capsys.readouterr().err
+    assert train(dataset, out, "sm2sm", "teacher-forcing", 2, "--loss", "l1", "--resume") == 0
+    record = json.loads(out.with_suffix(".train.json").read_text())
+    assert record["recipe"]["loss"] == "l1"
+    with pytest.raises(SystemExit):  # argparse names the choices
+        train(dataset, tmp_path / "x.onnx", "s2s", "teacher-forcing", 1, "--loss", "l2")
+    assert "invalid choice: 'l2' (choose from 'mse', 'l1')" in capsys.readouterr().err
