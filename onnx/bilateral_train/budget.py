@@ -19,13 +19,17 @@ _FIELDS = ("model", "task", "recipe", "epochs_used", "stopped", "best_epoch", "b
            "wall_time_s", "seconds_per_epoch", "train_trials")
 
 
-def load_record(path: Path) -> dict[str, Any]:
+def _read_json(path: Path) -> dict[str, Any]:
     try:
-        record = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except OSError as error:
         raise BudgetError(f"{path}: cannot read ({error.strerror})") from error
     except json.JSONDecodeError as error:
         raise BudgetError(f"{path}: not valid JSON ({error})") from error
+
+
+def load_record(path: Path) -> dict[str, Any]:
+    record = _read_json(path)
     missing = [f for f in _FIELDS if f not in record]
     if missing:
         raise BudgetError(f"{path}: not a training record, no field {', '.join(missing)}")
@@ -43,12 +47,7 @@ def _shipped(record: dict[str, Any]) -> str:
 
 def _race_losers(path: Path) -> tuple[str, int, float]:
     """A race record's task, how many of its seeds stopped at the round, and their cost to it."""
-    try:
-        race = json.loads(path.read_text())
-    except OSError as error:
-        raise BudgetError(f"{path}: cannot read ({error.strerror})") from error
-    except json.JSONDecodeError as error:
-        raise BudgetError(f"{path}: not valid JSON ({error})") from error
+    race = _read_json(path)
     if not {"task", "runs", "round_epoch"} <= race.keys():
         raise BudgetError(f"{path}: not a seed race's record (written by `race --out`)")
     losers = [r for r in race["runs"] if not r["survives"]]

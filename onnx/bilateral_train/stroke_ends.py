@@ -59,13 +59,18 @@ def stroke_ends(trial: Path, count: int) -> dict[str, Any]:
             "strokes": rows}
 
 
+def by_paper_height(trials: Sequence[dict[str, Any]]) -> list[tuple[float, list[dict[str, Any]]]]:
+    """The trials (each with its `paper_height_m`) grouped by paper height in mm, lowest first."""
+    groups: dict[float, list[dict[str, Any]]] = {}
+    for t in trials:
+        groups.setdefault(round(t["paper_height_m"] * 1e3, 1), []).append(t)
+    return sorted(groups.items())
+
+
 def report(trials: Sequence[dict[str, Any]], count: int) -> str:
     lines = [f"the first {count} strokes of each trial: ink end past the slave's position command along the "
              "stroke, mm (the command: theta_cmd, else theta_m)"]
-    by_height: dict[float, list[dict[str, Any]]] = {}
-    for t in trials:
-        by_height.setdefault(round(t["paper_height_m"] * 1e3, 1), []).append(t)
-    for height, group in sorted(by_height.items()):
+    for height, group in by_paper_height(trials):
         lines.append(f"  paper at {height:g} mm, {len(group)} trials")
         for k in range(count):
             past = [t["strokes"][k]["past_m"] * 1e3 for t in group if len(t["strokes"]) > k]

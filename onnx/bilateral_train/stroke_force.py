@@ -28,7 +28,7 @@ import numpy as np
 from .contract import RECORDS_PER_STEP, VALUES
 from .dataset import load_samples, pen_down_runs
 from .kinematics import jacobian, tip
-from .stroke_ends import MIN_STROKE_SAMPLES
+from .stroke_ends import MIN_STROKE_SAMPLES, by_paper_height
 
 # The paper's Table I as shared/src/params.rs has it (ControlGains::TABLE_I and
 # PlantParams::TABLE_I.inertia_kgm2); tests/test_stroke_force.py checks they agree.
@@ -129,10 +129,7 @@ def offline_push(model: Path, trials: Sequence[Path], before_ms: Sequence[int] =
 
 def offline_report(model: Path, trials: Sequence[dict[str, Any]]) -> str:
     lines = [f"{model}: the push along the first stroke before the person lifts, offline (means; N)"]
-    by_height: dict[float, list[dict[str, Any]]] = {}
-    for t in trials:
-        by_height.setdefault(round(t["paper_height_m"] * 1e3, 1), []).append(t)
-    for height, group in sorted(by_height.items()):
+    for height, group in by_paper_height(trials):
         lines.append(f"  paper at {height:g} mm, {len(group)} trials")
         lines.append("    before the lift | the person's push −τm | the model's push")
         mean = np.mean([t["rows"] for t in group], axis=0)
@@ -144,10 +141,7 @@ def offline_report(model: Path, trials: Sequence[dict[str, Any]]) -> str:
 def report(trials: Sequence[dict[str, Any]]) -> str:
     lines = ["the first stroke before the pen lifts, along it (means over the trials; tip forces through the "
              "slave's Jacobian; command: the model's virtual master, or the master in a demonstration)"]
-    by_height: dict[float, list[dict[str, Any]]] = {}
-    for t in trials:
-        by_height.setdefault(round(t["paper_height_m"] * 1e3, 1), []).append(t)
-    for height, group in sorted(by_height.items()):
+    for height, group in by_paper_height(trials):
         lines.append(f"  paper at {height:g} mm, {len(group)} trials")
         lines.append("    before the lift | " + " | ".join(COLUMNS))
         mean = np.mean([t["rows"] for t in group], axis=0)
