@@ -13,7 +13,7 @@ from . import command_height, contract, race, stroke_ends, stroke_force
 from .budget import BudgetError, table
 from .contract import ContractError
 from .dataset import DatasetError
-from .export import ExportError, export_checkpoint
+from .export import ExportError, export_checkpoint, shipped
 from .replay import ReplayError, write_replay
 from .seeds import SeedPickError, copy_winner, pick_seed
 from .seeds import report as seed_report
@@ -282,7 +282,8 @@ def main(argv: list[str] | None = None) -> int:
             if checkpoint["best"]["state"] is None:
                 raise ConfigError(f"{args.checkpoint}: no epoch finished yet, nothing to export")
             difference = export_checkpoint(checkpoint, args.out)
-            print(f"wrote {args.out} (best epoch {checkpoint['best']['epoch']}, max abs diff {difference:.1e})")
+            what = "closed-loop pick" if (checkpoint.get("selection") or {}).get("pick") else "best validation"
+            print(f"wrote {args.out} ({what}, epoch {shipped(checkpoint)['epoch']}; max abs diff {difference:.1e})")
         elif args.command == "first-command":
             from .diagnose import first_command_errors, report
             print(report(first_command_errors(args.model, args.data, args.steps, tuple(args.where))))
