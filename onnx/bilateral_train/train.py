@@ -410,16 +410,11 @@ def _first_step_at(record: int, offset: int) -> int:
     return -(-(record - offset) // contract.RECORDS_PER_STEP)
 
 
-def weighted_mse(predicted: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None) -> torch.Tensor:
-    """The mean squared error over [steps, batch, n], each step's error times its weight
-    [steps, batch] and divided by the weights' sum (so the loss keeps its scale); the plain
-    mean for None."""
-    return weighted_loss(predicted, targets, weights, "mse")
-
-
 def weighted_loss(predicted: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None,
-                  loss: str) -> torch.Tensor:
-    """`weighted_mse`, or with loss "l1" the mean absolute error weighted the same way."""
+                  loss: str = "mse") -> torch.Tensor:
+    """The mean squared error (loss "mse") or the mean absolute error ("l1") over [steps, batch,
+    n], each step's error times its weight [steps, batch] and divided by the weights' sum (so
+    the loss keeps its scale); the plain mean for None."""
     error = predicted - targets
     per_value = error.pow(2) if loss == "mse" else error.abs()
     if weights is None:

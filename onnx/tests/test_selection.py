@@ -479,8 +479,8 @@ def test_stroke_start_weights_fall_on_the_targets_around_the_pen_landing(tmp_pat
     predicted, targets = torch.zeros(40, 3, 18), torch.ones(40, 3, 18)
     targets[0] = 3.0  # an error only where the weights are 1 (step 1 of window 0)
     plain = torch.nn.functional.mse_loss(predicted, targets)
-    torch.testing.assert_close(training.weighted_mse(predicted, targets, torch.ones(40, 3)), plain)
-    assert training.weighted_mse(predicted, targets, torch.from_numpy(weights)) < plain
+    torch.testing.assert_close(training.weighted_loss(predicted, targets, torch.ones(40, 3)), plain)
+    assert training.weighted_loss(predicted, targets, torch.from_numpy(weights)) < plain
 
 
 def test_first_steps_weights_fall_on_the_first_commands_of_every_trial(tmp_path: Path) -> None:
