@@ -45,18 +45,26 @@ def _shipped(record: dict[str, Any]) -> str:
     return f"closed-loop pick: epoch {pick['epoch']}, {pick['successes']}/{pick['trials']} on {split}"
 
 
-def _race_losers(path: Path) -> tuple[str, int, float]:
-    """A race record's task, how many of its seeds stopped at the round, and their cost to it."""
+def _race_losers(path: Path, recorded: set[str]) -> tuple[str, int, float]:
+    """A race record's task, how many of its seeds stopped at the round, and their cost to it;
+    a seed whose whole run is among the records (`recorded`: model names) counts there instead."""
     race = _read_json(path)
     if not {"task", "runs", "round_epoch"} <= race.keys():
         raise BudgetError(f"{path}: not a seed race's record (written by `race --out`)")
-    losers = [r for r in race["runs"] if not r["survives"]]
+    losers = [r for r in race["runs"] if not r["survives"] and _model_name(r["run"]) not in recorded]
     return race["task"], len(losers), sum(r["seconds_to_round"] for r in losers)
 
 
+def _model_name(run: str) -> str:
+    """The model a race's run (NAME.pt or NAME.train.json) trains: NAME.onnx."""
+    name = Path(run).name
+    return name.removesuffix(".train.json").removesuffix(".pt") + ".onnx"
+
+
 def table(paths: list[Path]) -> str:
-    races = [_race_losers(p) for p in paths if p.name.endswith(".race.json")]
     records = [load_record(p) for p in paths if not p.name.endswith(".race.json")]
+    recorded = {r["model"] for r in records}
+    races = [_race_losers(p, recorded) for p in paths if p.name.endswith(".race.json")]
     lines = [
         "| model | layers × units | window | train trials | epochs used | best epoch | best validation loss | wall time | s/epoch (train + validation) | shipped |",
         "|---|---|---|---|---|---|---|---|---|---|",

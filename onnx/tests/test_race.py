@@ -66,6 +66,8 @@ def test_the_race_keeps_the_seeds_that_succeed_by_the_round_and_they_train_on_un
     race.write(result, out)
     text = table([tmp_path / "seed1.train.json", out])
     assert "seed races: 1 runs stopped at their round" in text
+    # … unless its whole run is given too (seed 2 went on to the end above): counted once, there.
+    assert "seed races: 0 runs stopped" in table([tmp_path / "seed1.train.json", tmp_path / "seed2.train.json", out])
 
 
 def test_runs_that_cannot_race_are_refused(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
