@@ -4,7 +4,7 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing [A|B]|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED|pilot-writing-extra TAG LETTER SEED OPTION...|score-writing-five NAME|PATH.onnx   (one job per core: run both side by side, at low
+# Usage: onnx/retrain/run.sh erasing|writing [A|B]|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED|pilot-writing-extra TAG LETTER SEED OPTION...|score-writing-five NAME|PATH.onnx|ship-writing EVAL_DIR   (one job per core: run both side by side, at low
 # priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
 set -euo pipefail
 # Started in its own session (setsid nohup …), a job is its own autogroup, and nice orders
@@ -632,6 +632,32 @@ print("per seed set (1, 2001, 4001, 6001, 8001):", ", ".join(per_set), f"all {pa
 if errors:
     print(*errors, sep="\n", file=sys.stderr)
 PY
+        ;;
+    ship-writing)
+        # ship-writing EVAL_DIR: ships the writing procedure's picks made since the last ship
+        # (retrain/writing-* whose .train.json differs from onnx/models'), sweeps the protocol
+        # again for them into EVAL_DIR (the other models' finished trials there are kept;
+        # `bilateral eval` refuses a folder of another model file, so a shipped model's folder
+        # goes first), copies the tables and the picture into docs/results/writing and prints
+        # the procedure's budget. The README tables and the comparison with the paper are
+        # written by hand from results.md.
+        local eval_dir=${2:?ship-writing needs the sweep folder, e.g. runs/eval-writing-1225} record name ext
+        local shipped=() kept=() results="$onnx/../docs/results/writing" bilateral="$onnx/../target/release/bilateral"
+        [[ -x $bilateral ]] || { echo "ship-writing: build first: cargo build --release (no $bilateral)" >&2; return 2; }
+        [[ -f $eval_dir/results.json ]] || { echo "ship-writing: $eval_dir holds no sweep (results.json) to resume" >&2; return 2; }
+        for record in "$here"/writing-*.train.json; do
+            name=$(basename "$record" .train.json)
+            if cmp -s "$record" "$onnx/models/$name.train.json"; then kept+=("$name"); continue; fi
+            for ext in onnx train.json loss.png; do cp "$here/$name.$ext" "$onnx/models/$name.$ext"; done
+            rm -rf "${eval_dir:?}/$name"
+            shipped+=("$name")
+        done
+        echo "ship-writing: shipped ${#shipped[@]}: ${shipped[*]:-none}; unchanged ${#kept[@]}: ${kept[*]:-none}"
+        RUST_LOG=warn "$bilateral" eval --task writing --trials 3 --seed 1 --out "$eval_dir"
+        for ext in results.md results.json letters.png; do cp "$eval_dir/$ext" "$results/$ext"; done
+        echo "ship-writing: $results/results.md updated; the procedure's budget:"
+        cd "$onnx"
+        ../.venv/bin/python -m bilateral_train budget retrain/seeds/writing-*.train.json retrain/seeds/writing-*.race.json
         ;;
     *) echo "$0: unknown command '${1:-}'; the commands are in the Usage line at the top of $0" >&2; exit 2 ;;
 esac
