@@ -4,8 +4,31 @@
 # models first (the proposed SM2SM-AR and its teacher-forcing start, then the rest). Resumable:
 # each model resumes from its checkpoint here (.pt, kept in git between sittings) and a
 # finished model (.onnx + .train.json) is skipped.
-# Usage: onnx/retrain/run.sh erasing|writing [A|B]|pilot-writing|pilot-writing-b|pilot-writing-b-long|pilot-writing-b-long-ar|pilot-writing-b-long-ar60|pilot-writing-b-long-t0|pilot-writing-b-long-t0-ar|pilot-writing-b-long-t0-seed2|pilot-writing-s2m-t0 A|B|pilot-writing-b-long-t0-ar-free RESET|pilot-writing-a-long-t0|pilot-writing-a-long-history|pilot-writing-b-long-history|pilot-writing-b-long-t0-select10|pilot-writing-b-long-t0-order|pilot-writing-b-long-t0-stroke5|pilot-writing-b-long-t0-stroke5-ar|pilot-writing-b-long-t0-stroke5-seed2|pilot-writing-a-long-history-stroke5|pilot-writing-a-long-history-stroke5-seed2|pilot-writing-a-long-history-stroke10|pilot-writing-a-long-history-stroke5-seed3|pilot-writing-b-long-t0-stroke5-seed3|pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]|pilot-writing-strokes-ar LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-tf LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]|pilot-writing-strokes-ar-quiet LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-mix W LR EPOCHS all|master LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-strokes-ar-scratch LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]|pilot-writing-a-long-history-order|pilot-writing-b-full-t0|pilot-writing-a-full-t0|pilot-writing-a-long-history-select10|drawing-first-touch A|B|pilot-drawing-seed2|pilot-drawing-ends|pilot-drawing-noise SIGMA|pilot-drawing-ar-long|pilot-drawing-vm LR EPOCHS RESET|pilot-erasing-seed LAYERS SEED|pilot-erasing-ar-long LAYERS SEED EPOCHS|pilot-erasing-ar-reset LAYERS SEED RESET|erasing-rest LAYERS SEED [VARIANTS...]|erasing-seeds LAYERS SEED|pilot-writing-extra TAG LETTER SEED OPTION...|score-writing-five NAME|PATH.onnx|ship-writing EVAL_DIR   (one job per core: run both side by side, at low
-# priority: nice -n 15 onnx/retrain/run.sh erasing & nice -n 15 onnx/retrain/run.sh writing &)
+# Usage: onnx/retrain/run.sh COMMAND [ARGS...]   (`run.sh help` prints this)
+#   The shipped models' procedures, one job per core at low priority, each in its own session:
+#     setsid nohup bash onnx/retrain/run.sh writing A > LOG 2>&1 < /dev/null &   (and B beside it)
+#     erasing | writing A|B | erasing-rest LAYERS SEED [VARIANTS...] | erasing-seeds LAYERS SEED
+#     drawing-first-touch A|B | record-writing-perturbed
+#   Scoring and shipping:
+#     score-writing-five NAME|PATH.onnx   a writing model on the protocol with five seed sets
+#     ship-writing EVAL_DIR               the writing procedure's new picks into onnx/models,
+#                                         swept, docs/results/writing updated, budget printed
+#   Pilots (experiments, into retrain/pilot/; what each measured: README.md, by sitting):
+#     pilot-writing-extra TAG LETTER SEED OPTION...   the writing procedure with options added
+#     pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]
+#     pilot-writing-strokes-{ar,tf} LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]
+#     pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]
+#     pilot-writing-strokes-{ar-quiet,ar-scratch} LR EPOCHS LETTER SEED START END NOISE FIRST
+#         [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]
+#     pilot-writing-strokes-ar-mix[-shift] W LR EPOCHS all|master LETTER SEED START END NOISE FIRST
+#         [SPAN|- [HISTORY [HEIGHT_SHIFT_M [HEIGHT_SHIFT_T0]]]]
+#     pilot-writing-strokes-{smooth,dropout} ...      (their case below names the arguments)
+#     pilot-writing-s2m-t0 A|B | pilot-writing-b-long-t0-ar-free RESET
+#     pilot-writing, pilot-writing-{a,b}-*  (no arguments; the list: grep "^    pilot-" run.sh)
+#     pilot-drawing-seed2 | pilot-drawing-ends | pilot-drawing-noise SIGMA | pilot-drawing-ar-long
+#     pilot-drawing-vm LR EPOCHS RESET
+#     pilot-erasing-seed LAYERS SEED | pilot-erasing-ar-long LAYERS SEED EPOCHS
+#     pilot-erasing-ar-reset LAYERS SEED RESET
 set -euo pipefail
 # Started in its own session (setsid nohup …), a job is its own autogroup, and nice orders
 # processes only within a group: lower the group too, so builds and tests in other sessions
@@ -659,7 +682,8 @@ PY
         cd "$onnx"
         ../.venv/bin/python -m bilateral_train budget retrain/seeds/writing-*.train.json retrain/seeds/writing-*.race.json
         ;;
-    *) echo "$0: unknown command '${1:-}'; the commands are in the Usage line at the top of $0" >&2; exit 2 ;;
+    help | -h | --help) sed -n '/^# Usage:/,/^set -euo pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//' ;;
+    *) echo "$0: unknown command '${1:-}'; \`$0 help\` lists the commands" >&2; exit 2 ;;
 esac
 }
 main "$@"; exit
