@@ -78,17 +78,23 @@ common_for_seed() {
     read -r -a extra <<<"${WRITING_EXTRA:-}"
     common+=(${extra[@]+"${extra[@]}"})
 }
+# The demonstrations of every set and letter, checked before any training: the 4-letter set
+# comes hours after the 40-letter one.
+demo_for() { # SET LETTER: the folder of that set's demonstrations of the letter, in $demo
+    case "$1$2" in
+        40A) demo="$demo40" ;;
+        40B) demo="$demo40b" ;;
+        4A | 4B) demo="$demo4" ;;
+        40* | 4*) echo "train-writing.sh: LETTERS: unknown '$2' (A or B)" >&2; exit 2 ;;
+        *) echo "train-writing.sh: unknown training set '$1' (40 or 4)" >&2; exit 2 ;;
+    esac
+    [[ -f $demo/index.json ]] || { echo "train-writing.sh: no demonstrations in $demo (the commands above record them)" >&2; exit 2; }
+}
+for n in "${sets[@]}"; do for letter in "${letters[@]}"; do demo_for "$n" "$letter"; done; done
 mkdir -p "$here/$models/seeds" "$here/$checkpoints/seeds"
 for n in "${sets[@]}"; do
-    [[ $n == 40 || $n == 4 ]] || { echo "train-writing.sh: unknown training set '$n' (40 or 4)" >&2; exit 2; }
     for letter in "${letters[@]}"; do
-        case "$n$letter" in
-            40A) demo="$demo40" ;;
-            40B) demo="$demo40b" ;;
-            4A | 4B) demo="$demo4" ;;
-            *) echo "train-writing.sh: LETTERS: unknown '$letter' (A or B)" >&2; exit 2 ;;
-        esac
-        [[ -f $demo/index.json ]] || { echo "train-writing.sh: no demonstrations in $demo (the commands above record them)" >&2; exit 2; }
+        demo_for "$n" "$letter"
         shifted=()
         [[ $letter == A ]] && shifted=(--height-shift-m 0.004 --height-shift-t0 keep)
         if [[ $n == 40 ]]; then seeds=("${seeds_40[@]}"); else seeds=("${seeds_4[@]}"); fi

@@ -176,7 +176,11 @@ case "${1:-}" in
         # proposed pair on 40 letters first. A run that a pilot in retrain/pilot made already with
         # the very same recipe and data is adopted (`train --adopt-from`), not trained again. One
         # letter per core: `run.sh writing A &` and `run.sh writing B &`.
-        local letters=${2:-A B}
+        local letters=${2:-A B} folder
+        # The 4-letter set trains hours after the 40-letter one: refuse now if it cannot.
+        for folder in "$demos/writing-40" "$demos/writing-4"; do
+            [[ -f $folder/index.json ]] || { echo "run.sh writing: no demonstrations in $folder (onnx/train-writing.sh's header has the command that records them)" >&2; return 2; }
+        done
         export ADOPT_FROM=retrain/pilot LETTERS=$letters
         VARIANTS="$first" nice -n 15 bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40
         VARIANTS="$rest" nice -n 15 bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 40
