@@ -13,6 +13,7 @@
 #     score-writing-five NAME|PATH.onnx   a writing model on the protocol with five seed sets
 #     ship-writing EVAL_DIR               the writing procedure's new picks into onnx/models,
 #                                         swept, docs/results/writing updated, budget printed
+#     budget-writing                      the writing procedure's cost as raced
 #   Pilots (experiments, into retrain/pilot/; what each measured: README.md, by sitting):
 #     pilot-writing-extra TAG LETTER SEED OPTION...   the writing procedure with options added
 #     pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]
@@ -682,9 +683,34 @@ PY
         echo "ship-writing: shipped ${#shipped[@]}: ${shipped[*]:-none}; unchanged ${#kept[@]}: ${kept[*]:-none}"
         RUST_LOG=warn "$bilateral" eval --task writing --trials 3 --seed 1 --out "$eval_dir"
         for ext in results.md results.json letters.png; do cp "$eval_dir/$ext" "$results/$ext"; done
-        echo "ship-writing: $results/results.md updated; the procedure's budget:"
+        echo "ship-writing: $results/results.md updated; the procedure's budget, as raced:"
+        main budget-writing
+        ;;
+    budget-writing)
+        # budget-writing: what the writing procedure costs as it runs (`budget` on each race's
+        # record, its survivors' runs and their AR runs; a loser counts to the round only, also
+        # where it was trained on before the race existed). Exact for such a loser too: a seed
+        # that goes on past its pause is, weight for weight, the run trained without one
+        # (tests/test_race.py).
         cd "$onnx"
-        ../.venv/bin/python -m bilateral_train budget retrain/seeds/writing-*.train.json retrain/seeds/writing-*.race.json
+        local records
+        mapfile -t records < <(python3 - <<'PY'
+import json, pathlib
+for race in sorted(pathlib.Path("retrain/seeds").glob("writing-*.race.json")):
+    print(race)
+    tf = race.name.removesuffix(".race.json").rsplit("-", 3)[-3:]
+    tf_variant = "-".join(tf)
+    ar_variant = {"sm2sm-wo-ar": "sm2sm-ar", "s2s-wo-ar": "s2s-ar"}.get(tf_variant)
+    for run in json.loads(race.read_text())["runs"]:
+        if run["survives"]:
+            record = run["run"].removesuffix(".pt").removesuffix(".train.json") + ".train.json"
+            print(record)
+            ar = record.replace(tf_variant, ar_variant) if ar_variant else None
+            if ar and pathlib.Path(ar).exists():
+                print(ar)
+PY
+        )
+        ../.venv/bin/python -m bilateral_train budget "${records[@]}"
         ;;
     help | -h | --help) sed -n '/^# Usage:/,/^set -euo pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//' ;;
     *) echo "$0: unknown command '${1:-}'; \`$0 help\` lists the commands" >&2; exit 2 ;;
