@@ -26,17 +26,12 @@ layers=("$@")
 cd "$here"
 # shellcheck source-path=SCRIPTDIR source=train-lib.sh
 source "$here/train-lib.sh"
-# shellcheck disable=SC2034  # common, tf, ar, select_tf and select_ar are read by train-lib.sh
-
-tf=(--training teacher-forcing --epochs 150 --patience 150 --lr 3e-3)
-ar=(--training autoregressive --ar-reset-steps 10 --epochs 150 --patience 150 --lr 1e-4)
-select_tf=(--select-every 10 --select-split erasing-between)
-select_ar=(--select-every 5 --select-split erasing-between)
+# shellcheck source-path=SCRIPTDIR source=erasing-recipe.sh
+source "$here/erasing-recipe.sh"
 seed="${TRAIN_SEED:-1}"
 suffix=""
 [[ $seed == 1 ]] || suffix="-seed$seed"
 for l in "${layers[@]}"; do
-    common=(--data "$demo" --layers "$l" --units 50 --window 300 --batch 100 --seed "$seed" --threads 1
-        --prime-steps 10 --t0-windows 10)
+    erasing_common "$demo" "$l" "$seed"
     five_variants "erasing-${l}layers$suffix"
 done

@@ -13,7 +13,7 @@
 #     score-writing-five NAME|PATH.onnx   a writing model on the protocol with five seed sets
 #     ship-writing EVAL_DIR               the writing procedure's new picks into onnx/models,
 #                                         swept, docs/results/writing updated, budget printed
-#     budget-writing                      the writing procedure's cost as raced
+#     budget-raced [PREFIX]               a raced procedure's cost (writing; erasing)
 #   Pilots (experiments, into retrain/pilot/; what each measured: README.md, by sitting):
 #     pilot-writing-extra TAG LETTER SEED OPTION...   the writing procedure with options added
 #     pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]
@@ -684,19 +684,21 @@ PY
         RUST_LOG=warn "$bilateral" eval --task writing --trials 3 --seed 1 --out "$eval_dir"
         for ext in results.md results.json letters.png; do cp "$eval_dir/$ext" "$results/$ext"; done
         echo "ship-writing: $results/results.md updated; the procedure's budget, as raced:"
-        main budget-writing
+        main budget-raced retrain/seeds/writing-
         ;;
-    budget-writing)
-        # budget-writing: what the writing procedure costs as it runs (`budget` on each race's
-        # record, its survivors' runs and their AR runs; a loser counts to the round only, also
-        # where it was trained on before the race existed). Exact for such a loser too: a seed
-        # that goes on past its pause is, weight for weight, the run trained without one
-        # (tests/test_race.py).
+    budget-raced)
+        # budget-raced [PREFIX]: what a raced procedure costs as it runs (`budget` on each race's
+        # record PREFIX*.race.json, its survivors' runs and their AR runs; a loser counts to the
+        # round only, also where it was trained on before the race existed). Exact for such a
+        # loser too: a seed that goes on past its pause is, weight for weight, the run trained
+        # without one (tests/test_race.py). PREFIX: retrain/seeds/writing- (the default) or
+        # retrain/rest/seeds/erasing- (the erasing seed race, train-erasing-seeds.sh).
         cd "$onnx"
         local records
-        mapfile -t records < <(python3 - <<'PY'
-import json, pathlib
-for race in sorted(pathlib.Path("retrain/seeds").glob("writing-*.race.json")):
+        mapfile -t records < <(python3 - "${2:-retrain/seeds/writing-}" <<'PY'
+import json, pathlib, sys
+prefix = pathlib.Path(sys.argv[1])
+for race in sorted(prefix.parent.glob(prefix.name + "*.race.json")):
     print(race)
     tf = race.name.removesuffix(".race.json").rsplit("-", 3)[-3:]
     tf_variant = "-".join(tf)
