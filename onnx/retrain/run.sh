@@ -664,7 +664,8 @@ PY
     ship-writing)
         # ship-writing EVAL_DIR: ships the writing procedure's picks made since the last ship
         # (retrain/writing-* whose .train.json differs from onnx/models'), sweeps the protocol
-        # again for them into EVAL_DIR (the other models' finished trials there are kept;
+        # again for them into EVAL_DIR (a new folder: all twenty; the other models' finished
+        # trials in an earlier sweep's folder are kept;
         # `bilateral eval` refuses a folder of another model file, so a shipped model's folder
         # goes first), copies the tables and the picture into docs/results/writing and prints
         # the procedure's budget. The README tables and the comparison with the paper are
@@ -672,7 +673,6 @@ PY
         local eval_dir=${2:?ship-writing needs the sweep folder, e.g. runs/eval-writing-1225} record name ext
         local shipped=() kept=() results="$onnx/../docs/results/writing" bilateral="$onnx/../target/release/bilateral"
         [[ -x $bilateral ]] || { echo "ship-writing: build first: cargo build --release (no $bilateral)" >&2; return 2; }
-        [[ -f $eval_dir/results.json ]] || { echo "ship-writing: $eval_dir holds no sweep (results.json) to resume" >&2; return 2; }
         for record in "$here"/writing-*.train.json; do
             name=$(basename "$record" .train.json)
             if cmp -s "$record" "$onnx/models/$name.train.json"; then kept+=("$name"); continue; fi
