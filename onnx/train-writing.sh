@@ -81,12 +81,12 @@ common_for_seed() {
 # The demonstrations of every set and letter, checked before any training: the 4-letter set
 # comes hours after the 40-letter one.
 demo_for() { # SET LETTER: the folder of that set's demonstrations of the letter, in $demo
+    [[ $1 == 40 || $1 == 4 ]] || { echo "train-writing.sh: unknown training set '$1' (40 or 4)" >&2; exit 2; }
+    [[ $2 == A || $2 == B ]] || { echo "train-writing.sh: LETTERS: unknown '$2' (A or B)" >&2; exit 2; }
     case "$1$2" in
         40A) demo="$demo40" ;;
         40B) demo="$demo40b" ;;
-        4A | 4B) demo="$demo4" ;;
-        40* | 4*) echo "train-writing.sh: LETTERS: unknown '$2' (A or B)" >&2; exit 2 ;;
-        *) echo "train-writing.sh: unknown training set '$1' (40 or 4)" >&2; exit 2 ;;
+        *) demo="$demo4" ;;
     esac
     [[ -f $demo/index.json ]] || { echo "train-writing.sh: no demonstrations in $demo (the commands above record them)" >&2; exit 2; }
 }
