@@ -706,6 +706,9 @@ for race in sorted(prefix.parent.glob(prefix.name + "*.race.json")):
     for run in json.loads(race.read_text())["runs"]:
         if run["survives"]:
             record = run["run"].removesuffix(".pt").removesuffix(".train.json") + ".train.json"
+            if not pathlib.Path(record).exists():
+                print(f"budget-raced: {record} is still training, not counted", file=sys.stderr)
+                continue
             print(record)
             ar = record.replace(tf_variant, ar_variant) if ar_variant else None
             if ar and pathlib.Path(ar).exists():
