@@ -700,19 +700,16 @@ import json, pathlib, sys
 prefix = pathlib.Path(sys.argv[1])
 for race in sorted(prefix.parent.glob(prefix.name + "*.race.json")):
     print(race)
-    tf = race.name.removesuffix(".race.json").rsplit("-", 3)[-3:]
-    tf_variant = "-".join(tf)
+    tf_variant = "-".join(race.name.removesuffix(".race.json").rsplit("-", 3)[-3:])
     ar_variant = {"sm2sm-wo-ar": "sm2sm-ar", "s2s-wo-ar": "s2s-ar"}.get(tf_variant)
     for run in json.loads(race.read_text())["runs"]:
         if run["survives"]:
             record = run["run"].removesuffix(".pt").removesuffix(".train.json") + ".train.json"
-            if not pathlib.Path(record).exists():
-                print(f"budget-raced: {record} is still training, not counted", file=sys.stderr)
-                continue
-            print(record)
-            ar = record.replace(tf_variant, ar_variant) if ar_variant else None
-            if ar and pathlib.Path(ar).exists():
-                print(ar)
+            for path in [record] + ([record.replace(tf_variant, ar_variant)] if ar_variant else []):
+                if pathlib.Path(path).exists():
+                    print(path)
+                else:
+                    print(f"budget-raced: {path} is still training, not counted", file=sys.stderr)
 PY
         )
         ../.venv/bin/python -m bilateral_train budget "${records[@]}"
