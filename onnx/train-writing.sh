@@ -39,6 +39,10 @@
 # Usage: onnx/train-writing.sh [DEMO_40] [DEMO_4] [SETS...]   (SETS: 40 4; LETTERS="A B")
 # DEMO_40_B (default DEMO_40-dart0.001): letter B's 40-letter demonstrations.
 # WRITING_EXTRA: options added to every run's (a pilot's change to the procedure, e.g. --loss l1).
+# WRITING_TF_END_4 (default: none, the 400 epochs): ends the 4-letter set's teacher forcing at
+# that epoch of the 400-epoch schedule (`train --end-at`), the pick made among the snapshots so
+# far; a budget lever (onnx/retrain/README.md, twenty-fourth sitting). Finished runs are
+# skipped, so runs trained to another end must be moved away first.
 # The runs go to MODELS_DIR/seeds and CHECKPOINTS_DIR/seeds (writing-Nletters-L-VARIANT for seed 1,
 # writing-Nletters-L-seedS-VARIANT for the others), the picks to MODELS_DIR. Resumable like
 # train-drawing.sh (a finished run is skipped, the picks are made again).
@@ -62,7 +66,7 @@ cd "$here"
 source "$here/train-lib.sh"
 # shellcheck disable=SC2034  # common, tf, ar, ar_sm2sm, select_tf and select_ar are read by train-lib.sh
 
-tf=(--training teacher-forcing --epochs 400 --patience 400 --lr 3e-3)
+tf_schedule=(--training teacher-forcing --epochs 400 --patience 400 --lr 3e-3)
 ar=(--training autoregressive --ar-reset-steps 10 --ar-tf-weight 1 --epochs 40 --patience 40 --lr 3e-5)
 ar_sm2sm=(--ar-feedback master)
 select_tf=(--select-every 10 --select-split writing-near)
@@ -98,6 +102,8 @@ for n in "${sets[@]}"; do
         shifted=()
         [[ $letter == A ]] && shifted=(--height-shift-m 0.004 --height-shift-t0 keep)
         if [[ $n == 40 ]]; then seeds=("${seeds_40[@]}"); else seeds=("${seeds_4[@]}"); fi
+        tf=("${tf_schedule[@]}")
+        [[ $n == 4 && -n ${WRITING_TF_END_4:-} ]] && tf+=(--end-at "$WRITING_TF_END_4")
         race_variants "writing-${n}letters-$letter" "$race_epoch" "$race_keep" "${seeds[@]}"
     done
 done

@@ -132,6 +132,9 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--pause-at", type=int, metavar="EPOCH",
                      help="stop once the run has trained EPOCH epochs (the schedule stays that of --epochs), "
                           "leaving no model, only the checkpoint: a seed race's round (`race`); resume later")
+    fit.add_argument("--end-at", type=int, metavar="EPOCH",
+                     help="finish once the run has trained EPOCH epochs (the schedule stays that of --epochs) and "
+                          "ship its pick so far; also from a checkpoint paused there (a multiple of --select-every)")
 
     export = commands.add_parser("export", help="export a checkpoint's best weights again")
     export.add_argument("--checkpoint", type=Path, required=True)
@@ -276,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
             command = "python -m bilateral_train " + shlex.join(sys.argv[1:] if argv is None else argv)
             train(recipe, args.out, checkpoint, args.resume, command, args.stop_after,
                   select_binary=args.select_binary, select_jobs=args.select_jobs, adopt_from=args.adopt_from,
-                  pause_at=args.pause_at)
+                  pause_at=args.pause_at, end_at=args.end_at)
         elif args.command == "export":
             checkpoint = load_checkpoint(args.checkpoint)
             if checkpoint["best"]["state"] is None:

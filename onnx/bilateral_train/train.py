@@ -612,17 +612,29 @@ def _score_snapshot(checkpoint: dict[str, Any], policy: Policy, epoch: int, val_
 
 def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, command_line: str,
           stop_after: int | None = None, scorer: Scorer | None = None, select_binary: Path | None = None,
-          select_jobs: int = 2, adopt_from: Path | None = None, pause_at: int | None = None) -> dict[str, Any] | None:
+          select_jobs: int = 2, adopt_from: Path | None = None, pause_at: int | None = None,
+          end_at: int | None = None) -> dict[str, Any] | None:
     """Trains (or resumes) and exports; returns the training record, or None when stopped by
     `stop_after` (epochs in this call) or `pause_at` (the run's epoch: a seed race's round,
     race.py) before the end; the checkpoint then holds everything to resume. With
     recipe.select_every, `scorer` (default: selection.BilateralScorer, the real system, with
     `select_binary` and `select_jobs`) scores the snapshots in closed loop and the run ships the
     best of them. With `adopt_from` (a folder) and no checkpoint yet, a finished run there of
-    this very recipe and data is taken over instead (adopt.py) and resumed as this run's own."""
+    this very recipe and data is taken over instead (adopt.py) and resumed as this run's own.
+    With `end_at` the run finishes once it has trained that many epochs, the schedule still that
+    of recipe.epochs, and ships its pick so far: the run paused there (`pause_at`) and finished,
+    weight for weight (a shorter schedule would be another run)."""
     recipe.check()
     if pause_at is not None and pause_at < 1:
         raise ConfigError(f"--pause-at must be an epoch of at least 1, got {pause_at}")
+    if end_at is not None:
+        if end_at < 1:
+            raise ConfigError(f"--end-at must be an epoch of at least 1, got {end_at}")
+        # Otherwise the epoch it ends at would be scored when trained through but not when
+        # resumed from a pause there, and the two would ship differently.
+        if recipe.select_split is not None and end_at % recipe.select_every:
+            raise ConfigError(f"--end-at {end_at}: not a multiple of --select-every {recipe.select_every}, "
+                              f"so its last snapshot would not be scored")
     run_started = time.perf_counter()
     dataset = smooth_master_torque(load_dataset([Path(d) for d in recipe.data], recipe.where),
                                    recipe.master_torque_smoothing_s)
@@ -677,6 +689,9 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         checkpoint = _fresh_checkpoint(recipe, dataset, normaliser, policy, sampler, validation, split)
         if recipe.init_from is not None:
             checkpoint["init_from"] = _start_from(Path(recipe.init_from), recipe, dataset, policy)
+    if end_at is not None and checkpoint["epoch"] > end_at:
+        raise ConfigError(f"{checkpoint_path}: already trained {checkpoint['epoch']} epochs, past --end-at {end_at}; "
+                          f"its snapshots after epoch {end_at} cannot be taken back")
     checkpoint["command_lines"].append(command_line)
     wall_before = checkpoint["wall_time_s"]
     if sampler.window < recipe.window and checkpoint["epoch"] == 0:
@@ -685,6 +700,9 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     epochs_this_run = 0
     bar = tqdm(total=recipe.epochs, initial=checkpoint["epoch"], desc=out.name, unit="epoch", dynamic_ncols=True)
     while checkpoint["finished"] is None:
+        if end_at is not None and checkpoint["epoch"] >= end_at:
+            checkpoint["finished"] = _ended(checkpoint["epoch"], recipe.epochs, end_at)
+            break
         if stop_after is not None and epochs_this_run == stop_after:
             bar.close()
             print(f"stopped after {stop_after} epoch(s) as asked; continue with --resume")
@@ -757,6 +775,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
             checkpoint["finished"] = f"all {recipe.epochs} epochs"
         elif epoch + 1 - best["epoch"] >= recipe.patience:
             checkpoint["finished"] = f"early stop at epoch {epoch + 1}: no better validation for {recipe.patience} epochs"
+        elif end_at is not None and epoch + 1 >= end_at:
+            checkpoint["finished"] = _ended(epoch + 1, recipe.epochs, end_at)
         if split is not None and scorer is not None and math.isfinite(val_loss) and (
                 (epoch + 1) % recipe.select_every == 0 or checkpoint["finished"] is not None):
             selected = time.perf_counter()
@@ -794,6 +814,10 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
           f"{record['seconds_per_epoch']['validation']:.2f} s validation; wall {record['wall_time_s']:.0f} s; "
           f"export max abs diff {max_abs_diff:.1e}; wrote {out}, {record_path.name}, {out.with_suffix('.loss.png').name}")
     return record
+
+
+def _ended(epoch: int, epochs: int, end_at: int) -> str:
+    return f"ended at epoch {epoch} of the {epochs}-epoch schedule as asked (--end-at {end_at})"
 
 
 def selection_record(checkpoint: dict[str, Any]) -> dict[str, Any] | None:

@@ -96,3 +96,36 @@ def test_the_command_prints_the_survivors_for_the_scripts(dataset: Path, tmp_pat
     text = capsys.readouterr().out
     assert text.strip().splitlines()[-1] == "survivors: 5"
     assert json.loads(out.read_text())["survivors"] == [5]
+
+
+def test_a_run_ended_at_an_epoch_is_the_run_paused_there_and_ships_its_pick_so_far(
+        dataset: Path, tmp_path: Path) -> None:
+    # The best snapshot overall is after the end; the one shipped must be the best up to it.
+    successes = {2: 3, 3: 1, 5: 9}
+    ended = training.train(recipe(dataset, seed=1), tmp_path / "ended.onnx", tmp_path / "ended.pt", True, "test",
+                           scorer=StubScorer(successes), end_at=ROUND)
+    assert ended is not None and ended["epochs_used"] == ROUND
+    assert ended["selection"]["pick"]["epoch"] == 2
+    assert [s["epoch"] for s in ended["selection"]["snapshots"]] == [1, 2, 3]
+    assert "ended at epoch 3 of the" in ended["stopped"]
+
+    # Paused at the round, then ended there: the same weights and the same pick, no epoch more.
+    assert training.train(recipe(dataset, seed=1), tmp_path / "paused.onnx", tmp_path / "paused.pt", True, "test",
+                          scorer=StubScorer(successes), pause_at=ROUND) is None
+    again = training.train(recipe(dataset, seed=1), tmp_path / "paused.onnx", tmp_path / "paused.pt", True, "test",
+                           scorer=StubScorer(successes), end_at=ROUND)
+    assert again is not None and again["epochs_used"] == ROUND
+    assert [(h["train_loss"], h["lr"]) for h in again["history"]] == \
+        [(h["train_loss"], h["lr"]) for h in ended["history"]]
+    assert again["selection"]["pick"] == ended["selection"]["pick"]
+    a, b = load_checkpoint(tmp_path / "ended.pt"), load_checkpoint(tmp_path / "paused.pt")
+    assert all(torch.equal(a["selection"]["pick"]["state"][k], b["selection"]["pick"]["state"][k])
+               for k in a["model"])
+
+    # A run already past the end cannot be cut back to it; an end between snapshots is refused.
+    with pytest.raises(training.ConfigError, match="already trained 3 epochs, past --end-at 2"):
+        training.train(recipe(dataset, seed=1), tmp_path / "ended.onnx", tmp_path / "ended.pt", True, "test",
+                       scorer=StubScorer(successes), end_at=2)
+    with pytest.raises(training.ConfigError, match="not a multiple of --select-every 2"):
+        training.train(recipe(dataset, seed=1, select_every=2), tmp_path / "x.onnx", tmp_path / "x.pt", True,
+                       "test", scorer=StubScorer(successes), end_at=ROUND)
