@@ -50,8 +50,10 @@ def _checkpoint_of(record_path: Path) -> Path | None:
     return None
 
 
-def find(recipe: Any, dataset: Dataset, folder: Path) -> tuple[Path, dict[str, Any]] | None:
-    """The finished checkpoint in `folder` made by `recipe` on `dataset`, loaded; None if none."""
+def find(recipe: Any, dataset: Dataset, folder: Path, end_at: int | None = None) -> tuple[Path, dict[str, Any]] | None:
+    """The finished checkpoint in `folder` made by `recipe` on `dataset` and ended where this run
+    ends (`train --end-at`: a run ended early is another run of the same recipe), loaded; None
+    if none."""
     from .train import load_checkpoint, recipe_defaults
 
     defaults = recipe_defaults()
@@ -78,6 +80,8 @@ def find(recipe: Any, dataset: Dataset, folder: Path) -> tuple[Path, dict[str, A
         checkpoint = load_checkpoint(path)
         if checkpoint.get("finished") is None or checkpoint.get("fingerprint") != fingerprint:
             continue
+        if checkpoint.get("end_at") != end_at:
+            continue
         if wanted_init is not None:
             started = Path(checkpoint["recipe"]["init_from"])
             if (origin(started, load_checkpoint(started)) if started.is_file() else str(started.resolve())) != wanted_init:
@@ -89,14 +93,15 @@ def find(recipe: Any, dataset: Dataset, folder: Path) -> tuple[Path, dict[str, A
     return matches[0] if matches else None
 
 
-def adopt(recipe: Any, dataset: Dataset, folder: Path, checkpoint_path: Path) -> Path | None:
+def adopt(recipe: Any, dataset: Dataset, folder: Path, checkpoint_path: Path,
+          end_at: int | None = None) -> Path | None:
     """Copies the run of `recipe` found in `folder` to `checkpoint_path` (which must not exist),
     as this run's own checkpoint; returns where it came from, or None when there is none."""
     from .train import _save_atomically
 
     if not folder.is_dir():
         raise AdoptError(f"--adopt-from {folder}: not a folder")
-    found = find(recipe, dataset, folder)
+    found = find(recipe, dataset, folder, end_at)
     if found is None:
         return None
     source, checkpoint = found

@@ -668,7 +668,7 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
 
     if adopt_from is not None and not checkpoint_path.is_file():
         try:
-            source = adopt(recipe, dataset, adopt_from, checkpoint_path)
+            source = adopt(recipe, dataset, adopt_from, checkpoint_path, end_at)
         except AdoptError as error:
             raise ConfigError(str(error)) from error
         if source is not None:
@@ -689,6 +689,11 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
         checkpoint = _fresh_checkpoint(recipe, dataset, normaliser, policy, sampler, validation, split)
         if recipe.init_from is not None:
             checkpoint["init_from"] = _start_from(Path(recipe.init_from), recipe, dataset, policy)
+    if checkpoint["finished"] is not None and checkpoint.get("end_at") != end_at:
+        # A finished run ships as it ended; asked for another end it would pass for that run.
+        raise ConfigError(f"{checkpoint_path}: {checkpoint['finished']}, not "
+                          + (f"--end-at {end_at}" if end_at is not None else "the whole schedule")
+                          + "; move it away to train that run")
     if end_at is not None and checkpoint["epoch"] > end_at:
         raise ConfigError(f"{checkpoint_path}: already trained {checkpoint['epoch']} epochs, past --end-at {end_at}; "
                           f"its snapshots after epoch {end_at} cannot be taken back")
@@ -697,6 +702,8 @@ def train(recipe: Recipe, out: Path, checkpoint_path: Path, resume: bool, comman
     if sampler.window < recipe.window and checkpoint["epoch"] == 0:
         print(f"note: --window {recipe.window} is longer than the shortest 20 ms sequence; using {sampler.window} steps")
 
+    if checkpoint["finished"] is None:
+        checkpoint["end_at"] = end_at  # the end of the call that finishes it is the run's
     epochs_this_run = 0
     bar = tqdm(total=recipe.epochs, initial=checkpoint["epoch"], desc=out.name, unit="epoch", dynamic_ncols=True)
     while checkpoint["finished"] is None:

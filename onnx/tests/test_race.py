@@ -15,7 +15,7 @@ from bilateral_train import race, train as training
 from bilateral_train.budget import table
 from bilateral_train.cli import main
 from bilateral_train.train import load_checkpoint
-from test_selection import StubScorer, recipe
+from test_selection import EPOCHS, StubScorer, recipe
 
 ROUND = 3
 
@@ -122,10 +122,25 @@ def test_a_run_ended_at_an_epoch_is_the_run_paused_there_and_ships_its_pick_so_f
     assert all(torch.equal(a["selection"]["pick"]["state"][k], b["selection"]["pick"]["state"][k])
                for k in a["model"])
 
-    # A run already past the end cannot be cut back to it; an end between snapshots is refused.
+    # A finished run ships only as it ended; a run past the end cannot be cut back to it; an
+    # end between snapshots is refused; a run ended early is not adopted for the whole run.
+    for end_at, what in ((None, "not the whole schedule"), (2, "not --end-at 2")):
+        with pytest.raises(training.ConfigError, match=f"ended at epoch 3 .*, {what}"):
+            training.train(recipe(dataset, seed=1), tmp_path / "ended.onnx", tmp_path / "ended.pt", True, "test",
+                           scorer=StubScorer(successes), end_at=end_at)
+    assert training.train(recipe(dataset, seed=1), tmp_path / "part.onnx", tmp_path / "part.pt", True, "test",
+                          scorer=StubScorer(successes), pause_at=ROUND) is None
     with pytest.raises(training.ConfigError, match="already trained 3 epochs, past --end-at 2"):
-        training.train(recipe(dataset, seed=1), tmp_path / "ended.onnx", tmp_path / "ended.pt", True, "test",
+        training.train(recipe(dataset, seed=1), tmp_path / "part.onnx", tmp_path / "part.pt", True, "test",
                        scorer=StubScorer(successes), end_at=2)
+    adopted = tmp_path / "adopter"
+    adopted.mkdir()
+    whole = training.train(recipe(dataset, seed=1), adopted / "whole.onnx", adopted / "whole.pt", True, "test",
+                           scorer=StubScorer(successes), adopt_from=tmp_path)
+    assert whole is not None and whole["epochs_used"] == EPOCHS  # trained, not the ended runs adopted
+    with pytest.raises(training.ConfigError, match="2 finished runs are this recipe"):  # ended.pt, paused.pt
+        training.train(recipe(dataset, seed=1), adopted / "short.onnx", adopted / "short.pt", True, "test",
+                       scorer=StubScorer(successes), adopt_from=tmp_path, end_at=ROUND)
     with pytest.raises(training.ConfigError, match="not a multiple of --select-every 2"):
         training.train(recipe(dataset, seed=1, select_every=2), tmp_path / "x.onnx", tmp_path / "x.pt", True,
                        "test", scorer=StubScorer(successes), end_at=ROUND)
