@@ -16,6 +16,7 @@
 #     budget-raced [PREFIX]               a raced procedure's cost (writing; erasing)
 #   Pilots (experiments, into retrain/pilot/; what each measured: README.md, by sitting):
 #     pilot-writing-extra TAG LETTER SEED OPTION...   the writing procedure with options added
+#     pilot-writing-4-end EPOCH [LETTERS [VARIANTS]]  the 4-letter set, teacher forcing ended at EPOCH
 #     pilot-writing-strokes LETTER SEED START END [NOISE [FIRST [SPAN|- [HISTORY [HEIGHT_SHIFT_M]]]]]
 #     pilot-writing-strokes-{ar,tf} LR EPOCHS LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]
 #     pilot-writing-strokes-vm LR EPOCHS RESET LETTER SEED START END NOISE FIRST [SPAN|- [HISTORY]]
@@ -614,6 +615,16 @@ case "${1:-}" in
             --ar-reset-steps 10 --epochs 150 --patience 150 --lr 5e-5 --select-every 10 \
             --init-from retrain/drawing-sm2sm-wo-ar.pt \
             --out retrain/pilot/drawing-ar-long-sm2sm-ar.onnx --checkpoint retrain/pilot/drawing-ar-long-sm2sm-ar.pt --resume
+        ;;
+    pilot-writing-4-end)
+        # pilot-writing-4-end EPOCH [LETTERS [VARIANTS]]: the writing procedure's 4-letter set with
+        # its teacher forcing ended at EPOCH of the 400-epoch schedule (WRITING_TF_END_4, `train
+        # --end-at`), into retrain/pilot/endEPOCH/ (the runs in seeds/, the picks beside them): the
+        # budget lever of the twenty-fourth sitting. A run paused at EPOCH there is finished there.
+        local end=${2:?pilot-writing-4-end needs the epoch, e.g. 300}
+        MODELS_DIR="retrain/pilot/end$end" CHECKPOINTS_DIR="retrain/pilot/end$end" WRITING_TF_END_4=$end \
+            LETTERS="${3:-A B}" VARIANTS="${4:-$first $rest}" \
+            nice -n 15 bash "$onnx/train-writing.sh" "$demos/writing-40" "$demos/writing-4" 4
         ;;
     pilot-writing-extra)
         # pilot-writing-extra TAG LETTER SEED OPTION...: the writing procedure's SM2SM pair for
